@@ -1,0 +1,53 @@
+//! The velocity-dependent g-g envelope of the paper (Section III):
+//! a_lat,max(v) = c1·v² + c2·v + c3, upper half-ellipse with half-axes
+//! (a_lat,max, r⁺·a_lat,max) for a_p ≥ 0 and lower half with r⁻ for a_p < 0.
+
+use serde::{Deserialize, Serialize};
+
+/// The five envelope parameters {c1, c2, c3, r⁺, r⁻} (envelope JSON of DESIGN.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Envelope {
+    pub c1: f64,
+    pub c2: f64,
+    pub c3: f64,
+    pub r_pos: f64,
+    pub r_neg: f64,
+}
+
+impl Envelope {
+    /// Maximum lateral acceleration at speed v [m/s²].
+    pub fn a_lat_max(&self, v: f64) -> f64 {
+        self.c1 * v * v + self.c2 * v + self.c3
+    }
+
+    /// Grip scaling of paper eq. 65: κ multiplies c1, c2, c3 and leaves r⁺, r⁻.
+    pub fn scaled(&self, kappa: f64) -> Envelope {
+        Envelope {
+            c1: self.c1 * kappa,
+            c2: self.c2 * kappa,
+            c3: self.c3 * kappa,
+            ..*self
+        }
+    }
+
+    /// Largest propulsive acceleration available at (v, a_lat): r⁺·a_max·√(1 − (a_lat/a_max)²),
+    /// 0 when |a_lat| ≥ a_max.
+    pub fn a_p_max(&self, v: f64, a_lat: f64) -> f64 {
+        self.r_pos * self.half_width(v, a_lat)
+    }
+
+    /// Largest deceleration (a positive number) available at (v, a_lat).
+    pub fn a_p_min_abs(&self, v: f64, a_lat: f64) -> f64 {
+        self.r_neg * self.half_width(v, a_lat)
+    }
+
+    fn half_width(&self, v: f64, a_lat: f64) -> f64 {
+        let amax = self.a_lat_max(v);
+        if amax <= 0.0 {
+            return 0.0;
+        }
+        let q = a_lat / amax;
+        amax * (1.0 - q * q).max(0.0).sqrt()
+    }
+}
