@@ -1,0 +1,64 @@
+//! Helpers shared by the integration tests: locating `../shared` and the Python
+//! reference environment, with the skip/fail rules of the project
+//! (LAPMCAP_REQUIRE_SHARED=1 and LAPMCAP_REQUIRE_PYTHON=1 turn a skip into a failure).
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn required(var: &str) -> bool {
+    std::env::var(var).map(|v| v == "1").unwrap_or(false)
+}
+
+/// `../shared` beside the repository (or `$LAPMCAP_SHARED`), or `None` after printing
+/// that the test skipped. Panics when LAPMCAP_REQUIRE_SHARED=1 and it is missing.
+pub fn shared(test: &str) -> Option<PathBuf> {
+    let dir = std::env::var_os("LAPMCAP_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join("..").join("shared"));
+    if dir.join("DESIGN.md").is_file() {
+        return Some(dir);
+    }
+    if required("LAPMCAP_REQUIRE_SHARED") {
+        panic!("{test}: ../shared not found at {} and LAPMCAP_REQUIRE_SHARED=1", dir.display());
+    }
+    eprintln!("{test}: SKIPPED (../shared not found at {})", dir.display());
+    None
+}
+
+/// The Python of the reference environment (`$LAPMCAP_PYTHON` or `.venv/bin/python`,
+/// made by `scripts/setup-python`), or `None` after printing that the test skipped.
+/// Panics when LAPMCAP_REQUIRE_PYTHON=1 and it is missing.
+pub fn python(test: &str) -> Option<PathBuf> {
+    let py = std::env::var_os("LAPMCAP_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo().join(".venv").join("bin").join("python"));
+    if py.is_file() {
+        return Some(py);
+    }
+    if required("LAPMCAP_REQUIRE_PYTHON") {
+        panic!("{test}: reference Python not found at {} and LAPMCAP_REQUIRE_PYTHON=1 (run scripts/setup-python)", py.display());
+    }
+    eprintln!("{test}: SKIPPED (reference Python not found at {}; run scripts/setup-python)", py.display());
+    None
+}
+
+/// A fresh temporary directory under the target dir, unique per test name.
+pub fn tmp(test: &str) -> PathBuf {
+    let base = std::env::var_os("CARGO_TARGET_TMPDIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(std::env::temp_dir);
+    let d = base.join(format!("lapmcap-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("create temp dir");
+    d
+}
+
+/// Path of the built `lapmcap` binary.
+pub fn bin() -> &'static Path {
+    Path::new(env!("CARGO_BIN_EXE_lapmcap"))
+}
