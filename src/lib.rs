@@ -1,11 +1,20 @@
 //! lapmcap: logged race-car laps (MCAP) → distance-domain lap → curvature and grip-limited
 //! set → g-g envelope fit (Problem 2) → minimum-lap-time energy management SOCPs
-//! (Problems 1 and 3) → comparison outputs. Modules mirror that pipeline; see
-//! ARCHITECTURE in the README for where each concept lives.
+//! (Problems 1 and 3) → comparison outputs. Modules mirror that pipeline; the README's
+//! "Architecture" section says where each concept lives.
 
+pub mod curvature;
 pub mod envelope;
 pub mod error;
+pub mod grip;
+pub mod ingest;
+pub mod lap;
+pub mod output;
+pub mod pipeline;
 pub mod qss;
+pub mod schema;
+pub mod sim;
+pub mod table;
 pub mod track;
 pub mod vehicle;
 

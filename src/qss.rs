@@ -75,7 +75,12 @@ pub fn corner_speed(env: &Envelope, kappa: f64, gamma: f64) -> f64 {
 }
 
 /// Runs the forward–backward pass.
-pub fn forward_backward(inp: &QssInput<'_>, vehicle: &Vehicle, env: &Envelope, ends: Ends) -> QssProfile {
+pub fn forward_backward(
+    inp: &QssInput<'_>,
+    vehicle: &Vehicle,
+    env: &Envelope,
+    ends: Ends,
+) -> QssProfile {
     let n = inp.gamma.len();
     let m = vehicle.chassis.mass_kg;
     let c = &vehicle.chassis;
@@ -123,7 +128,11 @@ pub fn forward_backward(inp: &QssInput<'_>, vehicle: &Vehicle, env: &Envelope, e
         if g(lo) > e_next {
             return lo;
         }
-        let mut hi = if hi.is_finite() { hi } else { (e_next + 1.0) * 4.0 };
+        let mut hi = if hi.is_finite() {
+            hi
+        } else {
+            (e_next + 1.0) * 4.0
+        };
         while g(hi) <= e_next {
             hi *= 2.0;
         }
@@ -225,7 +234,13 @@ mod tests {
     use super::*;
 
     fn env() -> Envelope {
-        Envelope { c1: 0.0, c2: 0.0, c3: 10.0, r_pos: 0.5, r_neg: 1.0 }
+        Envelope {
+            c1: 0.0,
+            c2: 0.0,
+            c3: 10.0,
+            r_pos: 0.5,
+            r_neg: 1.0,
+        }
     }
 
     #[test]
@@ -239,7 +254,14 @@ mod tests {
         let mut veh = Vehicle::simple_gt();
         veh.chassis.drag_c0_ns2pm2 = 0.0;
         veh.chassis.roll_coeff = 0.0;
-        let inp = QssInput { ds: 2.0, gamma: &g, slope: &z, v_max: &inf, kappa: &one, power_w: &p };
+        let inp = QssInput {
+            ds: 2.0,
+            gamma: &g,
+            slope: &z,
+            v_max: &inf,
+            kappa: &one,
+            power_w: &p,
+        };
         let prof = forward_backward(&inp, &veh, &env(), Ends::Periodic);
         // v = sqrt(a_max / γ) = sqrt(10·100) ≈ 31.62 m/s
         for v in &prof.v {
@@ -258,8 +280,23 @@ mod tests {
         let mut veh = Vehicle::simple_gt();
         veh.chassis.drag_c0_ns2pm2 = 0.0;
         veh.chassis.roll_coeff = 0.0;
-        let inp = QssInput { ds: 1.0, gamma: &z, slope: &z, v_max: &inf, kappa: &one, power_w: &p };
-        let prof = forward_backward(&inp, &veh, &env(), Ends::Open { v_start: 10.0, v_end: 1e3 });
+        let inp = QssInput {
+            ds: 1.0,
+            gamma: &z,
+            slope: &z,
+            v_max: &inf,
+            kappa: &one,
+            power_w: &p,
+        };
+        let prof = forward_backward(
+            &inp,
+            &veh,
+            &env(),
+            Ends::Open {
+                v_start: 10.0,
+                v_end: 1e3,
+            },
+        );
         // Euler on E is exact for constant a: E_N = 50 + 5·100
         assert!((prof.v[n] - (2.0 * 550.0f64).sqrt()).abs() < 1e-9);
         assert!(prof.regime.iter().all(|r| *r == Regime::GripAccel));

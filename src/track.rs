@@ -67,13 +67,23 @@ impl GridProfile {
                 // "unbounded" markers from being blended with bounded values.
                 let clean: Vec<f64> = vm
                     .iter()
-                    .map(|&x| if x.is_finite() && x > 0.0 { x } else { f64::INFINITY })
+                    .map(|&x| {
+                        if x.is_finite() && x > 0.0 {
+                            x
+                        } else {
+                            f64::INFINITY
+                        }
+                    })
                     .collect();
                 grid_s
                     .iter()
                     .map(|&q| {
                         let a = interp_periodic_bounded(&rel, &clean, lap_length, q);
-                        if a.is_finite() { a } else { f64::INFINITY }
+                        if a.is_finite() {
+                            a
+                        } else {
+                            f64::INFINITY
+                        }
                     })
                     .collect()
             }

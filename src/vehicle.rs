@@ -181,7 +181,11 @@ impl Vehicle {
                     Some(t) => {
                         pos("targets.fuel_energy_j", t.fuel_energy_j)?;
                         if !t.batt_delta_j.is_finite() {
-                            return Err(Error::input(path, "targets.batt_delta_j", "must be finite"));
+                            return Err(Error::input(
+                                path,
+                                "targets.batt_delta_j",
+                                "must be finite",
+                            ));
                         }
                     }
                 }
@@ -222,20 +226,26 @@ mod tests {
         assert_eq!(f1.chassis.mass_kg, 800.0);
         assert!(matches!(f1.powertrain, Powertrain::F1Hybrid(_)));
         let gt = Vehicle::simple_gt();
-        assert!(matches!(gt.powertrain, Powertrain::Simple { power_max_w, .. } if power_max_w == 400e3));
+        assert!(
+            matches!(gt.powertrain, Powertrain::Simple { power_max_w, .. } if power_max_w == 400e3)
+        );
     }
 
     #[test]
     fn unknown_key_is_an_error() {
         let text = BUILTIN_GT.replace("roll_coeff", "rol_coeff");
-        let e = Vehicle::parse(&text, Path::new("x.toml")).unwrap_err().to_string();
+        let e = Vehicle::parse(&text, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("x.toml") && e.contains("rol_coeff"), "{e}");
     }
 
     #[test]
     fn missing_key_is_an_error() {
         let text = BUILTIN_F1.replace("mguh_eff = 0.03", "");
-        let e = Vehicle::parse(&text, Path::new("y.toml")).unwrap_err().to_string();
+        let e = Vehicle::parse(&text, Path::new("y.toml"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("y.toml") && e.contains("mguh_eff"), "{e}");
     }
 

@@ -1,0 +1,161 @@
+//! Command-line flags, parsed in one place (clap derive). The CLI contract of DESIGN.md:
+//! these names are what scripts and CI pipelines call; extend, never rename.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use lapmcap::curvature::CurvatureSource;
+use lapmcap::sim::write::Layout;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "lapmcap",
+    version,
+    about = "Minimum-lap-time energy management from logged race-car laps (MCAP)"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Read a logged lap, rebuild it on the distance grid and report it.
+    Ingest(IngestArgs),
+    /// List an MCAP file's channels, the signals the channel map resolves, and its laps.
+    Inspect(InspectArgs),
+    /// Simulate a session on a track and write it as telemetry MCAP.
+    Simulate(SimulateArgs),
+}
+
+/// Options shared by the commands that read telemetry.
+#[derive(Debug, Args)]
+pub struct ReadArgs {
+    /// Channel map (TOML) for a non-canonical layout; default: the canonical layout.
+    #[arg(long, value_name = "MAP.toml")]
+    pub map: Option<PathBuf>,
+    /// Vehicle parameter file (TOML); default: the built-in f1-hybrid car.
+    #[arg(long, value_name = "V.toml")]
+    pub vehicle: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum CurvatureArg {
+    /// γ = a_lat / v²
+    ALat,
+    /// γ = yaw_rate / v
+    YawRate,
+    /// γ from the x/y path
+    Xy,
+}
+
+impl From<CurvatureArg> for CurvatureSource {
+    fn from(c: CurvatureArg) -> Self {
+        match c {
+            CurvatureArg::ALat => CurvatureSource::ALat,
+            CurvatureArg::YawRate => CurvatureSource::YawRate,
+            CurvatureArg::Xy => CurvatureSource::Xy,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct IngestArgs {
+    /// The logged session (MCAP).
+    #[arg(value_name = "LAP.mcap")]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub read: ReadArgs,
+    /// Grid spacing Δs [m].
+    #[arg(long, default_value_t = 5.0)]
+    pub ds: f64,
+    /// Lap number to study; default: the fastest complete lap.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub lap: Option<i64>,
+    /// Directory for the outputs; default: beside the input.
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// Write the distance-domain table to this .parquet or .csv file.
+    #[arg(long, value_name = "OUT.parquet|OUT.csv")]
+    pub export_table: Option<PathBuf>,
+    /// How to reconstruct the path curvature.
+    #[arg(long, value_enum, default_value_t = CurvatureArg::ALat)]
+    pub curvature_source: CurvatureArg,
+    /// Half-width of the distance-domain curvature smoothing [m]; default per source.
+    #[arg(long, value_name = "M")]
+    pub curvature_smoothing: Option<f64>,
+    /// Samples below this speed do not contribute to the curvature [m/s].
+    #[arg(long, default_value_t = 10.0)]
+    pub curvature_min_speed: f64,
+    /// Grip-limited when throttle is below this fraction.
+    #[arg(long, default_value_t = 0.99)]
+    pub throttle_threshold: f64,
+    /// Grip-limited only above this speed [m/s].
+    #[arg(long, default_value_t = 15.0)]
+    pub gl_min_speed: f64,
+    /// Print the report as JSON on stdout (no progress display).
+    #[arg(long)]
+    pub json: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// The MCAP file.
+    #[arg(value_name = "LAP.mcap")]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub read: ReadArgs,
+    /// Print JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Track: a .toml segment file or a closed x/y .csv (x_m, y_m).
+    #[arg(long, value_name = "TRACK")]
+    pub track: PathBuf,
+    /// Vehicle parameter file (TOML); default: the built-in f1-hybrid car.
+    #[arg(long, value_name = "V.toml")]
+    pub vehicle: Option<PathBuf>,
+    /// The car's true g-g envelope (envelope JSON); default: a plausible F1 envelope.
+    #[arg(long, value_name = "E.json")]
+    pub envelope: Option<PathBuf>,
+    /// Power at the road [W]; default: the vehicle's peak power times c_s.
+    #[arg(long, value_name = "W")]
+    pub power: Option<f64>,
+    /// Number of flying laps.
+    #[arg(long, default_value_t = 3)]
+    pub laps: usize,
+    /// Leave out the out-lap and the in-lap.
+    #[arg(long)]
+    pub no_out_in: bool,
+    /// Sample rate [Hz].
+    #[arg(long, default_value_t = 100.0)]
+    pub rate: f64,
+    /// Noise-free sensors.
+    #[arg(long)]
+    pub no_noise: bool,
+    /// Seed of the noise and lap-to-lap variation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Lap-to-lap grip variation (fraction).
+    #[arg(long, default_value_t = 0.02)]
+    pub grip_spread: f64,
+    /// Message layout.
+    #[arg(long, value_enum, default_value_t = Layout::Canonical)]
+    pub layout: Layout,
+    /// Output MCAP file.
+    #[arg(long, short, value_name = "OUT.mcap")]
+    pub output: PathBuf,
+    /// Also write what the simulator knows to be true (lap times, envelope) as JSON.
+    #[arg(long, value_name = "TRUTH.json")]
+    pub truth: Option<PathBuf>,
+    /// Print JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}

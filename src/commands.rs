@@ -1,0 +1,355 @@
+//! The subcommands: each loads its inputs, calls the library, and renders a human report
+//! on stdout (or JSON with `--json`). Progress goes to stderr through indicatif and is
+//! hidden in JSON/quiet mode and when stderr is not a terminal.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use lapmcap::curvature::CurvatureOptions;
+use lapmcap::envelope::Envelope;
+use lapmcap::grip::GripOptions;
+use lapmcap::ingest::{reader, ChannelMap};
+use lapmcap::pipeline::{MeasuredReport, Session};
+use lapmcap::sim::{self, SimOptions, SimTrack};
+use lapmcap::table::TableOptions;
+use lapmcap::vehicle::Vehicle;
+use lapmcap::{Error, Result};
+
+use crate::cli::{Cli, Command, IngestArgs, InspectArgs, ReadArgs, SimulateArgs};
+
+/// Runs one command; returns the exit code on success.
+pub fn run(cli: Cli) -> Result<u8> {
+    match cli.command {
+        Command::Ingest(a) => ingest(a),
+        Command::Inspect(a) => inspect(a),
+        Command::Simulate(a) => simulate(a),
+    }
+}
+
+fn progress_bar(hidden: bool, msg: &str) -> ProgressBar {
+    let pb = if hidden {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
+    };
+    pb.set_style(
+        ProgressStyle::with_template("{msg:12} [{bar:30}] {percent:>3}%")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    pb.set_message(msg.to_string());
+    pb
+}
+
+fn load_vehicle(p: &Option<PathBuf>) -> Result<Vehicle> {
+    match p {
+        Some(p) => Vehicle::from_file(p),
+        None => Ok(Vehicle::f1_hybrid()),
+    }
+}
+
+fn load_map(r: &ReadArgs) -> Result<(ChannelMap, String)> {
+    match &r.map {
+        Some(p) => Ok((ChannelMap::from_file(p)?, p.display().to_string())),
+        None => Ok((ChannelMap::canonical(), "canonical".to_string())),
+    }
+}
+
+fn read_session(path: &Path, map: &ChannelMap, hidden: bool) -> Result<Session> {
+    let pb = progress_bar(hidden, "reading");
+    let session = Session::read(path, map, &|done, total| {
+        pb.set_length(total);
+        pb.set_position(done);
+    });
+    pb.finish_and_clear();
+    session
+}
+
+/// Writes to stdout; a closed pipe (e.g. `| head`) is not an error.
+fn emit(s: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(s.as_bytes()).and_then(|_| out.flush());
+}
+
+fn to_json<T: serde::Serialize>(v: &T) -> Result<String> {
+    serde_json::to_string_pretty(v)
+        .map_err(|e| Error::Usage(format!("serialising the report: {e}")))
+}
+
+fn ingest(a: IngestArgs) -> Result<u8> {
+    let vehicle = load_vehicle(&a.read.vehicle)?;
+    let (map, map_name) = load_map(&a.read)?;
+    if let Some(dir) = &a.out_dir {
+        if !dir.is_dir() {
+            return Err(Error::input(dir, "--out-dir", "not an existing directory"));
+        }
+    }
+    let opts = TableOptions {
+        ds: a.ds,
+        curvature: CurvatureOptions {
+            source: a.curvature_source.into(),
+            smoothing_m: a.curvature_smoothing,
+            min_speed_mps: a.curvature_min_speed,
+        },
+        grip: GripOptions {
+            throttle_threshold: a.throttle_threshold,
+            min_speed_mps: a.gl_min_speed,
+        },
+    };
+    let hidden = a.json || a.quiet;
+    let session = read_session(&a.input, &map, hidden)?;
+    let (info, table) = session.table(a.lap, &vehicle, &opts)?;
+    if let Some(out) = &a.export_table {
+        table.export(out)?;
+    }
+    let report = MeasuredReport::new(&session, &map_name, &vehicle, &info, &table);
+    if a.json {
+        emit(&format!("{}\n", to_json(&report)?));
+    } else {
+        emit(&render_measured(&report, a.export_table.as_deref()));
+    }
+    Ok(0)
+}
+
+fn render_laps(out: &mut String, laps: &[lapmcap::lap::LapInfo]) {
+    let _ = writeln!(
+        out,
+        "  {:>4}  {:<10} {:>10} {:>10}  complete",
+        "lap", "kind", "time [s]", "length [m]"
+    );
+    for l in laps {
+        let kind = serde_json::to_value(l.kind)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "  {:>4}  {:<10} {:>10.3} {:>10.1}  {}",
+            l.number,
+            kind,
+            l.time_s,
+            l.length_m,
+            if l.complete { "yes" } else { "no" }
+        );
+    }
+}
+
+fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "input    {} (map: {}, vehicle: {})",
+        r.input.display(),
+        r.map,
+        r.vehicle
+    );
+    let _ = writeln!(
+        o,
+        "read     {} messages, {} ({} chunks read, {} skipped); time base: {}",
+        r.read.messages_seen,
+        if r.read.indexed { "indexed" } else { "linear" },
+        r.read.chunks_read,
+        r.read.chunks_skipped,
+        r.time_base
+    );
+    let _ = writeln!(o, "laps");
+    render_laps(&mut o, &r.laps);
+    let _ = writeln!(o, "lap      {} selected", r.lap);
+    let _ = writeln!(
+        o,
+        "length   {:.2} m, {} nodes at Δs = {:.4} m",
+        r.lap_length_m, r.nodes, r.ds_m
+    );
+    let _ = writeln!(
+        o,
+        "time     {:.3} s clock, {:.3} s Euler sum on the grid",
+        r.measured_clock_time_s, r.measured_euler_time_s
+    );
+    let _ = writeln!(
+        o,
+        "gamma    source {}, smoothing ±{} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m",
+        r.curvature.source,
+        r.curvature.smoothing_m,
+        r.curvature.min_speed_mps,
+        r.curvature.excluded_samples,
+        r.curvature.rms_1pm
+    );
+    let _ = writeln!(
+        o,
+        "grip     {} of {} nodes grip-limited, {} samples",
+        r.grip_limited_nodes, r.nodes, r.grip_limited_samples
+    );
+    if let Some(t) = table {
+        let _ = writeln!(o, "table    {}", t.display());
+    }
+    o
+}
+
+#[derive(serde::Serialize)]
+struct InspectReport {
+    input: PathBuf,
+    channels: Vec<reader::ChannelInfo>,
+    map: String,
+    telemetry: Option<InspectTelemetry>,
+    telemetry_error: Option<String>,
+}
+
+#[derive(serde::Serialize)]
+struct InspectTelemetry {
+    signals: Vec<lapmcap::ingest::Resolved>,
+    time_base: String,
+    read: lapmcap::ingest::ReadStats,
+    laps: Vec<lapmcap::lap::LapInfo>,
+}
+
+fn inspect(a: InspectArgs) -> Result<u8> {
+    let (map, map_name) = load_map(&a.read)?;
+    let data = reader::map_file(&a.input)?;
+    let channels = reader::scan_channels(&a.input, &data)?;
+    drop(data);
+    let (telemetry, telemetry_error) = match read_session(&a.input, &map, true) {
+        Ok(s) => (
+            Some(InspectTelemetry {
+                signals: s.telemetry.resolved.clone(),
+                time_base: s.telemetry.base.key().to_string(),
+                read: s.telemetry.stats.clone(),
+                laps: s.laps.clone(),
+            }),
+            None,
+        ),
+        Err(e @ (Error::NoTelemetry { .. } | Error::Input { .. })) => (None, Some(e.to_string())),
+        Err(e) => return Err(e),
+    };
+    let r = InspectReport {
+        input: a.input.clone(),
+        channels,
+        map: map_name,
+        telemetry,
+        telemetry_error,
+    };
+    if a.json {
+        emit(&format!("{}\n", to_json(&r)?));
+        return Ok(0);
+    }
+    let mut o = String::new();
+    let _ = writeln!(o, "file     {}", r.input.display());
+    let _ = writeln!(o, "channels {}", r.channels.len());
+    let _ = writeln!(
+        o,
+        "  {:>3}  {:<24} {:<28} {:<10} {:<11} {:>8} {:>9}",
+        "id", "topic", "schema", "schema enc", "message enc", "messages", "rate [Hz]"
+    );
+    for c in &r.channels {
+        let _ = writeln!(
+            o,
+            "  {:>3}  {:<24} {:<28} {:<10} {:<11} {:>8} {:>9}",
+            c.id,
+            c.topic,
+            c.schema_name.as_deref().unwrap_or("-"),
+            c.schema_encoding.as_deref().unwrap_or("-"),
+            c.message_encoding,
+            c.message_count,
+            c.rate_hz
+                .map(|r| format!("{r:.1}"))
+                .unwrap_or_else(|| "-".into())
+        );
+    }
+    let _ = writeln!(o, "map      {}", r.map);
+    match (&r.telemetry, &r.telemetry_error) {
+        (Some(t), _) => {
+            let _ = writeln!(o, "signals  (time base: {})", t.time_base);
+            for s in &t.signals {
+                let _ = writeln!(
+                    o,
+                    "  {:<11} {}:{}  {} samples{}{}",
+                    s.signal.key(),
+                    s.topic,
+                    s.field,
+                    s.samples,
+                    s.rate_hz
+                        .map(|r| format!(" at {r:.1} Hz"))
+                        .unwrap_or_default(),
+                    if s.missing > 0 {
+                        format!(", {} messages without it", s.missing)
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            let _ = writeln!(o, "laps");
+            render_laps(&mut o, &t.laps);
+        }
+        (None, Some(e)) => {
+            let _ = writeln!(o, "telemetry none: {e}");
+        }
+        _ => {}
+    }
+    emit(&o);
+    Ok(0)
+}
+
+fn simulate(a: SimulateArgs) -> Result<u8> {
+    let vehicle = load_vehicle(&a.vehicle)?;
+    let track = SimTrack::load(&a.track)?;
+    let envelope = match &a.envelope {
+        Some(p) => read_envelope(p)?,
+        None => sim::default_envelope(),
+    };
+    let opts = SimOptions {
+        envelope,
+        power_w: a.power,
+        laps: a.laps,
+        out_in_laps: !a.no_out_in,
+        rate_hz: a.rate,
+        noise: !a.no_noise,
+        seed: a.seed,
+        grip_spread: a.grip_spread,
+    };
+    let session = sim::simulate(&track, &vehicle, &opts)?;
+    // A fixed start time keeps the output byte-for-byte reproducible.
+    let t0_ns = 1_700_000_000_000_000_000;
+    sim::write::write_mcap(&a.output, &session, a.layout, t0_ns)?;
+    if let Some(p) = &a.truth {
+        lapmcap::output::write_bytes_atomic(p, to_json(&session.truth)?.as_bytes())?;
+    }
+    if a.json {
+        emit(&format!("{}\n", to_json(&session.truth)?));
+    } else {
+        let mut o = String::new();
+        let _ = writeln!(
+            o,
+            "wrote {} ({} samples, {} layout): {} on {} ({:.1} m)",
+            a.output.display(),
+            session.samples.len(),
+            match a.layout {
+                sim::write::Layout::Canonical => "canonical",
+                sim::write::Layout::Split => "split",
+            },
+            vehicle.name,
+            track.name,
+            track.length_m
+        );
+        for l in &session.truth.laps {
+            let _ = writeln!(
+                o,
+                "  lap {:>2}  κ = {:.4}  {}",
+                l.number,
+                l.kappa,
+                l.lap_time_s
+                    .map(|t| format!("{t:.3} s"))
+                    .unwrap_or_else(|| "partial".into())
+            );
+        }
+        emit(&o);
+    }
+    Ok(0)
+}
+
+/// Reads an envelope JSON file `{"c1","c2","c3","r_pos","r_neg"}`.
+fn read_envelope(p: &Path) -> Result<Envelope> {
+    let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
+    serde_json::from_str(&text).map_err(|e| Error::input(p, "envelope", e.to_string()))
+}

@@ -1,0 +1,403 @@
+//! Path curvature γ(s) of a lap by three methods — a_lat/v² (default), yaw_rate/v, and the
+//! x/y path — each smoothed over distance with a periodic triangular kernel (the lap is
+//! closed) and guarded at low speed, where γ = a_lat/v² and yaw_rate/v are not trusted.
+//! Also the curvature and length of a closed x/y polyline (circuit geometry files).
+
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::ingest::Signal;
+use crate::lap::LapSamples;
+
+/// Where γ comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CurvatureSource {
+    /// γ = a_lat / v².
+    ALat,
+    /// γ = yaw_rate / v.
+    YawRate,
+    /// γ from the x/y path.
+    Xy,
+}
+
+impl fmt::Display for CurvatureSource {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            CurvatureSource::ALat => "a-lat",
+            CurvatureSource::YawRate => "yaw-rate",
+            CurvatureSource::Xy => "xy",
+        })
+    }
+}
+
+impl CurvatureSource {
+    /// Default smoothing half-width [m]: positions need more than accelerations.
+    pub fn default_smoothing_m(self) -> f64 {
+        match self {
+            CurvatureSource::ALat | CurvatureSource::YawRate => 10.0,
+            CurvatureSource::Xy => 25.0,
+        }
+    }
+}
+
+/// Settings of the curvature reconstruction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CurvatureOptions {
+    pub source: CurvatureSource,
+    /// Half-width of the triangular smoothing kernel [m]; `None` = the source's default.
+    pub smoothing_m: Option<f64>,
+    /// Samples below this speed do not contribute (a_lat and yaw-rate methods) [m/s].
+    pub min_speed_mps: f64,
+}
+
+impl Default for CurvatureOptions {
+    fn default() -> Self {
+        CurvatureOptions {
+            source: CurvatureSource::ALat,
+            smoothing_m: None,
+            min_speed_mps: 10.0,
+        }
+    }
+}
+
+/// What was done, for the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct CurvatureReport {
+    pub source: CurvatureSource,
+    pub smoothing_m: f64,
+    pub min_speed_mps: f64,
+    /// Samples not used (below the speed floor).
+    pub excluded_samples: usize,
+    /// RMS of γ on the grid [1/m].
+    pub rms_1pm: f64,
+    /// Length of the smoothed x/y path (x/y method only) [m].
+    pub xy_length_m: Option<f64>,
+}
+
+/// γ at the grid positions `grid_s` of a lap.
+pub fn lap_curvature(
+    lap: &LapSamples,
+    grid_s: &[f64],
+    opts: &CurvatureOptions,
+    path: &std::path::Path,
+) -> Result<(Vec<f64>, CurvatureReport)> {
+    let h = opts
+        .smoothing_m
+        .unwrap_or(opts.source.default_smoothing_m());
+    if !(h.is_finite() && h > 0.0) {
+        return Err(Error::Usage(format!(
+            "curvature smoothing must be > 0 m, got {h}"
+        )));
+    }
+    let period = lap.length_m;
+    let v = lap.col(Signal::Speed).unwrap_or(&[]);
+    // The closing sample repeats the start of the next lap: leave it out.
+    let n = lap.s.len().saturating_sub(1);
+    let need = |sig: Signal| {
+        lap.col(sig).ok_or_else(|| {
+            Error::input(
+                path,
+                sig.key(),
+                format!(
+                    "--curvature-source {} needs the {} signal, which is not mapped/present",
+                    opts.source,
+                    sig.key()
+                ),
+            )
+        })
+    };
+    let mut excluded = 0;
+    let mut xy_len = None;
+    let gamma = match opts.source {
+        CurvatureSource::ALat | CurvatureSource::YawRate => {
+            let (num, pow) = match opts.source {
+                CurvatureSource::ALat => (need(Signal::AccelLat)?, 2),
+                _ => (need(Signal::YawRate)?, 1),
+            };
+            let raw: Vec<f64> = (0..n)
+                .map(|i| {
+                    if v[i] >= opts.min_speed_mps {
+                        num[i] / v[i].powi(pow)
+                    } else {
+                        excluded += 1;
+                        f64::NAN
+                    }
+                })
+                .collect();
+            smooth_periodic(&lap.s[..n], &raw, period, grid_s, h)
+        }
+        CurvatureSource::Xy => {
+            let x = need(Signal::X)?;
+            let y = need(Signal::Y)?;
+            // Close the small gap between the lap's end and start positions.
+            let gx = x[n] - x[0];
+            let gy = y[n] - y[0];
+            let xc: Vec<f64> = (0..n).map(|i| x[i] - gx * lap.s[i] / period).collect();
+            let yc: Vec<f64> = (0..n).map(|i| y[i] - gy * lap.s[i] / period).collect();
+            let curve = xy_curve(&lap.s[..n], &xc, &yc, period, h, 1.0);
+            xy_len = Some(curve.length_m);
+            let g: Vec<f64> = grid_s
+                .iter()
+                .map(|&q| crate::track::interp_periodic(&curve.s, &curve.gamma, period, q))
+                .collect();
+            g
+        }
+    };
+    if gamma.iter().all(|g| g.is_nan()) {
+        return Err(Error::input(
+            path,
+            opts.source.to_string(),
+            format!(
+                "no sample above the {} m/s speed floor to compute curvature from",
+                opts.min_speed_mps
+            ),
+        ));
+    }
+    let rms = (gamma.iter().map(|g| g * g).sum::<f64>() / gamma.len() as f64).sqrt();
+    Ok((
+        gamma,
+        CurvatureReport {
+            source: opts.source,
+            smoothing_m: h,
+            min_speed_mps: opts.min_speed_mps,
+            excluded_samples: excluded,
+            rms_1pm: rms,
+            xy_length_m: xy_len,
+        },
+    ))
+}
+
+/// Periodic triangular-kernel smoothing of samples y(s) (NaN = unusable) onto `at`.
+/// Positions where no usable sample lies within `h` are filled by periodic linear
+/// interpolation between the nearest filled positions.
+pub fn smooth_periodic(s: &[f64], y: &[f64], period: f64, at: &[f64], h: f64) -> Vec<f64> {
+    // Extend by the wrapped neighbours so windows near the ends see across the line.
+    let mut xs: Vec<(f64, f64)> = Vec::with_capacity(s.len() + 64);
+    for (&si, &yi) in s.iter().zip(y) {
+        if yi.is_nan() {
+            continue;
+        }
+        if si >= period - h {
+            xs.push((si - period, yi));
+        }
+    }
+    let base = xs.len();
+    xs.extend(
+        s.iter()
+            .zip(y)
+            .filter(|(_, y)| !y.is_nan())
+            .map(|(a, b)| (*a, *b)),
+    );
+    let core_end = xs.len();
+    for i in base..core_end {
+        let (si, yi) = xs[i];
+        if si <= h {
+            xs.push((si + period, yi));
+        }
+    }
+    xs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out: Vec<f64> = at
+        .iter()
+        .map(|&q| {
+            let lo = xs.partition_point(|p| p.0 < q - h);
+            let (mut sw, mut swy) = (0.0, 0.0);
+            for &(si, yi) in xs[lo..].iter().take_while(|p| p.0 <= q + h) {
+                let w = 1.0 - (si - q).abs() / h;
+                if w > 0.0 {
+                    sw += w;
+                    swy += w * yi;
+                }
+            }
+            if sw > 0.0 {
+                swy / sw
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    fill_gaps_periodic(at, &mut out, period);
+    out
+}
+
+fn fill_gaps_periodic(x: &[f64], y: &mut [f64], period: f64) {
+    let good: Vec<usize> = (0..y.len()).filter(|&i| !y[i].is_nan()).collect();
+    if good.is_empty() || good.len() == y.len() {
+        return;
+    }
+    let gx: Vec<f64> = good.iter().map(|&i| x[i]).collect();
+    let gy: Vec<f64> = good.iter().map(|&i| y[i]).collect();
+    // interp_periodic expects positions from 0: shift by the first good one.
+    let x0 = gx[0];
+    let rel: Vec<f64> = gx.iter().map(|v| v - x0).collect();
+    for i in 0..y.len() {
+        if y[i].is_nan() {
+            y[i] = crate::track::interp_periodic(&rel, &gy, period, x[i] - x0);
+        }
+    }
+}
+
+/// A smoothed closed x/y curve on a uniform fine grid.
+#[derive(Debug, Clone)]
+pub struct XyCurve {
+    /// Positions of the fine grid in the input's parameter (0..period) [m].
+    pub s: Vec<f64>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    /// Signed curvature (left positive) [1/m].
+    pub gamma: Vec<f64>,
+    /// Length of the smoothed closed curve [m].
+    pub length_m: f64,
+}
+
+/// Smooths a closed x(s), y(s) with half-width `h` onto a grid of about `step`, and computes
+/// its signed curvature (x'y'' − y'x'')/|r'|³ and length. `s` need not be arc length.
+pub fn xy_curve(s: &[f64], x: &[f64], y: &[f64], period: f64, h: f64, step: f64) -> XyCurve {
+    let m = ((period / step).round() as usize).max(8);
+    let d = period / m as f64;
+    let grid: Vec<f64> = (0..m).map(|k| k as f64 * d).collect();
+    let xs = smooth_periodic(s, x, period, &grid, h);
+    let ys = smooth_periodic(s, y, period, &grid, h);
+    let mut gamma = vec![0.0; m];
+    let mut length = 0.0;
+    for k in 0..m {
+        let (p, q) = ((k + m - 1) % m, (k + 1) % m);
+        let dx = (xs[q] - xs[p]) / (2.0 * d);
+        let dy = (ys[q] - ys[p]) / (2.0 * d);
+        let ddx = (xs[q] - 2.0 * xs[k] + xs[p]) / (d * d);
+        let ddy = (ys[q] - 2.0 * ys[k] + ys[p]) / (d * d);
+        let sp = (dx * dx + dy * dy).sqrt();
+        gamma[k] = if sp > 0.0 {
+            (dx * ddy - dy * ddx) / sp.powi(3)
+        } else {
+            0.0
+        };
+        length += ((xs[q] - xs[k]).powi(2) + (ys[q] - ys[k]).powi(2)).sqrt();
+    }
+    XyCurve {
+        s: grid,
+        x: xs,
+        y: ys,
+        gamma,
+        length_m: length,
+    }
+}
+
+/// A closed circuit polyline (x_m, y_m, not repeating its first point).
+#[derive(Debug, Clone)]
+pub struct Polyline {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+}
+
+impl Polyline {
+    /// Reads a CSV with columns `x_m` and `y_m` (other columns ignored; `#` lines skipped).
+    /// A last row equal to the first is dropped.
+    pub fn from_csv(path: &std::path::Path) -> Result<Polyline> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+        let header = lines
+            .next()
+            .ok_or_else(|| Error::input(path, "header", "empty file"))?;
+        let cols: Vec<String> = header
+            .trim_start_matches('#')
+            .split(',')
+            .map(|c| c.trim().to_string())
+            .collect();
+        let find = |name: &str| {
+            cols.iter()
+                .position(|c| c == name)
+                .ok_or_else(|| Error::input(path, name, "column not found in the header"))
+        };
+        let (ix, iy) = (find("x_m")?, find("y_m")?);
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        for (row, line) in lines.enumerate() {
+            if line.trim_start().starts_with('#') {
+                continue;
+            }
+            let f: Vec<&str> = line.split(',').collect();
+            let get = |i: usize, name: &str| -> Result<f64> {
+                f.get(i)
+                    .and_then(|v| v.trim().parse::<f64>().ok())
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| {
+                        Error::input(
+                            path,
+                            format!("{name} (row {})", row + 2),
+                            "not a finite number",
+                        )
+                    })
+            };
+            x.push(get(ix, "x_m")?);
+            y.push(get(iy, "y_m")?);
+        }
+        if x.len() < 8 {
+            return Err(Error::input(
+                path,
+                "rows",
+                "a closed circuit needs at least 8 points",
+            ));
+        }
+        let n = x.len();
+        if (x[n - 1] - x[0]).hypot(y[n - 1] - y[0]) < 1e-6 {
+            x.pop();
+            y.pop();
+        }
+        Ok(Polyline { x, y })
+    }
+
+    /// Cumulative chord length at each point and the closed length.
+    pub fn arc_length(&self) -> (Vec<f64>, f64) {
+        let n = self.x.len();
+        let mut s = vec![0.0; n];
+        for i in 1..n {
+            s[i] = s[i - 1] + (self.x[i] - self.x[i - 1]).hypot(self.y[i] - self.y[i - 1]);
+        }
+        let closed = s[n - 1] + (self.x[0] - self.x[n - 1]).hypot(self.y[0] - self.y[n - 1]);
+        (s, closed)
+    }
+
+    /// The smoothed curve (x/y method) of the closed polyline.
+    pub fn curve(&self, smoothing_m: f64, step_m: f64) -> XyCurve {
+        let (s, len) = self.arc_length();
+        xy_curve(&s, &self.x, &self.y, len, smoothing_m, step_m)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn circle_curvature_and_length() {
+        let r = 200.0;
+        let n = 400;
+        let (x, y): (Vec<f64>, Vec<f64>) = (0..n)
+            .map(|i| {
+                let a = i as f64 / n as f64 * std::f64::consts::TAU;
+                (r * a.cos(), r * a.sin())
+            })
+            .unzip();
+        let p = Polyline { x, y };
+        let c = p.curve(20.0, 1.0);
+        let len = std::f64::consts::TAU * r;
+        assert!((c.length_m / len - 1.0).abs() < 2e-3, "{}", c.length_m);
+        for g in &c.gamma {
+            assert!((g * r - 1.0).abs() < 0.01, "{g}");
+        }
+    }
+
+    #[test]
+    fn smoothing_preserves_constants_and_fills_gaps() {
+        let s: Vec<f64> = (0..100).map(|i| i as f64).collect();
+        let mut y = vec![2.0; 100];
+        for v in y.iter_mut().take(60).skip(40) {
+            *v = f64::NAN;
+        }
+        let at: Vec<f64> = (0..20).map(|i| i as f64 * 5.0).collect();
+        let out = smooth_periodic(&s, &y, 100.0, &at, 3.0);
+        assert!(out.iter().all(|v| (v - 2.0).abs() < 1e-12), "{out:?}");
+    }
+}

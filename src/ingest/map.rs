@@ -1,0 +1,302 @@
+//! The channel map: which MCAP topic and JSON field path carries each telemetry signal,
+//! with a unit scale and offset (SI value = raw·scale + offset). A TOML file with one
+//! table per signal; the canonical layout (`/vehicle/telemetry`) is the built-in default.
+//!
+//! ```toml
+//! [speed]
+//! topic = "/can/vehicle_speed"
+//! field = "speed_kph"
+//! scale = 0.2777777777777778   # km/h → m/s
+//! ```
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// A telemetry signal lapmcap understands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Signal {
+    Speed,
+    AccelLong,
+    AccelLat,
+    Throttle,
+    Brake,
+    YawRate,
+    X,
+    Y,
+    Slope,
+    Lap,
+    Distance,
+}
+
+impl Signal {
+    /// All signals, required ones first.
+    pub const ALL: [Signal; 11] = [
+        Signal::Speed,
+        Signal::AccelLong,
+        Signal::AccelLat,
+        Signal::Throttle,
+        Signal::Brake,
+        Signal::YawRate,
+        Signal::X,
+        Signal::Y,
+        Signal::Slope,
+        Signal::Lap,
+        Signal::Distance,
+    ];
+
+    /// Signals without which no lap can be rebuilt.
+    pub fn required(self) -> bool {
+        matches!(
+            self,
+            Signal::Speed | Signal::AccelLong | Signal::AccelLat | Signal::Throttle
+        )
+    }
+
+    /// The key of this signal in a channel-map file.
+    pub fn key(self) -> &'static str {
+        match self {
+            Signal::Speed => "speed",
+            Signal::AccelLong => "accel_long",
+            Signal::AccelLat => "accel_lat",
+            Signal::Throttle => "throttle",
+            Signal::Brake => "brake",
+            Signal::YawRate => "yaw_rate",
+            Signal::X => "x",
+            Signal::Y => "y",
+            Signal::Slope => "slope",
+            Signal::Lap => "lap",
+            Signal::Distance => "distance",
+        }
+    }
+
+    /// The field of the canonical `lapmcap.VehicleTelemetry` message.
+    pub fn canonical_field(self) -> &'static str {
+        match self {
+            Signal::Speed => "speed_mps",
+            Signal::AccelLong => "accel_long_mps2",
+            Signal::AccelLat => "accel_lat_mps2",
+            Signal::Throttle => "throttle",
+            Signal::Brake => "brake",
+            Signal::YawRate => "yaw_rate_radps",
+            Signal::X => "x_m",
+            Signal::Y => "y_m",
+            Signal::Slope => "slope_rad",
+            Signal::Lap => "lap",
+            Signal::Distance => "distance_m",
+        }
+    }
+}
+
+impl fmt::Display for Signal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+/// Where one signal comes from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Source {
+    /// MCAP topic.
+    pub topic: String,
+    /// Dotted path into the JSON message, e.g. `twist.linear.x`; numeric segments index arrays.
+    pub field: String,
+    /// SI value = raw·scale + offset.
+    #[serde(default = "one")]
+    pub scale: f64,
+    #[serde(default)]
+    pub offset: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Source {
+    /// Converts a raw value to SI.
+    pub fn apply(&self, raw: f64) -> f64 {
+        raw * self.scale + self.offset
+    }
+}
+
+/// The topic of the canonical layout.
+pub const CANONICAL_TOPIC: &str = "/vehicle/telemetry";
+
+/// Signal → source. Signals absent from the map are not read.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChannelMap {
+    pub signals: BTreeMap<Signal, Source>,
+    /// Whether this is the built-in canonical map (optional signals may then be absent).
+    pub canonical: bool,
+}
+
+impl Default for ChannelMap {
+    fn default() -> Self {
+        Self::canonical()
+    }
+}
+
+impl ChannelMap {
+    /// The canonical layout: every signal on `/vehicle/telemetry` under its canonical field.
+    pub fn canonical() -> ChannelMap {
+        let signals = Signal::ALL
+            .iter()
+            .map(|&s| {
+                (
+                    s,
+                    Source {
+                        topic: CANONICAL_TOPIC.to_string(),
+                        field: s.canonical_field().to_string(),
+                        scale: 1.0,
+                        offset: 0.0,
+                    },
+                )
+            })
+            .collect();
+        ChannelMap {
+            signals,
+            canonical: true,
+        }
+    }
+
+    /// Reads a channel-map TOML file.
+    pub fn from_file(path: &Path) -> Result<ChannelMap> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses channel-map TOML; `path` names it in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<ChannelMap> {
+        let table: BTreeMap<String, toml::Value> =
+            toml::from_str(text).map_err(|e| Error::input(path, "channel map", e.message()))?;
+        let mut signals = BTreeMap::new();
+        for (key, value) in table {
+            let signal = Signal::ALL
+                .iter()
+                .copied()
+                .find(|s| s.key() == key)
+                .ok_or_else(|| {
+                    let known: Vec<&str> = Signal::ALL.iter().map(|s| s.key()).collect();
+                    Error::input(
+                        path,
+                        &key,
+                        format!("unknown signal (known: {})", known.join(", ")),
+                    )
+                })?;
+            let src: Source = value
+                .try_into()
+                .map_err(|e: toml::de::Error| Error::input(path, &key, e.message()))?;
+            if src.topic.is_empty() || src.field.is_empty() {
+                return Err(Error::input(
+                    path,
+                    &key,
+                    "topic and field must be non-empty",
+                ));
+            }
+            if !(src.scale.is_finite() && src.offset.is_finite() && src.scale != 0.0) {
+                return Err(Error::input(
+                    path,
+                    &key,
+                    "scale must be finite and non-zero, offset finite",
+                ));
+            }
+            signals.insert(signal, src);
+        }
+        for s in Signal::ALL.iter().filter(|s| s.required()) {
+            if !signals.contains_key(s) {
+                return Err(Error::input(path, s.key(), "required signal is not mapped"));
+            }
+        }
+        Ok(ChannelMap {
+            signals,
+            canonical: false,
+        })
+    }
+
+    /// The topics the map reads, each once.
+    pub fn topics(&self) -> Vec<&str> {
+        let mut t: Vec<&str> = self.signals.values().map(|s| s.topic.as_str()).collect();
+        t.sort_unstable();
+        t.dedup();
+        t
+    }
+}
+
+/// Looks up a dotted path (`a.b.0.c`) in a JSON value and returns it as a number
+/// (booleans as 0/1).
+pub fn lookup(value: &serde_json::Value, path: &str) -> Option<f64> {
+    let mut v = value;
+    for part in path.split('.') {
+        v = match v {
+            serde_json::Value::Object(m) => m.get(part)?,
+            serde_json::Value::Array(a) => a.get(part.parse::<usize>().ok()?)?,
+            _ => return None,
+        };
+    }
+    match v {
+        serde_json::Value::Number(n) => n.as_f64(),
+        serde_json::Value::Bool(b) => Some(if *b { 1.0 } else { 0.0 }),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_a_map_with_units() {
+        let text = r#"
+            [speed]
+            topic = "/can/speed"
+            field = "speed_kph"
+            scale = 0.2777777777777778
+            [accel_long]
+            topic = "/imu"
+            field = "linear_acceleration.x"
+            [accel_lat]
+            topic = "/imu"
+            field = "linear_acceleration.y"
+            [throttle]
+            topic = "/driver"
+            field = "throttle_pct"
+            scale = 0.01
+        "#;
+        let m = ChannelMap::parse(text, Path::new("m.toml")).unwrap();
+        assert_eq!(m.topics(), vec!["/can/speed", "/driver", "/imu"]);
+        assert!((m.signals[&Signal::Speed].apply(36.0) - 10.0).abs() < 1e-12);
+        assert!((m.signals[&Signal::Throttle].apply(50.0) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn names_unknown_and_missing_keys() {
+        let e = ChannelMap::parse("[sped]\ntopic='a'\nfield='b'\n", Path::new("m.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("m.toml") && e.contains("sped"), "{e}");
+        let e = ChannelMap::parse("[speed]\ntopic='a'\nfield='b'\n", Path::new("m.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("accel_long") && e.contains("not mapped"), "{e}");
+        let e = ChannelMap::parse("[speed]\ntopic='a'\nfeld='b'\n", Path::new("m.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("speed"), "{e}");
+    }
+
+    #[test]
+    fn looks_up_dotted_paths() {
+        let v: serde_json::Value =
+            serde_json::from_str(r#"{"a":{"b":[1.5,{"c":true}]},"d":"x"}"#).unwrap();
+        assert_eq!(lookup(&v, "a.b.0"), Some(1.5));
+        assert_eq!(lookup(&v, "a.b.1.c"), Some(1.0));
+        assert_eq!(lookup(&v, "d"), None);
+        assert_eq!(lookup(&v, "a.z"), None);
+    }
+}

@@ -1,0 +1,182 @@
+//! Memory-mapped MCAP reading with the `mcap` crate. Uses the summary's chunk indexes,
+//! when the file has them, to decompress only the chunks that hold wanted channels, and
+//! falls back to a linear read of the whole file otherwise. Also the channel scan behind
+//! `lapmcap inspect`.
+
+use std::collections::{BTreeMap, HashSet};
+use std::path::Path;
+
+use memmap2::Mmap;
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+
+/// A read-only memory map of an input file. The input is never modified.
+pub fn map_file(path: &Path) -> Result<Mmap> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    // SAFETY: the map is read-only and private to this process; lapmcap never writes
+    // to its inputs. A concurrent writer truncating the file is outside its contract.
+    unsafe { Mmap::map(&file) }.map_err(|e| Error::io(path, e))
+}
+
+/// How a read went.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ReadStats {
+    /// True when chunk indexes from the summary were used.
+    pub indexed: bool,
+    pub chunks_read: usize,
+    pub chunks_skipped: usize,
+    pub messages_seen: u64,
+}
+
+/// One message handed to a visitor.
+pub struct Msg<'a> {
+    pub topic: &'a str,
+    pub message_encoding: &'a str,
+    pub log_time: u64,
+    pub data: &'a [u8],
+}
+
+fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
+    Error::Mcap {
+        path: path.to_path_buf(),
+        source: e,
+    }
+}
+
+/// Visits every message on the given topics. `progress(done, total)` is called as the
+/// read advances (bytes or chunks).
+pub fn read_topics(
+    path: &Path,
+    data: &[u8],
+    topics: &[&str],
+    progress: &dyn Fn(u64, u64),
+    mut visit: impl FnMut(Msg<'_>) -> Result<()>,
+) -> Result<ReadStats> {
+    let wanted: HashSet<&str> = topics.iter().copied().collect();
+    let mut stats = ReadStats::default();
+    // A summary that cannot be parsed is not fatal: the linear read decides.
+    if let Ok(Some(summary)) = mcap::Summary::read(data) {
+        let complete_index = !summary.chunk_indexes.is_empty()
+            && summary
+                .stats
+                .as_ref()
+                .map(|s| s.chunk_count as usize == summary.chunk_indexes.len())
+                .unwrap_or(true);
+        if complete_index {
+            stats.indexed = true;
+            let ids: HashSet<u16> = summary
+                .channels
+                .values()
+                .filter(|c| wanted.contains(c.topic.as_str()))
+                .map(|c| c.id)
+                .collect();
+            let total = summary.chunk_indexes.len() as u64;
+            for (i, ci) in summary.chunk_indexes.iter().enumerate() {
+                let has_index = !ci.message_index_offsets.is_empty();
+                if has_index && !ci.message_index_offsets.keys().any(|id| ids.contains(id)) {
+                    stats.chunks_skipped += 1;
+                    continue;
+                }
+                stats.chunks_read += 1;
+                let it = summary
+                    .stream_chunk(data, ci)
+                    .map_err(|e| mcap_err(path, e))?;
+                for m in it {
+                    let m = m.map_err(|e| mcap_err(path, e))?;
+                    stats.messages_seen += 1;
+                    if ids.contains(&m.channel.id) {
+                        visit(Msg {
+                            topic: &m.channel.topic,
+                            message_encoding: &m.channel.message_encoding,
+                            log_time: m.log_time,
+                            data: &m.data,
+                        })?;
+                    }
+                }
+                progress(i as u64 + 1, total);
+            }
+            return Ok(stats);
+        }
+    }
+    let total = data.len() as u64;
+    let stream = mcap::MessageStream::new(data).map_err(|e| mcap_err(path, e))?;
+    for (i, m) in stream.enumerate() {
+        let m = m.map_err(|e| mcap_err(path, e))?;
+        stats.messages_seen += 1;
+        if wanted.contains(m.channel.topic.as_str()) {
+            visit(Msg {
+                topic: &m.channel.topic,
+                message_encoding: &m.channel.message_encoding,
+                log_time: m.log_time,
+                data: &m.data,
+            })?;
+        }
+        if i % 4096 == 0 {
+            progress((i as u64).min(total), total);
+        }
+    }
+    Ok(stats)
+}
+
+/// What `inspect` reports of one channel.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelInfo {
+    pub id: u16,
+    pub topic: String,
+    pub message_encoding: String,
+    pub schema_name: Option<String>,
+    pub schema_encoding: Option<String>,
+    pub message_count: u64,
+    pub first_log_time_ns: Option<u64>,
+    pub last_log_time_ns: Option<u64>,
+    /// Messages per second over the channel's own time span.
+    pub rate_hz: Option<f64>,
+}
+
+/// Every channel in the file with its message count and rate (one full pass).
+pub fn scan_channels(path: &Path, data: &[u8]) -> Result<Vec<ChannelInfo>> {
+    let mut chans: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
+    let add_channel = |chans: &mut BTreeMap<u16, ChannelInfo>, c: &mcap::Channel<'_>| {
+        chans.entry(c.id).or_insert_with(|| ChannelInfo {
+            id: c.id,
+            topic: c.topic.clone(),
+            message_encoding: c.message_encoding.clone(),
+            schema_name: c.schema.as_ref().map(|s| s.name.clone()),
+            schema_encoding: c.schema.as_ref().map(|s| s.encoding.clone()),
+            message_count: 0,
+            first_log_time_ns: None,
+            last_log_time_ns: None,
+            rate_hz: None,
+        });
+    };
+    if let Ok(Some(summary)) = mcap::Summary::read(data) {
+        for c in summary.channels.values() {
+            add_channel(&mut chans, c);
+        }
+    }
+    let stream = mcap::MessageStream::new(data).map_err(|e| mcap_err(path, e))?;
+    for m in stream {
+        let m = m.map_err(|e| mcap_err(path, e))?;
+        add_channel(&mut chans, &m.channel);
+        if let Some(ci) = chans.get_mut(&m.channel.id) {
+            ci.message_count += 1;
+            ci.first_log_time_ns = Some(
+                ci.first_log_time_ns
+                    .map_or(m.log_time, |t| t.min(m.log_time)),
+            );
+            ci.last_log_time_ns = Some(
+                ci.last_log_time_ns
+                    .map_or(m.log_time, |t| t.max(m.log_time)),
+            );
+        }
+    }
+    for ci in chans.values_mut() {
+        if let (Some(a), Some(b)) = (ci.first_log_time_ns, ci.last_log_time_ns) {
+            if b > a && ci.message_count > 1 {
+                ci.rate_hz = Some((ci.message_count - 1) as f64 / ((b - a) as f64 * 1e-9));
+            }
+        }
+    }
+    Ok(chans.into_values().collect())
+}

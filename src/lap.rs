@@ -1,0 +1,298 @@
+//! Laps: splitting time-domain telemetry into laps by the lap counter (or the whole file
+//! as one lap), distance s = ∫v dt (or the mapped distance), classification of out-laps,
+//! in-laps and incomplete laps, selection of the lap to study, and extraction of one lap's
+//! samples with s measured from its start.
+
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::ingest::{Signal, Telemetry};
+
+/// What kind of lap a segment is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LapKind {
+    /// A complete lap at racing speed.
+    Flying,
+    /// A complete lap much slower than the fastest (cool-down, traffic, safety car).
+    Slow,
+    /// The first segment of the file, not a full lap (from the pit exit).
+    OutLap,
+    /// The last segment of the file, not a full lap (to the pit entry or the log's end).
+    InLap,
+    /// A segment between two line crossings whose length does not match the lap.
+    Incomplete,
+    /// No lap counter: the whole file is taken as one lap.
+    Whole,
+}
+
+impl LapKind {
+    /// Whether the segment is a full closed lap.
+    pub fn complete(self) -> bool {
+        matches!(self, LapKind::Flying | LapKind::Slow | LapKind::Whole)
+    }
+}
+
+/// One segment of the file.
+#[derive(Debug, Clone, Serialize)]
+pub struct LapInfo {
+    /// The lap counter's value (0 for a file without one).
+    pub number: i64,
+    pub kind: LapKind,
+    pub complete: bool,
+    /// Clock time from the first sample of the lap to the first of the next [s].
+    pub time_s: f64,
+    /// Distance covered [m].
+    pub length_m: f64,
+    /// Start time since the file's first sample [s].
+    pub start_s: f64,
+    /// Sample index range: first sample, and the closing sample (first of the next lap,
+    /// or the file's last sample), inclusive.
+    #[serde(skip)]
+    pub first: usize,
+    #[serde(skip)]
+    pub last: usize,
+}
+
+/// Laps slower than this factor of the fastest complete lap are `Slow`.
+pub const SLOW_FACTOR: f64 = 1.07;
+/// Relative length tolerance for a segment to count as a full lap.
+pub const LENGTH_TOL: f64 = 0.02;
+
+/// Cumulative distance of every sample [m]: the mapped distance where it advances
+/// plausibly, ∫v dt (trapezoid) elsewhere, so per-lap resets of a distance signal are
+/// bridged.
+pub fn cumulative_distance(tel: &Telemetry) -> Vec<f64> {
+    let v = tel.req(Signal::Speed);
+    let d = tel.col(Signal::Distance);
+    let mut s = vec![0.0; tel.t.len()];
+    for i in 1..s.len() {
+        let dt = tel.t[i] - tel.t[i - 1];
+        let trap = 0.5 * (v[i].max(0.0) + v[i - 1].max(0.0)) * dt;
+        let inc = match d {
+            Some(d) => {
+                let dd = d[i] - d[i - 1];
+                if dd >= 0.0 && dd <= 2.0 * trap + 1.0 {
+                    dd
+                } else {
+                    trap
+                }
+            }
+            None => trap,
+        };
+        s[i] = s[i - 1] + inc;
+    }
+    s
+}
+
+/// Splits the telemetry into laps and classifies them.
+pub fn segment(tel: &Telemetry, s: &[f64]) -> Vec<LapInfo> {
+    let n = tel.t.len();
+    let mk = |number: i64, first: usize, last: usize, kind: LapKind| LapInfo {
+        number,
+        kind,
+        complete: kind.complete(),
+        time_s: tel.t[last] - tel.t[first],
+        length_m: s[last] - s[first],
+        start_s: tel.t[first],
+        first,
+        last,
+    };
+    let Some(lap) = tel.col(Signal::Lap) else {
+        return vec![mk(0, 0, n - 1, LapKind::Whole)];
+    };
+    let mut bounds = vec![0];
+    for i in 1..n {
+        if lap[i].round() != lap[i - 1].round() {
+            bounds.push(i);
+        }
+    }
+    let nseg = bounds.len();
+    let mut laps: Vec<LapInfo> = (0..nseg)
+        .map(|j| {
+            let first = bounds[j];
+            let last = if j + 1 < nseg { bounds[j + 1] } else { n - 1 };
+            mk(lap[first].round() as i64, first, last, LapKind::Incomplete)
+        })
+        .collect();
+    // Reference length: median of the segments bounded by two crossings, else the longest.
+    let mut inner: Vec<f64> = laps
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| *j > 0 && *j + 1 < nseg)
+        .map(|(_, l)| l.length_m)
+        .collect();
+    inner.sort_by(f64::total_cmp);
+    let reference = if inner.is_empty() {
+        laps.iter().map(|l| l.length_m).fold(0.0, f64::max)
+    } else {
+        inner[inner.len() / 2]
+    };
+    for (j, l) in laps.iter_mut().enumerate() {
+        let matches = (l.length_m / reference - 1.0).abs() <= LENGTH_TOL;
+        let edge = j == 0 || j + 1 == nseg;
+        // A segment at the file's edge is a full lap only if it matches closely and the
+        // file actually crosses the line there (single-segment files are one lap).
+        let edge_full = (l.length_m / reference - 1.0).abs() <= 0.005 && nseg > 1;
+        l.kind = if nseg == 1 {
+            LapKind::Whole
+        } else if !edge && matches || edge && edge_full {
+            LapKind::Flying
+        } else if j == 0 {
+            LapKind::OutLap
+        } else if j + 1 == nseg {
+            LapKind::InLap
+        } else {
+            LapKind::Incomplete
+        };
+        l.complete = l.kind.complete();
+    }
+    let best = laps
+        .iter()
+        .filter(|l| l.kind == LapKind::Flying)
+        .map(|l| l.time_s)
+        .fold(f64::INFINITY, f64::min);
+    for l in &mut laps {
+        if l.kind == LapKind::Flying && l.time_s > SLOW_FACTOR * best {
+            l.kind = LapKind::Slow;
+        }
+    }
+    laps
+}
+
+/// The lap to study: `requested` by number, else the fastest complete lap.
+pub fn select<'a>(
+    laps: &'a [LapInfo],
+    requested: Option<i64>,
+    path: &std::path::Path,
+) -> Result<&'a LapInfo> {
+    let complete: Vec<String> = laps
+        .iter()
+        .filter(|l| l.complete)
+        .map(|l| l.number.to_string())
+        .collect();
+    match requested {
+        Some(n) => {
+            let l = laps.iter().find(|l| l.number == n).ok_or_else(|| {
+                let all: Vec<String> = laps.iter().map(|l| l.number.to_string()).collect();
+                Error::input(
+                    path,
+                    "lap",
+                    format!("no lap {n} in the file (laps: {})", all.join(", ")),
+                )
+            })?;
+            if !l.complete {
+                return Err(Error::input(
+                    path,
+                    "lap",
+                    format!(
+                        "lap {n} is {} ({:.0} m, {:.2} s), not a complete lap; complete laps: {}",
+                        kind_name(l.kind),
+                        l.length_m,
+                        l.time_s,
+                        if complete.is_empty() {
+                            "none".into()
+                        } else {
+                            complete.join(", ")
+                        }
+                    ),
+                ));
+            }
+            Ok(l)
+        }
+        None => laps
+            .iter()
+            .filter(|l| l.complete)
+            .min_by(|a, b| a.time_s.total_cmp(&b.time_s))
+            .ok_or_else(|| {
+                Error::input(
+                    path,
+                    "lap",
+                    format!(
+                        "no complete lap among the {} segments of the file",
+                        laps.len()
+                    ),
+                )
+            }),
+    }
+}
+
+/// A human name of a lap kind.
+pub fn kind_name(k: LapKind) -> &'static str {
+    match k {
+        LapKind::Flying => "a flying lap",
+        LapKind::Slow => "a slow lap",
+        LapKind::OutLap => "an out-lap",
+        LapKind::InLap => "an in-lap",
+        LapKind::Incomplete => "an incomplete lap",
+        LapKind::Whole => "the whole file",
+    }
+}
+
+/// The samples of one lap, s from 0 at its first sample to the lap length at the closing
+/// sample.
+#[derive(Debug, Clone)]
+pub struct LapSamples {
+    pub s: Vec<f64>,
+    /// Time since the lap's first sample [s].
+    pub t: Vec<f64>,
+    /// Log time of the lap's first sample [ns].
+    pub t0_ns: u64,
+    pub cols: std::collections::BTreeMap<Signal, Vec<f64>>,
+    pub length_m: f64,
+    pub clock_time_s: f64,
+}
+
+impl LapSamples {
+    /// Cuts `lap` out of the telemetry.
+    pub fn extract(tel: &Telemetry, s: &[f64], lap: &LapInfo) -> LapSamples {
+        let r = lap.first..=lap.last;
+        let s0 = s[lap.first];
+        let t0 = tel.t[lap.first];
+        LapSamples {
+            s: s[r.clone()].iter().map(|x| x - s0).collect(),
+            t: tel.t[r.clone()].iter().map(|x| x - t0).collect(),
+            t0_ns: tel.t0_ns + (t0 * 1e9).round() as u64,
+            cols: tel
+                .cols
+                .iter()
+                .map(|(k, v)| (*k, v[r.clone()].to_vec()))
+                .collect(),
+            length_m: lap.length_m,
+            clock_time_s: lap.time_s,
+        }
+    }
+
+    /// A signal's column.
+    pub fn col(&self, sig: Signal) -> Option<&[f64]> {
+        self.cols.get(&sig).map(|v| v.as_slice())
+    }
+
+    /// Linear interpolation of a column in s at the positions `at`.
+    pub fn at_s(&self, y: &[f64], at: &[f64]) -> Vec<f64> {
+        interp_sorted(&self.s, y, at)
+    }
+}
+
+/// Linear interpolation of y(x) (x non-decreasing) at sorted positions, edge values held.
+pub fn interp_sorted(x: &[f64], y: &[f64], at: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(at.len());
+    let mut j = 0;
+    let n = x.len();
+    for &q in at {
+        while j + 1 < n && x[j + 1] <= q {
+            j += 1;
+        }
+        let v = if q <= x[0] {
+            y[0]
+        } else if j + 1 >= n {
+            y[n - 1]
+        } else if x[j + 1] > x[j] {
+            y[j] + (y[j + 1] - y[j]) * (q - x[j]) / (x[j + 1] - x[j])
+        } else {
+            y[j]
+        };
+        out.push(v);
+    }
+    out
+}

@@ -1,0 +1,108 @@
+//! The stages wired together for one input file: read telemetry through the channel map,
+//! split and classify laps, pick the lap, and rebuild it on the distance grid. The CLI's
+//! `ingest` and `inspect` call these; each stage stays usable on its own.
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::error::Result;
+use crate::ingest::{self, ChannelMap, ReadStats, Resolved, Telemetry};
+use crate::lap::{self, LapInfo, LapSamples};
+use crate::table::{LapTable, TableOptions};
+use crate::vehicle::Vehicle;
+
+/// A file read and split into laps.
+#[derive(Debug, Clone)]
+pub struct Session {
+    pub path: PathBuf,
+    pub telemetry: Telemetry,
+    /// Cumulative distance per sample [m].
+    pub s: Vec<f64>,
+    pub laps: Vec<LapInfo>,
+}
+
+impl Session {
+    /// Reads `path` through `map` and splits it into laps.
+    pub fn read(path: &Path, map: &ChannelMap, progress: &dyn Fn(u64, u64)) -> Result<Session> {
+        let telemetry = ingest::read_telemetry(path, map, progress)?;
+        let s = lap::cumulative_distance(&telemetry);
+        let laps = lap::segment(&telemetry, &s);
+        Ok(Session {
+            path: path.to_path_buf(),
+            telemetry,
+            s,
+            laps,
+        })
+    }
+
+    /// The samples of the requested lap, or of the fastest complete one.
+    pub fn lap(&self, requested: Option<i64>) -> Result<(LapInfo, LapSamples)> {
+        let info = lap::select(&self.laps, requested, &self.path)?.clone();
+        let samples = LapSamples::extract(&self.telemetry, &self.s, &info);
+        Ok((info, samples))
+    }
+
+    /// The distance-domain table of the requested lap.
+    pub fn table(
+        &self,
+        requested: Option<i64>,
+        vehicle: &Vehicle,
+        opts: &TableOptions,
+    ) -> Result<(LapInfo, LapTable)> {
+        let (info, samples) = self.lap(requested)?;
+        let table = LapTable::build(&samples, vehicle, opts, &self.path)?;
+        Ok((info, table))
+    }
+}
+
+/// What `ingest` reports about the measured lap.
+#[derive(Debug, Clone, Serialize)]
+pub struct MeasuredReport {
+    pub input: PathBuf,
+    pub map: String,
+    pub vehicle: String,
+    pub signals: Vec<Resolved>,
+    pub time_base: String,
+    pub read: ReadStats,
+    pub laps: Vec<LapInfo>,
+    pub lap: i64,
+    pub lap_length_m: f64,
+    pub measured_clock_time_s: f64,
+    pub measured_euler_time_s: f64,
+    pub ds_m: f64,
+    pub nodes: usize,
+    pub curvature: crate::curvature::CurvatureReport,
+    pub grip_limited_nodes: usize,
+    pub grip_limited_samples: usize,
+}
+
+impl MeasuredReport {
+    /// Collects the report of a lap table.
+    pub fn new(
+        session: &Session,
+        map_name: &str,
+        vehicle: &Vehicle,
+        info: &LapInfo,
+        table: &LapTable,
+    ) -> Self {
+        MeasuredReport {
+            input: session.path.clone(),
+            map: map_name.to_string(),
+            vehicle: vehicle.name.clone(),
+            signals: session.telemetry.resolved.clone(),
+            time_base: session.telemetry.base.key().to_string(),
+            read: session.telemetry.stats.clone(),
+            laps: session.laps.clone(),
+            lap: info.number,
+            lap_length_m: table.lap_length_m,
+            measured_clock_time_s: table.clock_time_s,
+            measured_euler_time_s: table.euler_time_s,
+            ds_m: table.ds,
+            nodes: table.n(),
+            curvature: table.curvature.clone(),
+            grip_limited_nodes: table.grip_limited.iter().filter(|g| **g).count(),
+            grip_limited_samples: table.gl_samples.len(),
+        }
+    }
+}

@@ -1,0 +1,237 @@
+//! The distance-domain lap table: one lap's samples resampled on the Δs grid of DESIGN.md
+//! (s_m, t_s, v_mps, a_long_mps2, a_lat_mps2, a_p_mps2, gamma_1pm, throttle, grip_limited,
+//! and the optional signals), its lap length, clock and Euler lap times, the grip-limited
+//! samples at full rate for the envelope fit, and export to Parquet or CSV with polars.
+
+use std::path::Path;
+
+use polars::prelude::*;
+use serde::Serialize;
+
+use crate::curvature::{lap_curvature, CurvatureOptions, CurvatureReport};
+use crate::error::{Error, Result};
+use crate::grip::{propulsive_accel, GlSample, GripOptions};
+use crate::ingest::Signal;
+use crate::lap::LapSamples;
+use crate::vehicle::Vehicle;
+
+/// Settings of the distance-domain reconstruction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TableOptions {
+    /// Nominal grid spacing Δs [m].
+    pub ds: f64,
+    pub curvature: CurvatureOptions,
+    pub grip: GripOptions,
+}
+
+impl Default for TableOptions {
+    fn default() -> Self {
+        TableOptions {
+            ds: 5.0,
+            curvature: CurvatureOptions::default(),
+            grip: GripOptions::default(),
+        }
+    }
+}
+
+/// One lap on the distance grid.
+#[derive(Debug, Clone, Serialize)]
+pub struct LapTable {
+    /// Δs_eff [m].
+    pub ds: f64,
+    pub lap_length_m: f64,
+    /// Clock time of the lap [s].
+    pub clock_time_s: f64,
+    /// Σ Δs_eff / v_k on the grid: the lap time compared with optimal laps [s].
+    pub euler_time_s: f64,
+    /// Log time of the lap's start [ns].
+    pub t0_ns: u64,
+    pub s_m: Vec<f64>,
+    pub t_s: Vec<f64>,
+    pub v_mps: Vec<f64>,
+    pub a_long_mps2: Vec<f64>,
+    pub a_lat_mps2: Vec<f64>,
+    pub a_p_mps2: Vec<f64>,
+    pub gamma_1pm: Vec<f64>,
+    pub throttle: Vec<f64>,
+    pub grip_limited: Vec<bool>,
+    pub slope_rad: Vec<f64>,
+    pub brake: Option<Vec<f64>>,
+    pub yaw_rate_radps: Option<Vec<f64>>,
+    pub x_m: Option<Vec<f64>>,
+    pub y_m: Option<Vec<f64>>,
+    pub curvature: CurvatureReport,
+    /// Grip-limited samples at the logged rate (the envelope fit's input).
+    #[serde(skip)]
+    pub gl_samples: Vec<GlSample>,
+}
+
+impl LapTable {
+    /// Resamples a lap on the grid and derives γ, a_p and the grip-limited set.
+    pub fn build(
+        lap: &LapSamples,
+        vehicle: &Vehicle,
+        opts: &TableOptions,
+        path: &Path,
+    ) -> Result<LapTable> {
+        if !(opts.ds.is_finite() && opts.ds > 0.0) {
+            return Err(Error::Usage(format!("--ds must be > 0, got {}", opts.ds)));
+        }
+        if lap.length_m < 3.0 * opts.ds {
+            return Err(Error::input(
+                path,
+                "lap",
+                format!(
+                    "lap is {:.1} m long, shorter than three grid steps of {} m",
+                    lap.length_m, opts.ds
+                ),
+            ));
+        }
+        let (n, ds) = crate::track::grid(lap.length_m, opts.ds);
+        let s_m: Vec<f64> = (0..n).map(|k| k as f64 * ds).collect();
+        let (gamma, report) = lap_curvature(lap, &s_m, &opts.curvature, path)?;
+        let at = |sig: Signal| lap.col(sig).map(|c| lap.at_s(c, &s_m));
+        let v = at(Signal::Speed).unwrap_or_default();
+        if let Some(k) = v.iter().position(|v| !(*v > 0.0)) {
+            return Err(Error::input(
+                path,
+                "speed",
+                format!(
+                    "speed is {} m/s at s = {:.1} m of the lap; a lap needs v > 0 everywhere",
+                    v[k], s_m[k]
+                ),
+            ));
+        }
+        let a_long = at(Signal::AccelLong).unwrap_or_default();
+        let a_lat = at(Signal::AccelLat).unwrap_or_default();
+        let throttle = at(Signal::Throttle).unwrap_or_default();
+        let slope = at(Signal::Slope).unwrap_or_else(|| vec![0.0; n]);
+        let t_s = lap.at_s(&lap.t, &s_m);
+        let a_p: Vec<f64> = (0..n)
+            .map(|k| propulsive_accel(vehicle, a_long[k], v[k], gamma[k], slope[k]))
+            .collect();
+        let grip_limited: Vec<bool> = (0..n)
+            .map(|k| opts.grip.is_grip_limited(throttle[k], v[k]))
+            .collect();
+        let euler_time_s = v.iter().map(|v| ds / v).sum();
+
+        // Full-rate grip-limited samples (without the closing sample).
+        let m = lap.s.len().saturating_sub(1);
+        let gamma_at_samples: Vec<f64> = lap.s[..m]
+            .iter()
+            .map(|&q| crate::track::interp_periodic(&s_m, &gamma, lap.length_m, q))
+            .collect();
+        let col = |sig: Signal| lap.col(sig).unwrap_or(&[]);
+        let (sv, sal, sat, sth) = (
+            col(Signal::Speed),
+            col(Signal::AccelLong),
+            col(Signal::AccelLat),
+            col(Signal::Throttle),
+        );
+        let ssl = lap.col(Signal::Slope);
+        let gl_samples = (0..m)
+            .filter(|&i| opts.grip.is_grip_limited(sth[i], sv[i]))
+            .map(|i| GlSample {
+                v: sv[i],
+                a_lat: sat[i],
+                a_p: propulsive_accel(
+                    vehicle,
+                    sal[i],
+                    sv[i],
+                    gamma_at_samples[i],
+                    ssl.map_or(0.0, |s| s[i]),
+                ),
+            })
+            .collect();
+
+        let (brake, yaw_rate_radps, x_m, y_m) = (
+            at(Signal::Brake),
+            at(Signal::YawRate),
+            at(Signal::X),
+            at(Signal::Y),
+        );
+        Ok(LapTable {
+            ds,
+            lap_length_m: lap.length_m,
+            clock_time_s: lap.clock_time_s,
+            euler_time_s,
+            t0_ns: lap.t0_ns,
+            s_m,
+            t_s,
+            v_mps: v,
+            a_long_mps2: a_long,
+            a_lat_mps2: a_lat,
+            a_p_mps2: a_p,
+            gamma_1pm: gamma,
+            throttle,
+            grip_limited,
+            slope_rad: slope,
+            brake,
+            yaw_rate_radps,
+            x_m,
+            y_m,
+            curvature: report,
+            gl_samples,
+        })
+    }
+
+    /// Number of grid nodes N.
+    pub fn n(&self) -> usize {
+        self.s_m.len()
+    }
+
+    /// The table as a polars DataFrame.
+    pub fn to_dataframe(&self) -> Result<DataFrame> {
+        let f = |name: &str, v: &[f64]| Column::new(name.into(), v);
+        let mut cols = vec![
+            f("s_m", &self.s_m),
+            f("t_s", &self.t_s),
+            f("v_mps", &self.v_mps),
+            f("a_long_mps2", &self.a_long_mps2),
+            f("a_lat_mps2", &self.a_lat_mps2),
+            f("a_p_mps2", &self.a_p_mps2),
+            f("gamma_1pm", &self.gamma_1pm),
+            f("throttle", &self.throttle),
+            Column::new("grip_limited".into(), &self.grip_limited),
+            f("slope_rad", &self.slope_rad),
+        ];
+        for (name, c) in [
+            ("brake", &self.brake),
+            ("yaw_rate_radps", &self.yaw_rate_radps),
+            ("x_m", &self.x_m),
+            ("y_m", &self.y_m),
+        ] {
+            if let Some(c) = c {
+                cols.push(f(name, c));
+            }
+        }
+        DataFrame::new(self.n(), cols)
+            .map_err(|e| Error::Usage(format!("building the lap table: {e}")))
+    }
+
+    /// Writes the table to `.parquet` or `.csv` (by extension), atomically.
+    pub fn export(&self, path: &Path) -> Result<()> {
+        let mut df = self.to_dataframe()?;
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        let fail = |e: PolarsError| Error::io(path, std::io::Error::other(e.to_string()));
+        match ext.as_deref() {
+            Some("parquet") => crate::output::write_atomic(path, |file| {
+                ParquetWriter::new(file)
+                    .finish(&mut df)
+                    .map(|_| ())
+                    .map_err(fail)
+            }),
+            Some("csv") => crate::output::write_atomic(path, |file| {
+                CsvWriter::new(file).finish(&mut df).map_err(fail)
+            }),
+            _ => Err(Error::input(
+                path,
+                "extension",
+                "--export-table needs a .parquet or .csv file name",
+            )),
+        }
+    }
+}
