@@ -82,7 +82,7 @@ pub struct IngestArgs {
     /// How to reconstruct the path curvature.
     #[arg(long, value_enum, default_value_t = CurvatureArg::ALat)]
     pub curvature_source: CurvatureArg,
-    /// Half-width of the distance-domain curvature smoothing [m]; default per source.
+    /// σ of the distance-domain (Gaussian) curvature smoothing [m]; default 4 (a-lat, yaw-rate), 8 (xy).
     #[arg(long, value_name = "M")]
     pub curvature_smoothing: Option<f64>,
     /// Samples below this speed do not contribute to the curvature [m/s].

@@ -170,7 +170,7 @@ fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {
     );
     let _ = writeln!(
         o,
-        "gamma    source {}, smoothing ±{} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m",
+        "gamma    source {}, smoothing σ = {} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m",
         r.curvature.source,
         r.curvature.smoothing_m,
         r.curvature.min_speed_mps,

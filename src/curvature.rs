@@ -1,5 +1,5 @@
 //! Path curvature γ(s) of a lap by three methods — a_lat/v² (default), yaw_rate/v, and the
-//! x/y path — each smoothed over distance with a periodic triangular kernel (the lap is
+//! x/y path — each smoothed over distance with a periodic Gaussian kernel (the lap is
 //! closed) and guarded at low speed, where γ = a_lat/v² and yaw_rate/v are not trusted.
 //! Also the curvature and length of a closed x/y polyline (circuit geometry files).
 
@@ -34,20 +34,23 @@ impl fmt::Display for CurvatureSource {
 }
 
 impl CurvatureSource {
-    /// Default smoothing half-width [m]: positions need more than accelerations.
+    /// Default smoothing σ [m]: positions need more than accelerations.
     pub fn default_smoothing_m(self) -> f64 {
         match self {
-            CurvatureSource::ALat | CurvatureSource::YawRate => 10.0,
-            CurvatureSource::Xy => 25.0,
+            CurvatureSource::ALat | CurvatureSource::YawRate => 4.0,
+            CurvatureSource::Xy => 8.0,
         }
     }
 }
+
+/// σ of the light smoothing used to measure the length of an x/y path [m].
+pub const XY_LENGTH_SIGMA_M: f64 = 2.0;
 
 /// Settings of the curvature reconstruction.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CurvatureOptions {
     pub source: CurvatureSource,
-    /// Half-width of the triangular smoothing kernel [m]; `None` = the source's default.
+    /// σ of the Gaussian smoothing kernel [m]; `None` = the source's default.
     pub smoothing_m: Option<f64>,
     /// Samples below this speed do not contribute (a_lat and yaw-rate methods) [m/s].
     pub min_speed_mps: f64,
@@ -138,7 +141,11 @@ pub fn lap_curvature(
             let xc: Vec<f64> = (0..n).map(|i| x[i] - gx * lap.s[i] / period).collect();
             let yc: Vec<f64> = (0..n).map(|i| y[i] - gy * lap.s[i] / period).collect();
             let curve = xy_curve(&lap.s[..n], &xc, &yc, period, h, 1.0);
-            xy_len = Some(curve.length_m);
+            // Smoothing shortens a curve by about σ²γ²/2: measure the length on a lightly
+            // smoothed copy, which still averages out the position noise.
+            xy_len = Some(
+                xy_curve(&lap.s[..n], &xc, &yc, period, h.min(XY_LENGTH_SIGMA_M), 1.0).length_m,
+            );
             let g: Vec<f64> = grid_s
                 .iter()
                 .map(|&q| crate::track::interp_periodic(&curve.s, &curve.gamma, period, q))
@@ -170,10 +177,13 @@ pub fn lap_curvature(
     ))
 }
 
-/// Periodic triangular-kernel smoothing of samples y(s) (NaN = unusable) onto `at`.
-/// Positions where no usable sample lies within `h` are filled by periodic linear
-/// interpolation between the nearest filled positions.
-pub fn smooth_periodic(s: &[f64], y: &[f64], period: f64, at: &[f64], h: f64) -> Vec<f64> {
+/// Periodic Gaussian-kernel smoothing (σ = `sigma`, truncated at ±4σ) of samples y(s)
+/// (NaN = unusable) onto `at`. The kernel's smooth weights keep the result free of the
+/// kinks a box or triangle would leave, so it can be differentiated twice. Positions with
+/// no usable sample within 4σ are filled by periodic linear interpolation.
+pub fn smooth_periodic(s: &[f64], y: &[f64], period: f64, at: &[f64], sigma: f64) -> Vec<f64> {
+    let h = 4.0 * sigma;
+    let inv = 0.5 / (sigma * sigma);
     // Extend by the wrapped neighbours so windows near the ends see across the line.
     let mut xs: Vec<(f64, f64)> = Vec::with_capacity(s.len() + 64);
     for (&si, &yi) in s.iter().zip(y) {
@@ -205,11 +215,10 @@ pub fn smooth_periodic(s: &[f64], y: &[f64], period: f64, at: &[f64], h: f64) ->
             let lo = xs.partition_point(|p| p.0 < q - h);
             let (mut sw, mut swy) = (0.0, 0.0);
             for &(si, yi) in xs[lo..].iter().take_while(|p| p.0 <= q + h) {
-                let w = 1.0 - (si - q).abs() / h;
-                if w > 0.0 {
-                    sw += w;
-                    swy += w * yi;
-                }
+                let d = si - q;
+                let w = (-d * d * inv).exp();
+                sw += w;
+                swy += w * yi;
             }
             if sw > 0.0 {
                 swy / sw
@@ -252,7 +261,7 @@ pub struct XyCurve {
     pub length_m: f64,
 }
 
-/// Smooths a closed x(s), y(s) with half-width `h` onto a grid of about `step`, and computes
+/// Smooths a closed x(s), y(s) with Gaussian σ = `h` onto a grid of about `step`, and computes
 /// its signed curvature (x'y'' − y'x'')/|r'|³ and length. `s` need not be arc length.
 pub fn xy_curve(s: &[f64], x: &[f64], y: &[f64], period: f64, h: f64, step: f64) -> XyCurve {
     let m = ((period / step).round() as usize).max(8);
@@ -381,7 +390,7 @@ mod tests {
             })
             .unzip();
         let p = Polyline { x, y };
-        let c = p.curve(20.0, 1.0);
+        let c = p.curve(8.0, 1.0);
         let len = std::f64::consts::TAU * r;
         assert!((c.length_m / len - 1.0).abs() < 2e-3, "{}", c.length_m);
         for g in &c.gamma {
@@ -397,7 +406,7 @@ mod tests {
             *v = f64::NAN;
         }
         let at: Vec<f64> = (0..20).map(|i| i as f64 * 5.0).collect();
-        let out = smooth_periodic(&s, &y, 100.0, &at, 3.0);
+        let out = smooth_periodic(&s, &y, 100.0, &at, 1.0);
         assert!(out.iter().all(|v| (v - 2.0).abs() < 1e-12), "{out:?}");
     }
 }

@@ -57,12 +57,22 @@ pub fn read_topics(
     let mut stats = ReadStats::default();
     // A summary that cannot be parsed is not fatal: the linear read decides.
     if let Ok(Some(summary)) = mcap::Summary::read(data) {
+        // The indexed read needs every chunk indexed, its channels in the summary, and
+        // message indexes that say which channels each chunk holds; otherwise (channels
+        // only inside chunks, no message indexes) a linear read costs the same and is safe.
         let complete_index = !summary.chunk_indexes.is_empty()
             && summary
                 .stats
                 .as_ref()
                 .map(|s| s.chunk_count as usize == summary.chunk_indexes.len())
-                .unwrap_or(true);
+                .unwrap_or(true)
+            && summary.chunk_indexes.iter().all(|ci| {
+                !ci.message_index_offsets.is_empty()
+                    && ci
+                        .message_index_offsets
+                        .keys()
+                        .all(|id| summary.channels.contains_key(id))
+            });
         if complete_index {
             stats.indexed = true;
             let ids: HashSet<u16> = summary
@@ -73,8 +83,7 @@ pub fn read_topics(
                 .collect();
             let total = summary.chunk_indexes.len() as u64;
             for (i, ci) in summary.chunk_indexes.iter().enumerate() {
-                let has_index = !ci.message_index_offsets.is_empty();
-                if has_index && !ci.message_index_offsets.keys().any(|id| ids.contains(id)) {
+                if !ci.message_index_offsets.keys().any(|id| ids.contains(id)) {
                     stats.chunks_skipped += 1;
                     continue;
                 }

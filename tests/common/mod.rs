@@ -24,7 +24,10 @@ pub fn shared(test: &str) -> Option<PathBuf> {
         return Some(dir);
     }
     if required("LAPMCAP_REQUIRE_SHARED") {
-        panic!("{test}: ../shared not found at {} and LAPMCAP_REQUIRE_SHARED=1", dir.display());
+        panic!(
+            "{test}: ../shared not found at {} and LAPMCAP_REQUIRE_SHARED=1",
+            dir.display()
+        );
     }
     eprintln!("{test}: SKIPPED (../shared not found at {})", dir.display());
     None
@@ -43,7 +46,10 @@ pub fn python(test: &str) -> Option<PathBuf> {
     if required("LAPMCAP_REQUIRE_PYTHON") {
         panic!("{test}: reference Python not found at {} and LAPMCAP_REQUIRE_PYTHON=1 (run scripts/setup-python)", py.display());
     }
-    eprintln!("{test}: SKIPPED (reference Python not found at {}; run scripts/setup-python)", py.display());
+    eprintln!(
+        "{test}: SKIPPED (reference Python not found at {}; run scripts/setup-python)",
+        py.display()
+    );
     None
 }
 
