@@ -1,8 +1,31 @@
 //! The velocity-dependent g-g envelope of the paper (Section III):
 //! a_lat,max(v) = c1·v² + c2·v + c3, upper half-ellipse with half-axes
 //! (a_lat,max, r⁺·a_lat,max) for a_p ≥ 0 and lower half with r⁻ for a_p < 0.
+//!
+//! Submodules: [`distance`] (exact δ to a half-ellipse), [`fit`] (Problem 2 by
+//! Nelder–Mead), [`kappa`] (1-D grip scaling κ of eq. 65), [`evidence`] (tables behind the
+//! paper's Figs. 7 and 8), [`io`] (GL CSV, envelope JSON, the `fit` command) and
+//! [`synth`] (deterministic synthetic g-g samples for tests and benchmarks).
+
+pub mod distance;
+pub mod fit;
+pub mod synth;
+
+pub use distance::{ellipse_distance, gg_distance};
+pub use fit::{fit, objective, FitOptions, FitReport};
 
 use serde::{Deserialize, Serialize};
+
+/// One sample of the grip-limited set GL: a point of the g-g diagram at its speed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GlPoint {
+    /// Lateral acceleration [m/s²] (> 0 in left-hand corners).
+    pub a_lat: f64,
+    /// Propulsive acceleration a_p = a_long + F_d/m [m/s²].
+    pub a_p: f64,
+    /// Speed [m/s].
+    pub v: f64,
+}
 
 /// The five envelope parameters {c1, c2, c3, r⁺, r⁻} (envelope JSON of DESIGN.md).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -1,0 +1,158 @@
+//! Deterministic synthetic g-g samples on (or inside) a known envelope, for tests,
+//! benchmarks and demonstrations of the fit: a xorshift64* generator with Box–Muller
+//! normals (no external RNG crate), speeds uniform over a range, angles uniform around
+//! the ellipse, optional Gaussian sensor noise on both axes and a fraction of off-limit
+//! points strictly inside the envelope (the paper's "fast transitions").
+
+use serde::{Deserialize, Serialize};
+
+use super::{Envelope, GlPoint};
+
+/// A small deterministic pseudo-random generator (xorshift64*, Vigna 2016).
+#[derive(Debug, Clone)]
+pub struct XorShift64 {
+    state: u64,
+}
+
+impl XorShift64 {
+    /// A generator from any seed (0 included): the seed is scrambled by SplitMix64.
+    pub fn new(seed: u64) -> Self {
+        let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        XorShift64 {
+            state: if z == 0 { 0x2545_F491_4F6C_DD1D } else { z },
+        }
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        let mut x = self.state;
+        x ^= x >> 12;
+        x ^= x << 25;
+        x ^= x >> 27;
+        self.state = x;
+        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Standard normal by Box–Muller (one of the pair; simple and deterministic).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = 1.0 - self.uniform(); // (0, 1]
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// What [`sample_points`] draws.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SynthOptions {
+    /// Number of points.
+    pub n: usize,
+    /// Speed range [m/s], uniform.
+    pub v_min: f64,
+    pub v_max: f64,
+    /// Standard deviation of the Gaussian noise added to a_lat and a_p [m/s²].
+    pub noise_sigma: f64,
+    /// Fraction of points drawn strictly inside the envelope.
+    pub inside_fraction: f64,
+    /// Normalised radius range of those inside points (0 < lo ≤ hi < 1).
+    pub inside_radius: (f64, f64),
+    /// Seed of the generator.
+    pub seed: u64,
+}
+
+impl Default for SynthOptions {
+    fn default() -> Self {
+        SynthOptions {
+            n: 2000,
+            v_min: 20.0,
+            v_max: 85.0,
+            noise_sigma: 0.0,
+            inside_fraction: 0.0,
+            inside_radius: (0.3, 0.9),
+            seed: 1,
+        }
+    }
+}
+
+/// Points at uniform speeds and angles on the envelope's half-ellipses (r⁺ above,
+/// r⁻ below), `inside_fraction` of them pulled strictly inside, then noise added.
+pub fn sample_points(env: &Envelope, opts: &SynthOptions) -> Vec<GlPoint> {
+    let mut rng = XorShift64::new(opts.seed);
+    let n_inside = (opts.n as f64 * opts.inside_fraction).round() as usize;
+    (0..opts.n)
+        .map(|i| {
+            let v = opts.v_min + (opts.v_max - opts.v_min) * rng.uniform();
+            let t = std::f64::consts::TAU * rng.uniform();
+            let a = env.a_lat_max(v);
+            let r = if t.sin() >= 0.0 { env.r_pos } else { env.r_neg };
+            // Spread the inside points over the sample instead of bunching them at the end.
+            let inside = n_inside > 0 && (i * n_inside) % opts.n < n_inside;
+            let rho = if inside {
+                let (lo, hi) = opts.inside_radius;
+                lo + (hi - lo) * rng.uniform()
+            } else {
+                1.0
+            };
+            let mut a_lat = rho * a * t.cos();
+            let mut a_p = rho * r * a * t.sin();
+            if opts.noise_sigma > 0.0 {
+                a_lat += opts.noise_sigma * rng.normal();
+                a_p += opts.noise_sigma * rng.normal();
+            }
+            GlPoint { a_lat, a_p, v }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generator_is_deterministic_and_uniform_enough() {
+        let mut a = XorShift64::new(7);
+        let mut b = XorShift64::new(7);
+        let xs: Vec<f64> = (0..10_000).map(|_| a.uniform()).collect();
+        let ys: Vec<f64> = (0..10_000).map(|_| b.uniform()).collect();
+        assert_eq!(xs, ys);
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        assert!((mean - 0.5).abs() < 0.02);
+        let mut g = XorShift64::new(3);
+        let zs: Vec<f64> = (0..20_000).map(|_| g.normal()).collect();
+        let m = zs.iter().sum::<f64>() / zs.len() as f64;
+        let var = zs.iter().map(|z| (z - m) * (z - m)).sum::<f64>() / zs.len() as f64;
+        assert!(
+            m.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "mean {m} var {var}"
+        );
+    }
+
+    #[test]
+    fn inside_fraction_is_respected() {
+        let env = Envelope {
+            c1: 1e-3,
+            c2: 0.0,
+            c3: 10.0,
+            r_pos: 0.5,
+            r_neg: 1.0,
+        };
+        let opts = SynthOptions {
+            n: 1000,
+            inside_fraction: 0.1,
+            ..SynthOptions::default()
+        };
+        let pts = sample_points(&env, &opts);
+        let inside = pts
+            .iter()
+            .filter(|p| crate::envelope::fit::normalised_radius(&env, p) < 0.95)
+            .count();
+        assert_eq!(inside, 100);
+    }
+}
