@@ -9,10 +9,15 @@
 
 pub mod distance;
 pub mod fit;
+pub mod io;
 pub mod synth;
 
 pub use distance::{ellipse_distance, gg_distance};
 pub use fit::{fit, objective, FitOptions, FitReport};
+pub use io::{
+    envelope_json, read_envelope_json, read_gl_csv, run_fit_command, write_envelope_json,
+    write_gl_csv,
+};
 
 use serde::{Deserialize, Serialize};
 
