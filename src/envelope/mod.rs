@@ -8,16 +8,20 @@
 //! [`synth`] (deterministic synthetic g-g samples for tests and benchmarks).
 
 pub mod distance;
+pub mod evidence;
 pub mod fit;
 pub mod io;
+pub mod kappa;
 pub mod synth;
 
 pub use distance::{ellipse_distance, gg_distance};
+pub use evidence::{fit_evidence, EvidenceOptions, FitEvidence};
 pub use fit::{fit, objective, FitOptions, FitReport};
 pub use io::{
     envelope_json, read_envelope_json, read_gl_csv, run_fit_command, write_envelope_json,
     write_gl_csv,
 };
+pub use kappa::{fit_kappa, KappaOptions, KappaReport};
 
 use serde::{Deserialize, Serialize};
 
