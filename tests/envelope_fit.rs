@@ -1,0 +1,334 @@
+//! Acceptance of the envelope identification (issue 3): parameter recovery on noise-free
+//! and on noisy points with off-limit "fast transitions", the objective against the
+//! independent scipy reference (`scripts/ref_fit.py`), κ recovery, fit evidence tables
+//! and the `lapmcap fit` command.
+
+mod common;
+
+use std::process::Command;
+
+use lapmcap::envelope::synth::{sample_points, SynthOptions};
+use lapmcap::envelope::{
+    fit, fit_evidence, fit_kappa, objective, read_envelope_json, write_gl_csv, Envelope,
+    EvidenceOptions, FitOptions, FitReport, KappaOptions,
+};
+
+fn truth() -> Envelope {
+    Envelope {
+        c1: 1.2e-3,
+        c2: 0.02,
+        c3: 12.0,
+        r_pos: 0.55,
+        r_neg: 1.05,
+    }
+}
+
+/// Relative errors of (c1, c2, c3, r⁺, r⁻), printed as a table line.
+fn errors(label: &str, got: &Envelope, want: &Envelope) -> [f64; 5] {
+    let e = [
+        got.c1 / want.c1 - 1.0,
+        got.c2 / want.c2 - 1.0,
+        got.c3 / want.c3 - 1.0,
+        got.r_pos / want.r_pos - 1.0,
+        got.r_neg / want.r_neg - 1.0,
+    ];
+    println!(
+        "{label}: relative errors c1 {:+.2e}  c2 {:+.2e}  c3 {:+.2e}  r+ {:+.2e}  r- {:+.2e}",
+        e[0], e[1], e[2], e[3], e[4]
+    );
+    e
+}
+
+fn print_report(label: &str, r: &FitReport) {
+    println!(
+        "{label}: objective {:.9} (initial {:.6}), {} runs, {} iterations, {} evaluations, {}, converged {}",
+        r.objective,
+        r.initial_objective,
+        r.starts.len(),
+        r.iterations,
+        r.evaluations,
+        r.termination,
+        r.converged
+    );
+}
+
+fn noisy_points(n: usize, seed: u64) -> Vec<lapmcap::envelope::GlPoint> {
+    sample_points(
+        &truth(),
+        &SynthOptions {
+            n,
+            noise_sigma: 0.3,
+            inside_fraction: 0.1,
+            seed,
+            ..SynthOptions::default()
+        },
+    )
+}
+
+#[test]
+fn noise_free_points_recover_every_parameter_within_half_a_percent() {
+    let pts = sample_points(
+        &truth(),
+        &SynthOptions {
+            n: 2000,
+            ..SynthOptions::default()
+        },
+    );
+    let r = fit(&pts, &FitOptions::default()).unwrap();
+    print_report("noise-free", &r);
+    let e = errors("noise-free", &r.envelope, &truth());
+    assert!(r.converged);
+    for (name, err) in ["c1", "c2", "c3", "r+", "r-"].iter().zip(e) {
+        assert!(err.abs() < 5e-3, "{name}: {err:+.3e}");
+    }
+}
+
+/// Largest relative error of a_lat,max(v) over the speed range 20–85 m/s.
+fn a_lat_max_error(got: &Envelope, want: &Envelope) -> f64 {
+    (0..=65)
+        .map(|k| 20.0 + k as f64)
+        .map(|v| (got.a_lat_max(v) / want.a_lat_max(v) - 1.0).abs())
+        .fold(0.0, f64::max)
+}
+
+/// σ = 0.3 m/s² on both axes and 10 % fast-transition points inside, 5,000 points (a lap's
+/// grip-limited set). c1, c3, r± are within 5 % and a_lat,max(v) within 1 % everywhere.
+/// c2 alone is printed, not asserted: with c2·v only 0.4–1.7 of 13–22 m/s² and the
+/// monomials v², v, 1 nearly collinear over 20–85 m/s, its statistical spread at this
+/// sample size is ~10–20 % (12 seeds: rms 11 %), and the scipy reference lands on the
+/// same c2 (see objective_matches_the_scipy_reference). Every parameter including c2 is
+/// checked at 5 % where the data determine it, in many_noisy_points_recover_every_parameter.
+#[test]
+fn noisy_points_with_fast_transitions_recover_within_five_percent() {
+    let pts = noisy_points(5000, 7);
+    let r = fit(&pts, &FitOptions::default()).unwrap();
+    let at_truth = objective(&truth(), &pts);
+    print_report("noisy", &r);
+    println!("noisy: objective at the true parameters {at_truth:.9}");
+    let e = errors("noisy", &r.envelope, &truth());
+    let ea = a_lat_max_error(&r.envelope, &truth());
+    println!("noisy: largest a_lat,max(v) error over 20..85 m/s {ea:.2e}");
+    assert!(r.converged);
+    for (name, err) in ["c1", "c3", "r+", "r-"]
+        .iter()
+        .zip([e[0], e[2], e[3], e[4]])
+    {
+        assert!(err.abs() < 0.05, "{name}: {err:+.3e}");
+    }
+    assert!(ea < 0.01, "a_lat,max error {ea}");
+    assert!(r.objective <= at_truth, "{} > {at_truth}", r.objective);
+}
+
+/// With enough points for the data to pin c2 down (100,000: its spread is then ~2–3 %),
+/// every parameter of the noisy, contaminated set is within 5 %.
+#[test]
+fn many_noisy_points_recover_every_parameter_within_five_percent() {
+    let pts = noisy_points(100_000, 3);
+    let r = fit(&pts, &FitOptions::default()).unwrap();
+    let at_truth = objective(&truth(), &pts);
+    print_report("noisy 100k", &r);
+    println!("noisy 100k: objective at the true parameters {at_truth:.6}");
+    let e = errors("noisy 100k", &r.envelope, &truth());
+    assert!(r.converged);
+    for (name, err) in ["c1", "c2", "c3", "r+", "r-"].iter().zip(e) {
+        assert!(err.abs() < 0.05, "{name}: {err:+.3e}");
+    }
+    assert!(r.objective <= at_truth);
+}
+
+#[test]
+fn fit_starting_from_a_far_guess_finds_the_same_optimum() {
+    let pts = noisy_points(1500, 11);
+    let base = fit(&pts, &FitOptions::default()).unwrap();
+    let far = Envelope {
+        c1: 0.0,
+        c2: 0.0,
+        c3: 20.0,
+        r_pos: 1.0,
+        r_neg: 1.0,
+    };
+    let r = fit(
+        &pts,
+        &FitOptions {
+            initial: Some(far),
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
+    print_report("far start", &r);
+    assert!(
+        (r.objective - base.objective).abs() <= 1e-6 * base.objective,
+        "{} vs {}",
+        r.objective,
+        base.objective
+    );
+}
+
+#[test]
+fn objective_matches_the_scipy_reference() {
+    let Some(py) = common::python("objective_matches_the_scipy_reference") else {
+        return;
+    };
+    let dir = common::tmp("scipy-ref");
+    let pts = noisy_points(2000, 7);
+    let csv = dir.join("gl.csv");
+    write_gl_csv(&csv, &pts).unwrap();
+    let rust = fit(&pts, &FitOptions::default()).unwrap();
+    let out = Command::new(&py)
+        .arg(common::repo().join("scripts").join("ref_fit.py"))
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "ref_fit.py failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let scipy_obj = j["objective"].as_f64().unwrap();
+    let scipy_env = Envelope {
+        c1: j["c1"].as_f64().unwrap(),
+        c2: j["c2"].as_f64().unwrap(),
+        c3: j["c3"].as_f64().unwrap(),
+        r_pos: j["r_pos"].as_f64().unwrap(),
+        r_neg: j["r_neg"].as_f64().unwrap(),
+    };
+    println!(
+        "objective: lapmcap {:.9}  scipy {:.9}  (lapmcap/scipy − 1 = {:+.3e}; scipy: {} runs, {} evaluations)",
+        rust.objective,
+        scipy_obj,
+        rust.objective / scipy_obj - 1.0,
+        j["runs"],
+        j["nfev"]
+    );
+    errors("scipy vs truth", &scipy_env, &truth());
+    errors("lapmcap vs truth", &rust.envelope, &truth());
+    assert!(rust.objective <= scipy_obj * (1.0 + 1e-3));
+    // The two exact distances agree: Rust's objective at scipy's parameters is scipy's.
+    let cross = objective(&scipy_env, &pts);
+    assert!(
+        (cross - scipy_obj).abs() <= 1e-9 * scipy_obj,
+        "distance implementations disagree: {cross} vs {scipy_obj}"
+    );
+}
+
+#[test]
+fn kappa_of_a_scaled_envelope_is_recovered() {
+    let kappa = 1.14;
+    for (label, sigma, inside) in [("noise-free", 0.0, 0.0), ("noisy", 0.3, 0.1)] {
+        let pts = sample_points(
+            &truth().scaled(kappa),
+            &SynthOptions {
+                n: 2000,
+                noise_sigma: sigma,
+                inside_fraction: inside,
+                seed: 5,
+                ..SynthOptions::default()
+            },
+        );
+        let r = fit_kappa(&truth(), &pts, &KappaOptions::default()).unwrap();
+        println!(
+            "kappa {label}: {:.6} (error {:+.2e}), objective {:.6} vs {:.6} at kappa = 1, {} evaluations",
+            r.kappa,
+            r.kappa / kappa - 1.0,
+            r.objective,
+            r.base_objective,
+            r.evaluations
+        );
+        assert!(r.converged);
+        assert!((r.kappa / kappa - 1.0).abs() < 5e-3);
+    }
+}
+
+#[test]
+fn evidence_tables_of_a_fit() {
+    let pts = noisy_points(1200, 3);
+    let r = fit(&pts, &FitOptions::default()).unwrap();
+    let ev = fit_evidence(&r.envelope, &pts, &EvidenceOptions::default());
+    let total: f64 = ev.classes.iter().map(|c| c.objective).sum();
+    assert!((total - r.objective).abs() <= 1e-9 * r.objective);
+    let dir = common::tmp("evidence");
+    let files = ev.write_csv(&dir, "gl").unwrap();
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        assert!(text.lines().count() > 1, "{}", f.display());
+    }
+    let samples = std::fs::read_to_string(dir.join("gl.limit_samples.csv")).unwrap();
+    assert_eq!(samples.lines().count(), 1201);
+}
+
+#[test]
+fn cli_fit_prints_the_envelope_json() {
+    let dir = common::tmp("cli-fit");
+    let csv = dir.join("gl.csv");
+    write_gl_csv(&csv, &noisy_points(1000, 9)).unwrap();
+    let out = Command::new(common::bin())
+        .args(["fit", "--json"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let json = dir.join("e.json");
+    std::fs::write(&json, &out.stdout).unwrap();
+    let env = read_envelope_json(&json).unwrap();
+    let e = errors("cli", &env, &truth());
+    assert!(e[3].abs() < 0.05 && e[4].abs() < 0.05);
+    assert!(a_lat_max_error(&env, &truth()) < 0.02);
+    let keys: Vec<String> =
+        serde_json::from_slice::<serde_json::Map<String, serde_json::Value>>(&out.stdout)
+            .unwrap()
+            .keys()
+            .cloned()
+            .collect();
+    assert_eq!(keys.len(), 5);
+
+    let human = Command::new(common::bin())
+        .arg("fit")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(human.status.success());
+    let text = String::from_utf8_lossy(&human.stdout);
+    println!("{text}");
+    assert!(text.contains("Nelder–Mead") && text.contains("converged") && text.contains("r_pos"));
+}
+
+#[test]
+fn cli_fit_bad_input_is_a_one_line_error_with_exit_code_2() {
+    let dir = common::tmp("cli-fit-bad");
+    let csv = dir.join("bad.csv");
+    std::fs::write(&csv, "a_lat_mps2,a_p_mps2,v_mps\n1,2,30\n3,nan,40\n").unwrap();
+    let out = Command::new(common::bin())
+        .arg("fit")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(
+        err.contains("bad.csv") && err.contains("a_p_mps2") && err.contains("line 3"),
+        "{err}"
+    );
+
+    std::fs::write(&csv, "a_lat,a_p_mps2,v_mps\n1,2,30\n").unwrap();
+    let out = Command::new(common::bin())
+        .arg("fit")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("a_lat_mps2: column missing"));
+
+    let missing = dir.join("nope.csv");
+    let out = Command::new(common::bin())
+        .arg("fit")
+        .arg(&missing)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}
