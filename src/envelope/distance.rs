@@ -291,6 +291,54 @@ mod tests {
         }
     }
 
+    /// Over aspect ratios 1e-9..1e9, scales 1e-3..1e4 and points near and far, the closest
+    /// point satisfies the
+    /// optimality conditions on its own: it lies on the ellipse, p − c is along the normal
+    /// there, and no sampled point of the ellipse is nearer.
+    #[test]
+    fn random_points_satisfy_the_optimality_conditions() {
+        let mut state = 0x0123_4567_89AB_CDEFu64;
+        let mut uni = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..3000 {
+            let a = 10f64.powf(-3.0 + 7.0 * uni());
+            let b = a * 10f64.powf(-9.0 + 18.0 * uni());
+            let m = a.max(b);
+            // One point in ten far away (10⁶ times the ellipse's size).
+            let far = if uni() < 0.1 { 1e6 } else { 1.0 };
+            let x = (uni() - 0.5) * 4.0 * a * far;
+            let y = (uni() - 0.5) * 4.0 * b * far;
+            let (cx, cy) = closest_point(a, b, x, y);
+            let d = (cx - x).hypot(cy - y);
+            if b.min(a) <= DEGENERATE_RATIO * m {
+                continue; // the segment limit; covered by near_degenerate_ellipses
+            }
+            let g = (cx / a).powi(2) + (cy / b).powi(2) - 1.0;
+            assert!(g.abs() < 1e-12, "a={a:e} b={b:e} ({x:e},{y:e}): g={g:e}");
+            // Normal (cx/a², cy/b²) parallel to p − c: the 2-D cross product vanishes, up
+            // to the rounding of p − c (a few ulps of |p|).
+            let (nx, ny) = (cx / (a * a), cy / (b * b));
+            let cross = (x - cx) * ny - (y - cy) * nx;
+            let ulps = 8.0 * f64::EPSILON * x.abs().max(y.abs());
+            assert!(
+                cross.abs() <= nx.hypot(ny) * (1e-9 * d + ulps),
+                "a={a:e} b={b:e} ({x:e},{y:e}): cross={cross:e}"
+            );
+            for k in 0..720 {
+                let t = std::f64::consts::TAU * k as f64 / 720.0;
+                let s = (a * t.cos() - x).hypot(b * t.sin() - y);
+                assert!(
+                    d <= s * (1.0 + 1e-15) + 1e-12 * m,
+                    "a={a:e} b={b:e} ({x:e},{y:e}): {d:e} > {s:e}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn near_degenerate_ellipses() {
         // Very flat: b ≪ a.
