@@ -292,9 +292,8 @@ mod tests {
     }
 
     /// Over aspect ratios 1e-9..1e9, scales 1e-3..1e4 and points near and far, the closest
-    /// point satisfies the
-    /// optimality conditions on its own: it lies on the ellipse, p − c is along the normal
-    /// there, and no sampled point of the ellipse is nearer.
+    /// point satisfies the optimality conditions on its own: it lies on the ellipse, p − c
+    /// is along the normal there, and no sampled point of the ellipse is nearer.
     #[test]
     fn random_points_satisfy_the_optimality_conditions() {
         let mut state = 0x0123_4567_89AB_CDEFu64;
