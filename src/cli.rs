@@ -25,8 +25,20 @@ pub enum Command {
     Ingest(IngestArgs),
     /// List an MCAP file's channels, the signals the channel map resolves, and its laps.
     Inspect(InspectArgs),
+    /// Fit the g-g envelope (Problem 2) to a grip-limited point table.
+    Fit(FitArgs),
     /// Simulate a session on a track and write it as telemetry MCAP.
     Simulate(SimulateArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct FitArgs {
+    /// CSV with columns a_lat_mps2, a_p_mps2, v_mps.
+    #[arg(value_name = "GL.csv")]
+    pub csv: PathBuf,
+    /// Print only the envelope JSON {"c1","c2","c3","r_pos","r_neg"}.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options shared by the commands that read telemetry.

@@ -8,7 +8,6 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use lapmcap::curvature::CurvatureOptions;
-use lapmcap::envelope::Envelope;
 use lapmcap::grip::GripOptions;
 use lapmcap::ingest::{reader, ChannelMap};
 use lapmcap::pipeline::{MeasuredReport, Session};
@@ -24,6 +23,10 @@ pub fn run(cli: Cli) -> Result<u8> {
     match cli.command {
         Command::Ingest(a) => ingest(a),
         Command::Inspect(a) => inspect(a),
+        Command::Fit(a) => {
+            emit(&lapmcap::envelope::run_fit_command(&a.csv, a.json)?);
+            Ok(0)
+        }
         Command::Simulate(a) => simulate(a),
     }
 }
@@ -295,7 +298,7 @@ fn simulate(a: SimulateArgs) -> Result<u8> {
     let vehicle = load_vehicle(&a.vehicle)?;
     let track = SimTrack::load(&a.track)?;
     let envelope = match &a.envelope {
-        Some(p) => read_envelope(p)?,
+        Some(p) => lapmcap::envelope::read_envelope_json(p)?,
         None => sim::default_envelope(),
     };
     let opts = SimOptions {
@@ -346,10 +349,4 @@ fn simulate(a: SimulateArgs) -> Result<u8> {
         emit(&o);
     }
     Ok(0)
-}
-
-/// Reads an envelope JSON file `{"c1","c2","c3","r_pos","r_neg"}`.
-fn read_envelope(p: &Path) -> Result<Envelope> {
-    let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
-    serde_json::from_str(&text).map_err(|e| Error::input(p, "envelope", e.to_string()))
 }

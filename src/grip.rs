@@ -36,11 +36,3 @@ impl GripOptions {
 pub fn propulsive_accel(vehicle: &Vehicle, a_long: f64, v: f64, gamma: f64, slope: f64) -> f64 {
     a_long + vehicle.drag_force(v, gamma, slope) / vehicle.chassis.mass_kg
 }
-
-/// One sample of the grip-limited set in the g-g plane.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct GlSample {
-    pub v: f64,
-    pub a_lat: f64,
-    pub a_p: f64,
-}

@@ -9,8 +9,9 @@ use polars::prelude::*;
 use serde::Serialize;
 
 use crate::curvature::{lap_curvature, CurvatureOptions, CurvatureReport};
+use crate::envelope::GlPoint;
 use crate::error::{Error, Result};
-use crate::grip::{propulsive_accel, GlSample, GripOptions};
+use crate::grip::{propulsive_accel, GripOptions};
 use crate::ingest::Signal;
 use crate::lap::LapSamples;
 use crate::vehicle::Vehicle;
@@ -63,7 +64,7 @@ pub struct LapTable {
     pub curvature: CurvatureReport,
     /// Grip-limited samples at the logged rate (the envelope fit's input).
     #[serde(skip)]
-    pub gl_samples: Vec<GlSample>,
+    pub gl_samples: Vec<GlPoint>,
 }
 
 impl LapTable {
@@ -131,7 +132,7 @@ impl LapTable {
         let ssl = lap.col(Signal::Slope);
         let gl_samples = (0..m)
             .filter(|&i| opts.grip.is_grip_limited(sth[i], sv[i]))
-            .map(|i| GlSample {
+            .map(|i| GlPoint {
                 v: sv[i],
                 a_lat: sat[i],
                 a_p: propulsive_accel(
