@@ -106,6 +106,19 @@ pub struct IngestArgs {
     /// Grip-limited only above this speed [m/s].
     #[arg(long, default_value_t = 15.0)]
     pub gl_min_speed: f64,
+    /// Use this envelope (envelope JSON) instead of fitting one to the lap.
+    #[arg(long, value_name = "E.json")]
+    pub envelope: Option<PathBuf>,
+    /// Scale the envelope's grip by κ (paper eq. 65: c1, c2, c3 times κ).
+    #[arg(long, value_name = "K")]
+    pub kappa: Option<f64>,
+    /// Find the κ that best matches the lap's grip-limited samples and apply it
+    /// (with --envelope: scale a base envelope to this lap).
+    #[arg(long)]
+    pub identify_kappa: bool,
+    /// Write the fit evidence tables (g-g per velocity class, limits against v) as CSV here.
+    #[arg(long, value_name = "DIR")]
+    pub export_evidence: Option<PathBuf>,
     /// Print the report as JSON on stdout (no progress display).
     #[arg(long)]
     pub json: bool,

@@ -8,9 +8,10 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use lapmcap::curvature::CurvatureOptions;
+use lapmcap::envelope::{fit_evidence, EvidenceOptions};
 use lapmcap::grip::GripOptions;
 use lapmcap::ingest::{reader, ChannelMap};
-use lapmcap::pipeline::{MeasuredReport, Session};
+use lapmcap::pipeline::{choose_envelope, EnvelopeChoice, MeasuredReport, Session};
 use lapmcap::sim::{self, SimOptions, SimTrack};
 use lapmcap::table::TableOptions;
 use lapmcap::vehicle::Vehicle;
@@ -108,13 +109,87 @@ fn ingest(a: IngestArgs) -> Result<u8> {
     if let Some(out) = &a.export_table {
         table.export(out)?;
     }
-    let report = MeasuredReport::new(&session, &map_name, &vehicle, &info, &table);
+    let given = match &a.envelope {
+        Some(p) => Some((
+            lapmcap::envelope::read_envelope_json(p)?,
+            p.display().to_string(),
+        )),
+        None => None,
+    };
+    let choice = choose_envelope(&table.gl_samples, given, a.kappa, a.identify_kappa)?;
+    if let Some(dir) = &a.export_evidence {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let ev = fit_evidence(
+            &choice.envelope,
+            &table.gl_samples,
+            &EvidenceOptions::default(),
+        );
+        let stem = a
+            .input
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        ev.write_csv(dir, &stem)?;
+    }
+    let report = IngestReport {
+        measured: MeasuredReport::new(&session, &map_name, &vehicle, &info, &table),
+        envelope: choice,
+    };
     if a.json {
         emit(&format!("{}\n", to_json(&report)?));
     } else {
-        emit(&render_measured(&report, a.export_table.as_deref()));
+        let mut o = render_measured(&report.measured, a.export_table.as_deref());
+        render_envelope(&mut o, &report.envelope);
+        if let Some(d) = &a.export_evidence {
+            let _ = writeln!(o, "evidence {}", d.display());
+        }
+        emit(&o);
     }
     Ok(0)
+}
+
+#[derive(serde::Serialize)]
+struct IngestReport {
+    measured: MeasuredReport,
+    envelope: EnvelopeChoice,
+}
+
+fn render_envelope(o: &mut String, c: &EnvelopeChoice) {
+    let e = &c.envelope;
+    let _ =
+        writeln!(
+        o,
+        "envelope {}: c1 = {:.4e} 1/m, c2 = {:.4e} 1/s, c3 = {:.4} m/s², r+ = {:.4}, r- = {:.4}{}",
+        c.source,
+        e.c1,
+        e.c2,
+        e.c3,
+        e.r_pos,
+        e.r_neg,
+        if c.kappa != 1.0 { format!(" (κ = {:.4})", c.kappa) } else { String::new() }
+    );
+    if let Some(f) = &c.fit {
+        let _ = writeln!(
+            o,
+            "fit      {} points, Σδ = {:.4} m/s² (rms δ {:.4}), {} iterations, {}",
+            f.n_points,
+            f.objective,
+            f.rms_distance,
+            f.iterations,
+            if f.converged {
+                "converged"
+            } else {
+                "NOT converged"
+            }
+        );
+    }
+    if let Some(k) = &c.kappa_fit {
+        let _ = writeln!(
+            o,
+            "kappa    κ = {:.4}: Σδ {:.4} (base {:.4})",
+            k.kappa, k.objective, k.base_objective
+        );
+    }
 }
 
 fn render_laps(out: &mut String, laps: &[lapmcap::lap::LapInfo]) {

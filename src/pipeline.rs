@@ -106,3 +106,64 @@ impl MeasuredReport {
         }
     }
 }
+
+/// Which envelope a study uses and where it came from.
+#[derive(Debug, Clone, Serialize)]
+pub struct EnvelopeChoice {
+    /// The envelope used downstream (after any κ scaling).
+    pub envelope: crate::envelope::Envelope,
+    /// "fit" (Problem 2 on the lap's grip-limited samples) or the file it was read from.
+    pub source: String,
+    /// The κ applied (paper eq. 65).
+    pub kappa: f64,
+    /// The fit's report, when the envelope was fitted.
+    pub fit: Option<crate::envelope::FitReport>,
+    /// The κ identification, when asked for.
+    pub kappa_fit: Option<crate::envelope::KappaReport>,
+}
+
+/// Picks the envelope: `given` (from a file named `source`) or a fit of `gl`; then either
+/// scales it by `kappa` or, with `identify_kappa`, by the κ that best matches `gl`.
+pub fn choose_envelope(
+    gl: &[crate::envelope::GlPoint],
+    given: Option<(crate::envelope::Envelope, String)>,
+    kappa: Option<f64>,
+    identify_kappa: bool,
+) -> Result<EnvelopeChoice> {
+    use crate::envelope::{fit, fit_kappa, FitOptions, KappaOptions};
+    if let Some(k) = kappa {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(crate::Error::Usage(format!("--kappa must be > 0, got {k}")));
+        }
+        if identify_kappa {
+            return Err(crate::Error::Usage(
+                "--kappa and --identify-kappa exclude each other".into(),
+            ));
+        }
+    }
+    let (base, source, fit_report) = match given {
+        Some((e, src)) => (e, src, None),
+        None => {
+            let r = fit(gl, &FitOptions::default())?;
+            (r.envelope, "fit".to_string(), Some(r))
+        }
+    };
+    if identify_kappa {
+        let kr = fit_kappa(&base, gl, &KappaOptions::default())?;
+        return Ok(EnvelopeChoice {
+            envelope: base.scaled(kr.kappa),
+            source,
+            kappa: kr.kappa,
+            fit: fit_report,
+            kappa_fit: Some(kr),
+        });
+    }
+    let k = kappa.unwrap_or(1.0);
+    Ok(EnvelopeChoice {
+        envelope: base.scaled(k),
+        source,
+        kappa: k,
+        fit: fit_report,
+        kappa_fit: None,
+    })
+}
