@@ -177,13 +177,15 @@ pub fn lap_curvature(
     ))
 }
 
-/// Periodic Gaussian-kernel smoothing (σ = `sigma`, truncated at ±4σ) of samples y(s)
-/// (NaN = unusable) onto `at`. The kernel's smooth weights keep the result free of the
-/// kinks a box or triangle would leave, so it can be differentiated twice. Positions with
-/// no usable sample within 4σ are filled by periodic linear interpolation.
+/// Periodic Gaussian-kernel smoothing (σ = `sigma`, cut at ±5σ and shifted to reach zero
+/// there) of samples y(s) (NaN = unusable) onto `at`. Weights that vanish continuously
+/// leave no jumps as samples enter the window, so the result can be differentiated twice
+/// (a box, or a Gaussian cut off abruptly, puts kinks into the curvature). Positions with
+/// no usable sample within 5σ are filled by periodic linear interpolation.
 pub fn smooth_periodic(s: &[f64], y: &[f64], period: f64, at: &[f64], sigma: f64) -> Vec<f64> {
-    let h = 4.0 * sigma;
+    let h = 5.0 * sigma;
     let inv = 0.5 / (sigma * sigma);
+    let floor = (-12.5f64).exp();
     // Extend by the wrapped neighbours so windows near the ends see across the line.
     let mut xs: Vec<(f64, f64)> = Vec::with_capacity(s.len() + 64);
     for (&si, &yi) in s.iter().zip(y) {
@@ -216,7 +218,7 @@ pub fn smooth_periodic(s: &[f64], y: &[f64], period: f64, at: &[f64], sigma: f64
             let (mut sw, mut swy) = (0.0, 0.0);
             for &(si, yi) in xs[lo..].iter().take_while(|p| p.0 <= q + h) {
                 let d = si - q;
-                let w = (-d * d * inv).exp();
+                let w = ((-d * d * inv).exp() - floor).max(0.0);
                 sw += w;
                 swy += w * yi;
             }
@@ -394,7 +396,11 @@ mod tests {
         let len = std::f64::consts::TAU * r;
         assert!((c.length_m / len - 1.0).abs() < 2e-3, "{}", c.length_m);
         for g in &c.gamma {
-            assert!((g * r - 1.0).abs() < 0.01, "{g}");
+            assert!(
+                (g * r - 1.0).abs() < 0.01,
+                "{g} at {k}",
+                k = c.gamma.iter().position(|x| x == g).unwrap()
+            );
         }
     }
 
