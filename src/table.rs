@@ -93,7 +93,7 @@ impl LapTable {
         let (gamma, report) = lap_curvature(lap, &s_m, &opts.curvature, path)?;
         let at = |sig: Signal| lap.col(sig).map(|c| lap.at_s(c, &s_m));
         let v = at(Signal::Speed).unwrap_or_default();
-        if let Some(k) = v.iter().position(|v| !(*v > 0.0)) {
+        if let Some(k) = v.iter().position(|v| v.is_nan() || *v <= 0.0) {
             return Err(Error::input(
                 path,
                 "speed",

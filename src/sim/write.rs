@@ -112,9 +112,7 @@ pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) ->
                 )?;
                 let imu = add(
                     "logger.Imu",
-                    &format!(
-                        r#""linear_acceleration":{{"type":"object"}},"angular_velocity":{{"type":"object"}}"#
-                    ),
+                    r#""linear_acceleration":{"type":"object"},"angular_velocity":{"type":"object"}"#,
                     "/imu/data",
                 )?;
                 let pedals = add(
@@ -136,7 +134,7 @@ pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) ->
                 let mut crossings = session.crossings.iter().peekable();
                 // The lap counter before the first crossing: the first sample's lap.
                 if let Some(first) = session.samples.first() {
-                    if crossings.peek().map_or(true, |c| c.0 > first.t_s) {
+                    if crossings.peek().is_none_or(|c| c.0 > first.t_s) {
                         put(
                             &mut w,
                             timing,
