@@ -369,6 +369,15 @@ fn inspect(a: InspectArgs) -> Result<u8> {
     Ok(0)
 }
 
+/// A rate with a precision that suits it (beacons publish well below 1 Hz).
+fn fmt_rate(r: f64) -> String {
+    if r >= 10.0 {
+        format!("{r:.1}")
+    } else {
+        format!("{r:.3}")
+    }
+}
+
 fn simulate(a: SimulateArgs) -> Result<u8> {
     let vehicle = load_vehicle(&a.vehicle)?;
     let track = SimTrack::load(&a.track)?;
