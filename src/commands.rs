@@ -330,9 +330,7 @@ fn inspect(a: InspectArgs) -> Result<u8> {
             c.schema_encoding.as_deref().unwrap_or("-"),
             c.message_encoding,
             c.message_count,
-            c.rate_hz
-                .map(|r| format!("{r:.1}"))
-                .unwrap_or_else(|| "-".into())
+            c.rate_hz.map(fmt_rate).unwrap_or_else(|| "-".into())
         );
     }
     let _ = writeln!(o, "map      {}", r.map);
@@ -342,13 +340,12 @@ fn inspect(a: InspectArgs) -> Result<u8> {
             for s in &t.signals {
                 let _ = writeln!(
                     o,
-                    "  {:<11} {}:{}  {} samples{}{}",
+                    "  {:<11} {:<44} {:>7} samples{}{}",
                     s.signal.key(),
-                    s.topic,
-                    s.field,
+                    format!("{}:{}", s.topic, s.field),
                     s.samples,
                     s.rate_hz
-                        .map(|r| format!(" at {r:.1} Hz"))
+                        .map(|r| format!(" at {} Hz", fmt_rate(r)))
                         .unwrap_or_default(),
                     if s.missing > 0 {
                         format!(", {} messages without it", s.missing)
