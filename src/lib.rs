@@ -5,6 +5,7 @@
 
 pub mod envelope;
 pub mod error;
+pub mod ocp;
 pub mod qss;
 pub mod track;
 pub mod vehicle;

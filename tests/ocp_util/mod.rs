@@ -1,0 +1,85 @@
+//! Helpers of the OCP integration tests: the test envelope, realistic laps from the
+//! shared racing lines, and running the cvxpy reference `scripts/ref_ocp.py`.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use lapmcap::envelope::Envelope;
+use lapmcap::ocp::{io::write_curvature_csv, profile_from_raceline};
+use lapmcap::track::GridProfile;
+
+/// A plausible F1 envelope: a_lat,max ≈ 22 m/s² at 25 m/s and ≈ 52 m/s² at 80 m/s,
+/// which puts the F1 hybrid at ≈ 91 s around Silverstone. (The lighter envelope
+/// c1 = 1.2e-3, c3 = 12, i.e. ≈ 21 m/s² at 80 m/s, gives ≈ 124 s: a GT car's grip.)
+pub fn f1_envelope() -> Envelope {
+    Envelope {
+        c1: 5e-3,
+        c2: 0.02,
+        c3: 18.0,
+        r_pos: 0.55,
+        r_neg: 1.05,
+    }
+}
+
+/// Gaussian smoothing of the OpenStreetMap racing lines [m].
+pub const SMOOTHING_M: f64 = 10.0;
+
+/// The grid profile of a shared racing line.
+pub fn raceline(shared: &Path, name: &str, ds: f64) -> GridProfile {
+    let p = shared
+        .join("data/tracks/racelines")
+        .join(format!("{name}.csv"));
+    profile_from_raceline(&p, ds, SMOOTHING_M).expect("racing line")
+}
+
+/// Writes the envelope JSON of the CLI contract.
+pub fn write_envelope(dir: &Path, env: &Envelope) -> PathBuf {
+    let p = dir.join("envelope.json");
+    std::fs::write(&p, serde_json::to_string(env).expect("json")).expect("write envelope");
+    p
+}
+
+/// Writes a profile as a curvature CSV.
+pub fn write_profile(dir: &Path, name: &str, prof: &GridProfile) -> PathBuf {
+    let p = dir.join(format!("{name}.csv"));
+    write_curvature_csv(&p, prof).expect("write csv");
+    p
+}
+
+/// The repository's copy of a vehicle file.
+pub fn vehicle_file(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/vehicles")
+        .join(format!("{name}.toml"))
+}
+
+/// Runs the cvxpy reference and returns its JSON.
+pub fn reference(
+    py: &Path,
+    csv: &Path,
+    ds: f64,
+    vehicle: &Path,
+    envelope: &Path,
+    problem: &str,
+    solver: &str,
+) -> serde_json::Value {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("scripts/ref_ocp.py");
+    let out = Command::new(py)
+        .arg(script)
+        .args(["--curvature".as_ref(), csv.as_os_str()])
+        .args(["--ds", &ds.to_string()])
+        .args(["--vehicle".as_ref(), vehicle.as_os_str()])
+        .args(["--envelope".as_ref(), envelope.as_os_str()])
+        .args(["--problem", problem, "--solver", solver])
+        .output()
+        .expect("run ref_ocp.py");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "ref_ocp.py failed: {}\n{stdout}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(stdout.trim()).expect("reference JSON")
+}
