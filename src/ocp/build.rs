@@ -103,8 +103,6 @@ pub(crate) struct Program {
     pub cones: Vec<SupportedConeT<f64>>,
     /// Family of every row.
     pub family: Vec<Family>,
-    /// Largest |A_ij| of every row.
-    pub row_norm: Vec<f64>,
     /// Rows of special meaning (final row indices).
     pub keys: KeyRows,
 }
@@ -211,13 +209,11 @@ impl Assembly {
         let mut next = colptr.clone();
         let mut rowval = vec![0usize; nnz];
         let mut nzval = vec![0.0; nnz];
-        let mut row_norm = vec![0.0f64; m];
         for (r, j, a) in all() {
             let p = next[j as usize];
             rowval[p] = r as usize;
             nzval[p] = a;
             next[j as usize] += 1;
-            row_norm[r as usize] = row_norm[r as usize].max(a.abs());
         }
         let mut b = self.nn_b;
         b.extend_from_slice(&self.soc_b);
@@ -235,7 +231,6 @@ impl Assembly {
             q,
             cones,
             family,
-            row_norm,
             keys,
         }
     }

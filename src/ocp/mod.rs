@@ -109,6 +109,7 @@ pub fn solve(
     let run_opts = RunOptions {
         max_iter: opts.max_iter,
         verbose: opts.verbose,
+        tol_gap: 1e-8,
     };
     let valid = |x: &[f64]| {
         let g = result::evaluate(&model, x).gaps;
@@ -116,7 +117,7 @@ pub fn solve(
         (worst > TIGHTNESS_TOL)
             .then(|| format!("relaxation (5)/(13) gap {worst:.2e} > {TIGHTNESS_TOL:.0e}"))
     };
-    let s1 = solve::run(&prog1, run_opts, valid)?;
+    let s1 = solve::run(&prog1, run_opts, solve::LADDER_LEN, valid)?;
     let nv1 = result::evaluate(&model, &s1.x);
     let sens = sensitivity::from_duals(&model, &prog1, &s1, opts.kappa);
     let lap_time = lap_time_of(&model, &nv1);
@@ -128,30 +129,58 @@ pub fn solve(
     let mut solve_time = s1.total_time_s;
     let mut build_time = build1;
     if !triggers.is_empty() && opts.lexicographic {
-        let t = Instant::now();
-        let prog2 = model.build(Objective::Waste {
-            lap_objective_max: s1.objective * (1.0 + LAP_TIME_SLACK),
-        });
-        let build2 = t.elapsed().as_secs_f64();
-        build_time += build2;
-        match solve::run(&prog2, run_opts, valid) {
-            Ok(s2) => {
-                let nv2 = result::evaluate(&model, &s2.x);
-                let lt2 = lap_time_of(&model, &nv2);
-                stages.push(stage_report(2, "wasted energy", &s2, build2, lt2, &nv2));
-                iterations += s2.iterations;
-                solve_time += s2.total_time_s;
-                if nv2.gaps.max_loss() > TIGHTNESS_TOL {
-                    warnings.push(format!(
-                        "second stage left a loss cone slack by {:.2e} (of its rating)",
-                        nv2.gaps.max_loss()
-                    ));
-                }
-                reported = (nv2, format!("{:?}", s2.status));
+        // The waste objective sums fuel (tens of MJ) with per-node losses of a few joules:
+        // Clarabel's default gap tolerance would leave loss cones slack by ~1e-5 of their
+        // rating, so stage 2 asks for a tighter gap and checks the loss cones too.
+        let strict = RunOptions {
+            tol_gap: 1e-10,
+            ..run_opts
+        };
+        let valid2 = |x: &[f64]| {
+            let g = result::evaluate(&model, x).gaps;
+            let worst = g.lethargy.max(g.kinetic_energy);
+            if worst > TIGHTNESS_TOL {
+                return Some(format!(
+                    "relaxation (5)/(13) gap {worst:.2e} > {TIGHTNESS_TOL:.0e}"
+                ));
             }
-            Err(e) => warnings.push(format!(
-                "second stage failed, first-stage power split reported: {e}"
-            )),
+            (g.max_loss() > TIGHTNESS_TOL)
+                .then(|| format!("loss cone gap {:.2e} > {TIGHTNESS_TOL:.0e}", g.max_loss()))
+        };
+        let mut failures = Vec::new();
+        // Stage 2 may spend the lap-time slack on λ > 1/v where that lowers losses; if
+        // that opens (5) beyond the tolerance, the slack is cut tenfold.
+        for (slack, rungs) in [
+            (LAP_TIME_SLACK, 1),
+            (LAP_TIME_SLACK / 10.0, solve::LADDER_LEN),
+        ] {
+            let t = Instant::now();
+            let prog2 = model.build(Objective::Waste {
+                lap_objective_max: s1.objective * (1.0 + slack),
+            });
+            let build2 = t.elapsed().as_secs_f64();
+            build_time += build2;
+            match solve::run(&prog2, strict, rungs, valid2) {
+                Ok(s2) => {
+                    let nv2 = result::evaluate(&model, &s2.x);
+                    let lt2 = lap_time_of(&model, &nv2);
+                    let mut rep = stage_report(2, "wasted energy", &s2, build2, lt2, &nv2);
+                    rep.objective = format!("wasted energy, lap time <= T*(1 + {slack:.0e})");
+                    rep.attempts.splice(0..0, failures.drain(..));
+                    stages.push(rep);
+                    iterations += s2.iterations;
+                    solve_time += s2.total_time_s;
+                    reported = (nv2, format!("{:?}", s2.status));
+                    break;
+                }
+                Err(e) => failures.push(format!("lap-time slack {slack:.0e}: {e}")),
+            }
+        }
+        if !failures.is_empty() {
+            warnings.push(format!(
+                "second stage failed, first-stage power split reported: {}",
+                failures.join("; ")
+            ));
         }
     }
     let (nv, status) = reported;

@@ -42,7 +42,10 @@ struct Rung {
     refine_iter: u32,
 }
 
-const LADDER: [Rung; 4] = [
+/// Number of rungs of the settings ladder.
+pub(crate) const LADDER_LEN: usize = 4;
+
+const LADDER: [Rung; LADDER_LEN] = [
     Rung {
         label: "scaled model, no equilibration",
         equilibrate: false,
@@ -78,13 +81,17 @@ const LADDER: [Rung; 4] = [
 pub(crate) struct RunOptions {
     pub max_iter: u32,
     pub verbose: bool,
+    /// Clarabel's duality-gap tolerances (absolute and relative).
+    pub tol_gap: f64,
 }
 
-/// Solves `prog`, trying the settings ladder until `check(x)` (None = valid) passes.
-/// A certificate of primal infeasibility ends the ladder with [`Error::Infeasible`].
+/// Solves `prog`, trying the first `rungs` settings of the ladder until `check(x)`
+/// (None = valid) passes. A certificate of primal infeasibility ends the ladder with
+/// [`Error::Infeasible`].
 pub(crate) fn run(
     prog: &Program,
     opts: RunOptions,
+    rungs: usize,
     check: impl Fn(&[f64]) -> Option<String>,
 ) -> Result<Solved> {
     let n = prog.q.len();
@@ -92,7 +99,7 @@ pub(crate) fn run(
     let mut attempts = Vec::new();
     let mut infeasible: Option<Error> = None;
     let t_all = Instant::now();
-    for rung in LADDER.iter() {
+    for rung in LADDER.iter().take(rungs.max(1)) {
         let settings = DefaultSettings::<f64> {
             max_iter: opts.max_iter,
             verbose: opts.verbose,
@@ -100,6 +107,8 @@ pub(crate) fn run(
             static_regularization_constant: rung.static_reg,
             iterative_refinement_max_iter: rung.refine_iter,
             equilibrate_enable: rung.equilibrate,
+            tol_gap_abs: opts.tol_gap,
+            tol_gap_rel: opts.tol_gap,
             ..DefaultSettings::default()
         };
         let t = Instant::now();
@@ -166,56 +175,42 @@ pub(crate) fn run(
     )))
 }
 
-/// Weight of every constraint family in a certificate of infeasibility z (AᵀZ = 0,
-/// bᵀz < 0): Σ |z_i|·max_j |A_ij| over the family's rows, normalised to sum 1.
-pub(crate) fn certificate_weights(prog: &Program, z: &[f64]) -> BTreeMap<Family, f64> {
-    let mut w: BTreeMap<Family, f64> = BTreeMap::new();
+/// Turns a certificate of primal infeasibility z (Aᵀz = 0, bᵀz < 0, z ∈ K*) into an
+/// [`Error::Infeasible`]. Every row adds z_i·b_i to bᵀz: budgets (targets, bounds, grip)
+/// add, demands (a charge to put back, a lap to drive) subtract, and the sum is
+/// negative: the budgets cannot cover the demands. Each limit or target family is
+/// scored by Σ |z_i·b_i| / |bᵀz| over its rows; the highest is named, the others
+/// within 5 % of it are listed.
+fn diagnose(prog: &Program, z: &[f64]) -> Error {
+    let bz: f64 = z.iter().zip(&prog.b).map(|(zi, bi)| zi * bi).sum();
+    let mut score: BTreeMap<Family, f64> = BTreeMap::new();
     for (i, zi) in z.iter().enumerate() {
-        *w.entry(prog.family[i]).or_insert(0.0) += zi.abs() * prog.row_norm[i];
-    }
-    let total: f64 = w.values().sum();
-    if total > 0.0 {
-        for v in w.values_mut() {
-            *v /= total;
+        let f = prog.family[i];
+        if f.is_limit() {
+            *score.entry(f).or_insert(0.0) += (zi * prog.b[i]).abs() / bz.abs().max(1e-300);
         }
     }
-    w
-}
-
-/// Turns a certificate into an [`Error::Infeasible`] naming the limit or target family
-/// with the largest weight, and listing the other families the certificate combines.
-fn diagnose(prog: &Program, z: &[f64]) -> Error {
-    let w = certificate_weights(prog, z);
-    let mut limits: Vec<(Family, f64)> = w
-        .iter()
-        .filter(|(f, v)| f.is_limit() && **v > 1e-6)
-        .map(|(f, v)| (*f, *v))
+    let mut ranked: Vec<(Family, f64)> = score
+        .into_iter()
+        .filter(|(_, s)| s.is_finite() && *s > 0.0)
         .collect();
-    limits.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let mut others: Vec<(Family, f64)> = w
-        .iter()
-        .filter(|(f, v)| !f.is_limit() && **v > 1e-6)
-        .map(|(f, v)| (*f, *v))
-        .collect();
-    others.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let list = |v: &[(Family, f64)]| {
-        v.iter()
-            .map(|(f, x)| format!("{} {:.0}%", f.name(), 100.0 * x))
-            .collect::<Vec<_>>()
-            .join(", ")
-    };
-    match limits.first() {
-        Some((f, _)) => Error::Infeasible {
-            family: f.name().to_string(),
-            msg: format!(
-                "the certificate of infeasibility combines limits [{}] with [{}]",
-                list(&limits),
-                list(&others)
-            ),
-        },
-        None => Error::Infeasible {
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let Some(&(top, top_score)) = ranked.first() else {
+        return Error::Infeasible {
             family: "vehicle dynamics".to_string(),
-            msg: format!("the certificate combines only [{}]", list(&others)),
-        },
+            msg: "the certificate of infeasibility involves no limit or target".to_string(),
+        };
+    };
+    let list = ranked
+        .iter()
+        .filter(|(_, s)| *s >= 0.05 * top_score)
+        .map(|(f, s)| format!("{} ({s:.3})", f.name()))
+        .collect::<Vec<_>>()
+        .join(", ");
+    Error::Infeasible {
+        family: top.name().to_string(),
+        msg: format!(
+            "Clarabel's certificate of infeasibility rests on {list} (share |z_i·b_i|/|b'z| of each family)"
+        ),
     }
 }

@@ -1,0 +1,210 @@
+//! `lapmcap solve` end to end (DESIGN.md, CLI contract): the JSON fields, Problem 3's
+//! v_max column, and the exit codes 2 (bad input, naming file/row/column) and 3
+//! (infeasible, naming the constraint family).
+
+mod common;
+mod ocp_util;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// An oval: two 400 m straights joined by two 90 m-radius half circles, at 10 m.
+fn oval_csv(dir: &Path, with_vmax: bool) -> std::path::PathBuf {
+    let (l, r, ds) = (400.0, 90.0, 10.0);
+    let arc = std::f64::consts::PI * r;
+    let lap = 2.0 * (l + arc);
+    let n = (lap / ds).round() as usize;
+    let h = lap / n as f64;
+    let mut text = String::from(if with_vmax {
+        "s_m,gamma_1pm,slope_rad,v_max_mps\n"
+    } else {
+        "s_m,gamma_1pm\n"
+    });
+    for k in 0..n {
+        let s = k as f64 * h;
+        let x = s % (l + arc);
+        let g = if x < l { 0.0 } else { 1.0 / r };
+        if with_vmax {
+            // Bound the apex of each bend, leave the rest free (empty cell).
+            let vm = if (x - (l + arc / 2.0)).abs() < h {
+                "30.0".to_string()
+            } else {
+                String::new()
+            };
+            text.push_str(&format!("{s},{g},0,{vm}\n"));
+        } else {
+            text.push_str(&format!("{s},{g}\n"));
+        }
+    }
+    let p = dir.join(if with_vmax {
+        "oval_vmax.csv"
+    } else {
+        "oval.csv"
+    });
+    std::fs::write(&p, text).expect("write csv");
+    p
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(common::bin())
+        .arg("solve")
+        .args(args)
+        .output()
+        .expect("run lapmcap")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+#[test]
+fn solve_writes_the_contract_json() {
+    let dir = common::tmp("ocp_cli_json");
+    let csv = oval_csv(&dir, false);
+    let env = ocp_util::write_envelope(&dir, &ocp_util::f1_envelope());
+    let out = dir.join("out.json");
+    let o = run(&[
+        "--curvature",
+        s(&csv),
+        "--ds",
+        "10",
+        "--envelope",
+        s(&env),
+        "--problem",
+        "p1",
+        "--json",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).expect("json file")).expect("json");
+    let t = j["lap_time_s"].as_f64().expect("lap_time_s number");
+    assert!(t > 20.0 && t < 60.0, "{t}");
+    for k in ["c1", "c2", "c3", "r_pos", "r_neg"] {
+        assert!(j["envelope"][k].is_number(), "envelope.{k}");
+    }
+    assert!(j["solver"]["status"]
+        .as_str()
+        .expect("status")
+        .contains("Solved"));
+    assert!(j["solver"]["iterations"].as_u64().expect("iterations") > 0);
+    assert!(j["solver"]["solve_time_s"].as_f64().expect("solve time") > 0.0);
+    assert!(j["solver"]["max_relaxation_gap"].as_f64().expect("gap") < 1e-6);
+    let n = j["s_m"].as_array().expect("s_m").len();
+    assert_eq!(j["v_mps"].as_array().expect("v_mps").len(), n);
+    assert_eq!(n, 137, "2·(400 m + π·90 m) at 10 m");
+
+    // Without --json the JSON goes to stdout; Problem 3 reads the v_max column.
+    let csv = oval_csv(&dir, true);
+    let veh = ocp_util::vehicle_file("simple-gt");
+    let o = run(&[
+        "--curvature",
+        s(&csv),
+        "--ds",
+        "10",
+        "--vehicle",
+        s(&veh),
+        "--envelope",
+        s(&env),
+        "--problem",
+        "p3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout json");
+    let v: Vec<f64> = j["v_mps"]
+        .as_array()
+        .expect("v")
+        .iter()
+        .filter_map(|x| x.as_f64())
+        .collect();
+    let vmin = v.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!((vmin - 30.0).abs() < 1e-3, "bounded apex speed {vmin}");
+    assert_eq!(j["problem"], "p3");
+}
+
+#[test]
+fn bad_input_exits_2_naming_the_file() {
+    let dir = common::tmp("ocp_cli_bad");
+    let env = ocp_util::write_envelope(&dir, &ocp_util::f1_envelope());
+    let csv = dir.join("bad.csv");
+    std::fs::write(&csv, "s_m,gamma_1pm\n0,0\n10,zero\n20,0\n").expect("write");
+    let o = run(&[
+        "--curvature",
+        s(&csv),
+        "--envelope",
+        s(&env),
+        "--problem",
+        "p1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.csv") && err.contains("row 3") && err.contains("gamma_1pm"),
+        "{err}"
+    );
+
+    let good = oval_csv(&dir, false);
+    let o = run(&[
+        "--curvature",
+        s(&good),
+        "--envelope",
+        s(&dir.join("missing.json")),
+        "--problem",
+        "p1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.json"));
+
+    let envbad = dir.join("env_bad.json");
+    std::fs::write(&envbad, r#"{"c1":1,"c2":0,"c3":1,"r_pos":0.5}"#).expect("write");
+    let o = run(&[
+        "--curvature",
+        s(&good),
+        "--envelope",
+        s(&envbad),
+        "--problem",
+        "p1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("r_neg"));
+
+    let o = run(&[
+        "--curvature",
+        s(&good),
+        "--envelope",
+        s(&env),
+        "--problem",
+        "p2",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "unknown problem is a usage error");
+}
+
+#[test]
+fn infeasible_target_exits_3_naming_the_family() {
+    let dir = common::tmp("ocp_cli_infeasible");
+    let env = ocp_util::write_envelope(&dir, &ocp_util::f1_envelope());
+    let csv = oval_csv(&dir, false);
+    let text = std::fs::read_to_string(ocp_util::vehicle_file("f1-hybrid")).expect("vehicle");
+    let text = text.replace("fuel_energy_j = 75.0e6", "fuel_energy_j = 1.0e6");
+    let veh = dir.join("thirsty.toml");
+    std::fs::write(&veh, text).expect("write vehicle");
+    let o = run(&[
+        "--curvature",
+        s(&csv),
+        "--ds",
+        "10",
+        "--vehicle",
+        s(&veh),
+        "--envelope",
+        s(&env),
+        "--problem",
+        "p1",
+    ]);
+    assert_eq!(o.status.code(), Some(3));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("infeasible") && err.contains("fuel energy target"),
+        "{err}"
+    );
+    assert!(o.stdout.is_empty(), "no lap on stdout");
+}

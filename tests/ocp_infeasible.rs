@@ -1,0 +1,62 @@
+//! Targets the lap cannot meet end in `Error::Infeasible` naming the constraint family
+//! Clarabel's certificate rests on, never in an "optimal" lap.
+
+mod common;
+mod ocp_util;
+
+use lapmcap::ocp::{solve, Problem, SolveOptions};
+use lapmcap::vehicle::Vehicle;
+use lapmcap::Error;
+use ocp_util::*;
+
+fn family_of(veh: &Vehicle, prof: &lapmcap::track::GridProfile) -> (String, String) {
+    match solve(
+        prof,
+        veh,
+        Problem::P1(f1_envelope()),
+        &SolveOptions::default(),
+    ) {
+        Err(e @ Error::Infeasible { .. }) => {
+            assert_eq!(e.exit_code(), 3);
+            let Error::Infeasible { family, msg } = e else {
+                unreachable!()
+            };
+            println!("{family}: {msg}");
+            (family, msg)
+        }
+        Err(e) => panic!("expected an infeasibility, got: {e}"),
+        Ok(s) => panic!("expected an infeasibility, got a lap of {} s", s.lap_time_s),
+    }
+}
+
+#[test]
+fn impossible_targets_are_named() {
+    let Some(shared) = common::shared("ocp_infeasible") else {
+        return;
+    };
+    let prof = raceline(&shared, "Silverstone", 10.0);
+
+    let mut veh = Vehicle::f1_hybrid();
+    veh.targets.as_mut().expect("targets").fuel_energy_j = 20e6;
+    let (fam, _) = family_of(&veh, &prof);
+    assert_eq!(fam, "fuel energy target");
+
+    let mut veh = Vehicle::f1_hybrid();
+    veh.targets.as_mut().expect("targets").batt_delta_j = 3.0e6;
+    let (fam, msg) = family_of(&veh, &prof);
+    assert!(
+        fam == "battery energy target"
+            || fam == "MGU-K recover limit"
+            || fam == "battery energy bounds",
+        "{fam}: {msg}"
+    );
+
+    let mut veh = Vehicle::f1_hybrid();
+    if let lapmcap::vehicle::Powertrain::F1Hybrid(p) = &mut veh.powertrain {
+        p.mguk_recover_max_j = 0.0;
+        p.mguh_eff = 0.0;
+    }
+    // Without any recovery the auxiliaries drain the battery: charge-sustaining is impossible.
+    let (fam, _) = family_of(&veh, &prof);
+    assert_eq!(fam, "battery energy target");
+}

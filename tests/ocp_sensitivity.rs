@@ -1,0 +1,74 @@
+//! The lap-time sensitivities read from the duals (fuel target, battery target, grip κ)
+//! against central finite differences of two extra solves each: within 2 %.
+
+mod common;
+mod ocp_util;
+
+use lapmcap::ocp::{solve, Problem, SolveOptions};
+use lapmcap::track::GridProfile;
+use lapmcap::vehicle::Vehicle;
+use ocp_util::*;
+
+fn lap(prof: &GridProfile, veh: &Vehicle, kappa: f64) -> (f64, lapmcap::ocp::Sensitivity) {
+    let opts = SolveOptions {
+        kappa,
+        lexicographic: false,
+        ..SolveOptions::default()
+    };
+    let s = solve(prof, veh, Problem::P1(f1_envelope()), &opts).expect("solve");
+    (s.lap_time_s, s.sensitivity)
+}
+
+fn with_targets(fuel_j: f64, batt_j: f64) -> Vehicle {
+    let mut v = Vehicle::f1_hybrid();
+    let t = v.targets.as_mut().expect("f1 targets");
+    t.fuel_energy_j = fuel_j;
+    t.batt_delta_j = batt_j;
+    v
+}
+
+fn check(name: &str, dual: f64, fd: f64) {
+    let rel = (dual - fd).abs() / fd.abs();
+    println!(
+        "{name}: dual {dual:+.5}, central FD {fd:+.5}, rel diff {:.2} %",
+        100.0 * rel
+    );
+    assert!(rel < 0.02, "{name}: dual {dual} vs FD {fd}");
+}
+
+#[test]
+fn dual_sensitivities_match_finite_differences() {
+    let Some(shared) = common::shared("ocp_sensitivity") else {
+        return;
+    };
+    let prof = raceline(&shared, "Silverstone", 5.0);
+    let (fuel, batt) = (75e6, 0.0);
+    let (_, sens) = lap(&prof, &with_targets(fuel, batt), 1.0);
+
+    let h = 0.5e6;
+    let (tp, _) = lap(&prof, &with_targets(fuel + h, batt), 1.0);
+    let (tm, _) = lap(&prof, &with_targets(fuel - h, batt), 1.0);
+    let fd = (tp - tm) / (2.0 * h / 1e6);
+    check(
+        "dT/dE_f,target [s/MJ]",
+        sens.fuel_target_s_per_mj.expect("fuel"),
+        fd,
+    );
+
+    let h = 0.1e6;
+    let (tp, _) = lap(&prof, &with_targets(fuel, batt + h), 1.0);
+    let (tm, _) = lap(&prof, &with_targets(fuel, batt - h), 1.0);
+    let fd = (tp - tm) / (2.0 * h / 1e6);
+    check(
+        "dT/dDeltaE_b,target [s/MJ]",
+        sens.battery_target_s_per_mj.expect("battery"),
+        fd,
+    );
+
+    let h = 0.005;
+    let veh = with_targets(fuel, batt);
+    let (tp, _) = lap(&prof, &veh, 1.0 + h);
+    let (tm, _) = lap(&prof, &veh, 1.0 - h);
+    let fd = (tp - tm) / (2.0 * h);
+    check("dT/dkappa [s]", sens.kappa_s.expect("kappa"), fd);
+}
