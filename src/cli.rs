@@ -27,8 +27,43 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Fit the g-g envelope (Problem 2) to a grip-limited point table.
     Fit(FitArgs),
+    /// Solve Problem 1 (g-g envelope) or Problem 3 (v_max profile) on a curvature profile.
+    Solve(SolveArgs),
     /// Simulate a session on a track and write it as telemetry MCAP.
     Simulate(SimulateArgs),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ProblemArg {
+    /// Problem 1: the g-g envelope.
+    P1,
+    /// Problem 3: a v_max profile (the curvature CSV's v_max_mps column).
+    P3,
+}
+
+#[derive(Debug, Args)]
+pub struct SolveArgs {
+    /// Curvature CSV: s_m, gamma_1pm [, slope_rad, v_max_mps], one closed lap.
+    #[arg(long, value_name = "C.csv")]
+    pub curvature: PathBuf,
+    /// Grid spacing Δs [m].
+    #[arg(long, default_value_t = 5.0)]
+    pub ds: f64,
+    /// Vehicle parameter file (TOML); default: the built-in f1-hybrid car.
+    #[arg(long, value_name = "V.toml")]
+    pub vehicle: Option<PathBuf>,
+    /// Envelope JSON {"c1","c2","c3","r_pos","r_neg"}.
+    #[arg(long, value_name = "E.json")]
+    pub envelope: PathBuf,
+    /// Which problem to solve.
+    #[arg(long, value_enum)]
+    pub problem: ProblemArg,
+    /// Grip scale κ (multiplies c1, c2, c3).
+    #[arg(long, default_value_t = 1.0)]
+    pub kappa: f64,
+    /// Also write the JSON to this file (stdout then gets a one-line summary).
+    #[arg(long, value_name = "OUT.json")]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

@@ -17,7 +17,9 @@ use lapmcap::table::TableOptions;
 use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 
-use crate::cli::{Cli, Command, IngestArgs, InspectArgs, ReadArgs, SimulateArgs};
+use crate::cli::{
+    Cli, Command, IngestArgs, InspectArgs, ProblemArg, ReadArgs, SimulateArgs, SolveArgs,
+};
 
 /// Runs one command; returns the exit code on success.
 pub fn run(cli: Cli) -> Result<u8> {
@@ -28,8 +30,30 @@ pub fn run(cli: Cli) -> Result<u8> {
             emit(&lapmcap::envelope::run_fit_command(&a.csv, a.json)?);
             Ok(0)
         }
+        Command::Solve(a) => solve(a),
         Command::Simulate(a) => simulate(a),
     }
+}
+
+fn solve(a: SolveArgs) -> Result<u8> {
+    let cmd = lapmcap::ocp::SolveCommand {
+        curvature: a.curvature,
+        ds: a.ds,
+        vehicle: a.vehicle,
+        envelope: a.envelope,
+        problem: match a.problem {
+            ProblemArg::P1 => lapmcap::ocp::ProblemKind::P1,
+            ProblemArg::P3 => lapmcap::ocp::ProblemKind::P3,
+        },
+        kappa: a.kappa,
+        json: a.json.clone(),
+    };
+    let json = lapmcap::ocp::run_solve_command(&cmd)?;
+    match &a.json {
+        None => emit(&format!("{json}\n")),
+        Some(p) => emit(&format!("lapmcap solve: wrote {}\n", p.display())),
+    }
+    Ok(0)
 }
 
 fn progress_bar(hidden: bool, msg: &str) -> ProgressBar {

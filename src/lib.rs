@@ -9,6 +9,7 @@ pub mod error;
 pub mod grip;
 pub mod ingest;
 pub mod lap;
+pub mod ocp;
 pub mod output;
 pub mod pipeline;
 pub mod qss;

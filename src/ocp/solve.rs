@@ -1,0 +1,216 @@
+//! Running Clarabel on an assembled program: a ladder of solver settings tried in turn
+//! until the result passes the caller's validity check (the tightness of relaxations
+//! (5) and (13), DESIGN.md), and the reading of an infeasibility certificate into the
+//! constraint family it rests on.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
+
+use super::build::{Family, Program};
+use crate::error::{Error, Result};
+
+/// A solver run that reached a valid optimum.
+#[derive(Debug, Clone)]
+pub(crate) struct Solved {
+    pub x: Vec<f64>,
+    pub z: Vec<f64>,
+    pub s: Vec<f64>,
+    pub status: SolverStatus,
+    pub iterations: u32,
+    /// Wall-clock time of the successful attempt (setup + iterations) [s].
+    pub solve_time_s: f64,
+    /// Wall-clock time of all attempts [s].
+    pub total_time_s: f64,
+    pub objective: f64,
+    /// Dimension of the KKT system, its nonzeros and those of its LDLᵀ factor.
+    pub kkt: [usize; 3],
+    /// One line per attempt: settings and outcome.
+    pub attempts: Vec<String>,
+}
+
+/// One rung of the settings ladder.
+struct Rung {
+    label: &'static str,
+    /// Clarabel's Ruiz equilibration: off first, since the model is already posed in
+    /// O(1) units (DESIGN.md, "Scaling") and equilibrating on top costs iterations.
+    equilibrate: bool,
+    max_step_fraction: f64,
+    static_reg: f64,
+    refine_iter: u32,
+}
+
+/// Number of rungs of the settings ladder.
+pub(crate) const LADDER_LEN: usize = 4;
+
+const LADDER: [Rung; LADDER_LEN] = [
+    Rung {
+        label: "scaled model, no equilibration",
+        equilibrate: false,
+        max_step_fraction: 0.99,
+        static_reg: 1e-8,
+        refine_iter: 10,
+    },
+    Rung {
+        label: "no equilibration, max_step_fraction=0.95",
+        equilibrate: false,
+        max_step_fraction: 0.95,
+        static_reg: 1e-8,
+        refine_iter: 10,
+    },
+    Rung {
+        label: "equilibration, max_step_fraction=0.95",
+        equilibrate: true,
+        max_step_fraction: 0.95,
+        static_reg: 1e-8,
+        refine_iter: 10,
+    },
+    Rung {
+        label: "equilibration, max_step_fraction=0.85, static_reg=1e-9, refine=30",
+        equilibrate: true,
+        max_step_fraction: 0.85,
+        static_reg: 1e-9,
+        refine_iter: 30,
+    },
+];
+
+/// Solver options of one run.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RunOptions {
+    pub max_iter: u32,
+    pub verbose: bool,
+    /// Clarabel's duality-gap tolerances (absolute and relative).
+    pub tol_gap: f64,
+}
+
+/// Solves `prog`, trying the first `rungs` settings of the ladder until `check(x)`
+/// (None = valid) passes. A certificate of primal infeasibility ends the ladder with
+/// [`Error::Infeasible`].
+pub(crate) fn run(
+    prog: &Program,
+    opts: RunOptions,
+    rungs: usize,
+    check: impl Fn(&[f64]) -> Option<String>,
+) -> Result<Solved> {
+    let n = prog.q.len();
+    let p = CscMatrix::new(n, n, vec![0; n + 1], vec![], vec![]);
+    let mut attempts = Vec::new();
+    let mut infeasible: Option<Error> = None;
+    let t_all = Instant::now();
+    for rung in LADDER.iter().take(rungs.max(1)) {
+        let settings = DefaultSettings::<f64> {
+            max_iter: opts.max_iter,
+            verbose: opts.verbose,
+            max_step_fraction: rung.max_step_fraction,
+            static_regularization_constant: rung.static_reg,
+            iterative_refinement_max_iter: rung.refine_iter,
+            equilibrate_enable: rung.equilibrate,
+            tol_gap_abs: opts.tol_gap,
+            tol_gap_rel: opts.tol_gap,
+            ..DefaultSettings::default()
+        };
+        let t = Instant::now();
+        let mut solver =
+            DefaultSolver::new(&p, &prog.q, &prog.a, &prog.b, &prog.cones, settings)
+                .map_err(|e| Error::Solver(format!("Clarabel rejected the problem: {e}")))?;
+        solver.solve();
+        let elapsed = t.elapsed().as_secs_f64();
+        let sol = &solver.solution;
+        let status = sol.status;
+        let mut line = format!(
+            "{}: {:?} after {} iterations in {:.3} s",
+            rung.label, status, sol.iterations, elapsed
+        );
+        match status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => match check(&sol.x) {
+                None => {
+                    attempts.push(line);
+                    return Ok(Solved {
+                        x: sol.x.clone(),
+                        z: sol.z.clone(),
+                        s: sol.s.clone(),
+                        status,
+                        iterations: sol.iterations,
+                        solve_time_s: elapsed,
+                        total_time_s: t_all.elapsed().as_secs_f64(),
+                        objective: sol.obj_val,
+                        kkt: [
+                            n + prog.b.len(),
+                            solver.info.linsolver.nnzA,
+                            solver.info.linsolver.nnzL,
+                        ],
+                        attempts,
+                    });
+                }
+                Some(why) => {
+                    line.push_str(&format!(", rejected: {why}"));
+                    attempts.push(line);
+                }
+            },
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                let e = diagnose(prog, &sol.z);
+                attempts.push(line);
+                if status == SolverStatus::PrimalInfeasible {
+                    return Err(e);
+                }
+                infeasible = Some(e);
+            }
+            SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => {
+                return Err(Error::Solver(format!(
+                    "Clarabel reports the lap time unbounded below ({status:?}); the model data are inconsistent"
+                )));
+            }
+            _ => attempts.push(line),
+        }
+    }
+    if let Some(e) = infeasible {
+        return Err(e);
+    }
+    Err(Error::Solver(format!(
+        "no valid optimum after {} attempts: {}",
+        attempts.len(),
+        attempts.join("; ")
+    )))
+}
+
+/// Turns a certificate of primal infeasibility z (Aᵀz = 0, bᵀz < 0, z ∈ K*) into an
+/// [`Error::Infeasible`]. Every row adds z_i·b_i to bᵀz: budgets (targets, bounds, grip)
+/// add, demands (a charge to put back, a lap to drive) subtract, and the sum is
+/// negative: the budgets cannot cover the demands. Each limit or target family is
+/// scored by Σ |z_i·b_i| / |bᵀz| over its rows; the highest is named, the others
+/// within 5 % of it are listed.
+fn diagnose(prog: &Program, z: &[f64]) -> Error {
+    let bz: f64 = z.iter().zip(&prog.b).map(|(zi, bi)| zi * bi).sum();
+    let mut score: BTreeMap<Family, f64> = BTreeMap::new();
+    for (i, zi) in z.iter().enumerate() {
+        let f = prog.family[i];
+        if f.is_limit() {
+            *score.entry(f).or_insert(0.0) += (zi * prog.b[i]).abs() / bz.abs().max(1e-300);
+        }
+    }
+    let mut ranked: Vec<(Family, f64)> = score
+        .into_iter()
+        .filter(|(_, s)| s.is_finite() && *s > 0.0)
+        .collect();
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let Some(&(top, top_score)) = ranked.first() else {
+        return Error::Infeasible {
+            family: "vehicle dynamics".to_string(),
+            msg: "the certificate of infeasibility involves no limit or target".to_string(),
+        };
+    };
+    let list = ranked
+        .iter()
+        .filter(|(_, s)| *s >= 0.05 * top_score)
+        .map(|(f, s)| format!("{} ({s:.3})", f.name()))
+        .collect::<Vec<_>>()
+        .join(", ");
+    Error::Infeasible {
+        family: top.name().to_string(),
+        msg: format!(
+            "Clarabel's certificate of infeasibility rests on {list} (share |z_i·b_i|/|b'z| of each family)"
+        ),
+    }
+}
