@@ -151,6 +151,9 @@ pub struct IngestArgs {
     /// (with --envelope: scale a base envelope to this lap).
     #[arg(long)]
     pub identify_kappa: bool,
+    /// Stop after the envelope: do not solve Problems 1 and 3.
+    #[arg(long)]
+    pub no_solve: bool,
     /// Write the fit evidence tables (g-g per velocity class, limits against v) as CSV here.
     #[arg(long, value_name = "DIR")]
     pub export_evidence: Option<PathBuf>,

@@ -11,7 +11,9 @@ use lapmcap::curvature::CurvatureOptions;
 use lapmcap::envelope::{fit_evidence, EvidenceOptions};
 use lapmcap::grip::GripOptions;
 use lapmcap::ingest::{reader, ChannelMap};
-use lapmcap::pipeline::{choose_envelope, EnvelopeChoice, MeasuredReport, Session};
+use lapmcap::pipeline::{
+    choose_envelope, solve_lap, EnvelopeChoice, MeasuredReport, Optimal, Session,
+};
 use lapmcap::sim::{self, SimOptions, SimTrack};
 use lapmcap::table::TableOptions;
 use lapmcap::vehicle::Vehicle;
@@ -155,15 +157,28 @@ fn ingest(a: IngestArgs) -> Result<u8> {
             .unwrap_or_default();
         ev.write_csv(dir, &stem)?;
     }
+    let optimal = if a.no_solve {
+        None
+    } else {
+        let pb = progress_bar(hidden, "solving");
+        pb.set_length(2);
+        let r = solve_lap(&table, &vehicle, &choice.envelope);
+        pb.finish_and_clear();
+        Some(r?)
+    };
     let report = IngestReport {
         measured: MeasuredReport::new(&session, &map_name, &vehicle, &info, &table),
         envelope: choice,
+        optimal,
     };
     if a.json {
         emit(&format!("{}\n", to_json(&report)?));
     } else {
         let mut o = render_measured(&report.measured, a.export_table.as_deref());
         render_envelope(&mut o, &report.envelope);
+        if let Some(opt) = &report.optimal {
+            render_optimal(&mut o, report.measured.measured_euler_time_s, opt);
+        }
         if let Some(d) = &a.export_evidence {
             let _ = writeln!(o, "evidence {}", d.display());
         }
@@ -176,6 +191,29 @@ fn ingest(a: IngestArgs) -> Result<u8> {
 struct IngestReport {
     measured: MeasuredReport,
     envelope: EnvelopeChoice,
+    optimal: Option<Optimal>,
+}
+
+fn render_optimal(o: &mut String, measured: f64, opt: &Optimal) {
+    for (name, s) in [("p1", &opt.p1), ("p3", &opt.p3)] {
+        let _ = writeln!(
+            o,
+            "{name}       {:.3} s ({:+.3} s, {:+.2} % vs measured): {} in {} iterations, {:.3} s build + {:.3} s solve, max gap {:.1e}{}",
+            s.lap_time_s,
+            s.lap_time_s - measured,
+            100.0 * (s.lap_time_s / measured - 1.0),
+            s.solver.status,
+            s.solver.iterations,
+            s.solver.build_time_s,
+            s.solver.solve_time_s,
+            s.solver.max_relaxation_gap,
+            if s.second_stage_trigger.is_empty() {
+                String::new()
+            } else {
+                format!("; stage 2 ({})", s.second_stage_trigger.join(", "))
+            }
+        );
+    }
 }
 
 fn render_envelope(o: &mut String, c: &EnvelopeChoice) {

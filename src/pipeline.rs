@@ -167,3 +167,39 @@ pub fn choose_envelope(
         kappa_fit: None,
     })
 }
+
+/// The grid profile of a measured lap: its curvature and slope, unbounded speed.
+pub fn lap_profile(table: &LapTable) -> crate::track::GridProfile {
+    crate::track::GridProfile {
+        ds: table.ds,
+        s_m: table.s_m.clone(),
+        gamma: table.gamma_1pm.clone(),
+        slope: table.slope_rad.clone(),
+        v_max: vec![f64::INFINITY; table.n()],
+    }
+}
+
+/// Problems 1 and 3 solved on a measured lap.
+#[derive(Debug, Clone, Serialize)]
+pub struct Optimal {
+    pub p1: crate::ocp::Solution,
+    pub p3: crate::ocp::Solution,
+}
+
+/// Solves Problem 1 (with `envelope`) and Problem 3 (v_max = the measured speed on the
+/// grip-limited nodes) on the measured lap's curvature.
+pub fn solve_lap(
+    table: &LapTable,
+    vehicle: &Vehicle,
+    envelope: &crate::envelope::Envelope,
+) -> Result<Optimal> {
+    use crate::ocp::{solve, vmax_from_measured, Problem, SolveOptions};
+    let opts = SolveOptions::default();
+    let profile = lap_profile(table);
+    let p1 = solve(&profile, vehicle, Problem::P1(*envelope), &opts)?;
+    let mut p3_profile = profile;
+    p3_profile.v_max = vmax_from_measured(&table.v_mps, &table.grip_limited);
+    let mut p3 = solve(&p3_profile, vehicle, Problem::P3, &opts)?;
+    p3.envelope = Some(*envelope);
+    Ok(Optimal { p1, p3 })
+}
