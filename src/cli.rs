@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use lapmcap::curvature::CurvatureSource;
+use lapmcap::outputs::mcap::OutputEncoding;
 use lapmcap::sim::write::Layout;
 
 #[derive(Debug, Parser)]
@@ -151,7 +152,10 @@ pub struct IngestArgs {
     /// (with --envelope: scale a base envelope to this lap).
     #[arg(long)]
     pub identify_kappa: bool,
-    /// Stop after the envelope: do not solve Problems 1 and 3.
+    /// Encoding of lapmcap's channels in <stem>.lapmcap.mcap.
+    #[arg(long, value_enum, default_value_t = OutputEncoding::Protobuf)]
+    pub output_encoding: OutputEncoding,
+    /// Stop after the envelope: do not solve Problems 1 and 3 (and write no outputs).
     #[arg(long)]
     pub no_solve: bool,
     /// Write the fit evidence tables (g-g per velocity class, limits against v) as CSV here.

@@ -11,6 +11,9 @@ use lapmcap::curvature::CurvatureOptions;
 use lapmcap::envelope::{fit_evidence, EvidenceOptions};
 use lapmcap::grip::GripOptions;
 use lapmcap::ingest::{reader, ChannelMap};
+use lapmcap::outputs::mcap::write_lapmcap;
+use lapmcap::outputs::summary::{summary, write_summary};
+use lapmcap::outputs::{output_paths, Study};
 use lapmcap::pipeline::{
     choose_envelope, solve_lap, EnvelopeChoice, MeasuredReport, Optimal, Session,
 };
@@ -166,10 +169,33 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         pb.finish_and_clear();
         Some(r?)
     };
+    let mut written = Vec::new();
+    if let Some(opt) = &optimal {
+        let study = Study {
+            input: &a.input,
+            table: &table,
+            envelope: &choice,
+            optimal: Some(opt),
+        };
+        let (mcap_out, _rrd_out, summary_out) = output_paths(&a.input, a.out_dir.as_deref());
+        let data = lapmcap::ingest::reader::map_file(&a.input)?;
+        write_lapmcap(
+            &mcap_out,
+            &data,
+            &study,
+            info.number,
+            &vehicle.name,
+            a.output_encoding,
+        )?;
+        written.push(mcap_out);
+        write_summary(&summary_out, &summary(&study, info.number, &vehicle.name))?;
+        written.push(summary_out);
+    }
     let report = IngestReport {
         measured: MeasuredReport::new(&session, &map_name, &vehicle, &info, &table),
         envelope: choice,
         optimal,
+        outputs: written,
     };
     if a.json {
         emit(&format!("{}\n", to_json(&report)?));
@@ -182,6 +208,9 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         if let Some(d) = &a.export_evidence {
             let _ = writeln!(o, "evidence {}", d.display());
         }
+        for p in &report.outputs {
+            let _ = writeln!(o, "wrote    {}", p.display());
+        }
         emit(&o);
     }
     Ok(0)
@@ -192,6 +221,7 @@ struct IngestReport {
     measured: MeasuredReport,
     envelope: EnvelopeChoice,
     optimal: Option<Optimal>,
+    outputs: Vec<PathBuf>,
 }
 
 fn render_optimal(o: &mut String, measured: f64, opt: &Optimal) {

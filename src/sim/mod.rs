@@ -164,22 +164,34 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
     // The session as a list of (lap number, start node, end node, κ, power factor).
     let mut parts: Vec<(i64, usize, usize, f64, f64)> = Vec::new();
     let (out_start, in_end) = ((0.90 * n as f64) as usize, (0.15 * n as f64) as usize);
-    if opts.out_in_laps {
-        parts.push((0, out_start, n, 0.85, 0.7));
-    }
     let best = rng.uniform();
-    for lap in 1..=opts.laps {
-        let u = if opts.laps > 1
-            && (lap - 1) == ((best * opts.laps as f64) as usize).min(opts.laps - 1)
-        {
-            0.0
-        } else {
-            0.25 + 0.75 * rng.uniform()
-        };
-        parts.push((lap as i64, 0, n, 1.0 - opts.grip_spread * u, 1.0));
+    let kappas: Vec<f64> = (1..=opts.laps)
+        .map(|lap| {
+            let u = if opts.laps > 1
+                && (lap - 1) == ((best * opts.laps as f64) as usize).min(opts.laps - 1)
+            {
+                0.0
+            } else {
+                0.25 + 0.75 * rng.uniform()
+            };
+            1.0 - opts.grip_spread * u
+        })
+        .collect();
+    if opts.out_in_laps {
+        // Warm-up, then the driver pushes through the last corners onto the flying lap.
+        let warm = out_start + (n - out_start) / 2;
+        parts.push((0, out_start, warm, 0.85, 0.7));
+        parts.push((0, warm, n, kappas[0], 1.0));
+    }
+    for (j, k) in kappas.iter().enumerate() {
+        parts.push((j as i64 + 1, 0, n, *k, 1.0));
     }
     if opts.out_in_laps {
-        parts.push((opts.laps as i64 + 1, 0, in_end, 0.75, 0.6));
+        // Past the line the driver backs off, then cools down to the pit entry.
+        let cool = in_end / 2;
+        let last = kappas[kappas.len() - 1];
+        parts.push((opts.laps as i64 + 1, 0, cool, last, 0.6));
+        parts.push((opts.laps as i64 + 1, cool, in_end, 0.75, 0.6));
     }
     let mut gamma = Vec::new();
     let mut slope = Vec::new();
@@ -246,12 +258,14 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
         if a == 0 {
             crossings.push((t[idx], lap));
         }
-        truth_laps.push(TruthLap {
-            number: lap,
-            kappa: k,
-            start_time_s: t[idx],
-            lap_time_s: full.then(|| t[idx + len] - t[idx]),
-        });
+        if truth_laps.last().is_none_or(|l: &TruthLap| l.number != lap) {
+            truth_laps.push(TruthLap {
+                number: lap,
+                kappa: k,
+                start_time_s: t[idx],
+                lap_time_s: full.then(|| t[idx + len] - t[idx]),
+            });
+        }
         idx += len;
     }
 

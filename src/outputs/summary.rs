@@ -1,0 +1,145 @@
+//! `<stem>.summary.json`: the machine-readable result of `ingest` with the keys of the CLI
+//! contract — `lap_time_s` {measured, p1, p3} (measured = the Euler sum on the grid),
+//! `measured_clock_time_s`, `envelope`, `solver` per problem, the velocity profile
+//! (`s_m`, `v_mps` per lap) — plus the Δv statistics and the fit and solver details.
+
+use serde::Serialize;
+
+use super::{Derived, Study};
+use crate::envelope::Envelope;
+use crate::error::{Error, Result};
+use crate::ocp::{Sensitivity, SolverSummary};
+
+/// Lap times of the contract [s].
+#[derive(Debug, Clone, Serialize)]
+pub struct LapTimes {
+    pub measured: f64,
+    pub p1: Option<f64>,
+    pub p3: Option<f64>,
+}
+
+/// Δv statistics of an optimal lap against the measurement [m/s], and the final ΔT [s].
+#[derive(Debug, Clone, Serialize)]
+pub struct DeltaStats {
+    pub dv_mean_mps: f64,
+    pub dv_min_mps: f64,
+    pub dv_max_mps: f64,
+    pub dv_rms_mps: f64,
+    pub dt_final_s: f64,
+}
+
+/// Per-problem details.
+#[derive(Debug, Clone, Serialize)]
+pub struct ProblemSummary {
+    pub lap_time_s: f64,
+    pub solver: SolverSummary,
+    pub second_stage_trigger: Vec<String>,
+    pub sensitivity: Sensitivity,
+    pub grip_limited_nodes: usize,
+    pub delta: DeltaStats,
+}
+
+/// Velocity profiles on the grid [m/s].
+#[derive(Debug, Clone, Serialize)]
+pub struct Profiles {
+    pub measured: Vec<f64>,
+    pub p1: Option<Vec<f64>>,
+    pub p3: Option<Vec<f64>>,
+}
+
+/// The summary document.
+#[derive(Debug, Clone, Serialize)]
+pub struct SummaryDoc {
+    pub input: String,
+    pub vehicle: String,
+    pub lap: i64,
+    pub lap_length_m: f64,
+    pub ds_m: f64,
+    pub nodes: usize,
+    pub lap_time_s: LapTimes,
+    pub measured_clock_time_s: f64,
+    pub envelope: Envelope,
+    pub envelope_source: String,
+    pub kappa: f64,
+    pub envelope_fit: Option<crate::envelope::FitReport>,
+    pub curvature: crate::curvature::CurvatureReport,
+    /// `solver` of the contract, per problem.
+    pub solver: std::collections::BTreeMap<String, SolverSummary>,
+    pub p1: Option<ProblemSummary>,
+    pub p3: Option<ProblemSummary>,
+    pub s_m: Vec<f64>,
+    pub v_mps: Profiles,
+}
+
+fn delta_stats(d: &super::Delta) -> DeltaStats {
+    let (mean, min, max) = d.dv_stats();
+    let rms = (d.dv.iter().map(|x| x * x).sum::<f64>() / d.dv.len().max(1) as f64).sqrt();
+    DeltaStats {
+        dv_mean_mps: mean,
+        dv_min_mps: min,
+        dv_max_mps: max,
+        dv_rms_mps: rms,
+        dt_final_s: d.dt.last().copied().unwrap_or_default(),
+    }
+}
+
+/// Builds the summary of a study.
+pub fn summary(study: &Study<'_>, lap: i64, vehicle: &str) -> SummaryDoc {
+    let t = study.table;
+    let derived = Derived::new(study);
+    let problem = |sol: &crate::ocp::Solution, d: &super::Delta| ProblemSummary {
+        lap_time_s: sol.lap_time_s,
+        solver: sol.solver.clone(),
+        second_stage_trigger: sol.second_stage_trigger.clone(),
+        sensitivity: sol.sensitivity.clone(),
+        grip_limited_nodes: sol.grip_limited_count,
+        delta: DeltaStats {
+            // The final ΔT is the difference of the two Euler lap times.
+            dt_final_s: sol.lap_time_s - t.euler_time_s,
+            ..delta_stats(d)
+        },
+    };
+    let mut solver = std::collections::BTreeMap::new();
+    let (mut p1, mut p3) = (None, None);
+    if let (Some(o), Some(d1), Some(d3)) = (study.optimal, &derived.p1, &derived.p3) {
+        solver.insert("p1".to_string(), o.p1.solver.clone());
+        solver.insert("p3".to_string(), o.p3.solver.clone());
+        p1 = Some(problem(&o.p1, d1));
+        p3 = Some(problem(&o.p3, d3));
+    }
+    SummaryDoc {
+        input: study.input.display().to_string(),
+        vehicle: vehicle.to_string(),
+        lap,
+        lap_length_m: t.lap_length_m,
+        ds_m: t.ds,
+        nodes: t.n(),
+        lap_time_s: LapTimes {
+            measured: t.euler_time_s,
+            p1: study.optimal.map(|o| o.p1.lap_time_s),
+            p3: study.optimal.map(|o| o.p3.lap_time_s),
+        },
+        measured_clock_time_s: t.clock_time_s,
+        envelope: study.envelope.envelope,
+        envelope_source: study.envelope.source.clone(),
+        kappa: study.envelope.kappa,
+        envelope_fit: study.envelope.fit.clone(),
+        curvature: t.curvature.clone(),
+        solver,
+        p1,
+        p3,
+        s_m: t.s_m.clone(),
+        v_mps: Profiles {
+            measured: t.v_mps.clone(),
+            p1: study.optimal.map(|o| o.p1.v_mps.clone()),
+            p3: study.optimal.map(|o| o.p3.v_mps.clone()),
+        },
+    }
+}
+
+/// Writes the summary JSON atomically.
+pub fn write_summary(path: &std::path::Path, doc: &SummaryDoc) -> Result<()> {
+    let text = serde_json::to_string_pretty(doc)
+        .map_err(|e| Error::Usage(format!("encoding the summary: {e}")))?;
+    crate::output::write_bytes_atomic(path, format!("{text}\n").as_bytes())
+}
