@@ -133,10 +133,14 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         },
     };
     let hidden = a.json || a.quiet;
+    let mut clock = Stopwatch::new();
     let session = read_session(&a.input, &map, hidden)?;
+    clock.lap("read");
     let (info, table) = session.table(a.lap, &vehicle, &opts)?;
+    clock.lap("lap table");
     if let Some(out) = &a.export_table {
         table.export(out)?;
+        clock.lap("export table");
     }
     let given = match &a.envelope {
         Some(p) => Some((
@@ -146,6 +150,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         None => None,
     };
     let choice = choose_envelope(&table.gl_samples, given, a.kappa, a.identify_kappa)?;
+    clock.lap("envelope");
     if let Some(dir) = &a.export_evidence {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let ev = fit_evidence(
@@ -159,6 +164,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default();
         ev.write_csv(dir, &stem)?;
+        clock.lap("evidence");
     }
     let optimal = if a.no_solve {
         None
@@ -167,6 +173,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         pb.set_length(2);
         let r = solve_lap(&table, &vehicle, &choice.envelope);
         pb.finish_and_clear();
+        clock.lap("solve p1 + p3");
         Some(r?)
     };
     let mut written = Vec::new();
@@ -188,14 +195,17 @@ fn ingest(a: IngestArgs) -> Result<u8> {
             a.output_encoding,
         )?;
         written.push(mcap_out);
+        clock.lap("write mcap");
         write_summary(&summary_out, &summary(&study, info.number, &vehicle.name))?;
         written.push(summary_out);
+        clock.lap("write summary");
     }
     let report = IngestReport {
         measured: MeasuredReport::new(&session, &map_name, &vehicle, &info, &table),
         envelope: choice,
         optimal,
         outputs: written,
+        timings_s: clock.stages,
     };
     if a.json {
         emit(&format!("{}\n", to_json(&report)?));
@@ -211,6 +221,13 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         for p in &report.outputs {
             let _ = writeln!(o, "wrote    {}", p.display());
         }
+        let total: f64 = report.timings_s.iter().map(|(_, t)| t).sum();
+        let parts: Vec<String> = report
+            .timings_s
+            .iter()
+            .map(|(n, t)| format!("{n} {t:.3}"))
+            .collect();
+        let _ = writeln!(o, "timing   {total:.3} s: {}", parts.join(", "));
         emit(&o);
     }
     Ok(0)
@@ -222,6 +239,30 @@ struct IngestReport {
     envelope: EnvelopeChoice,
     optimal: Option<Optimal>,
     outputs: Vec<PathBuf>,
+    /// Wall time of each stage [s].
+    timings_s: Vec<(String, f64)>,
+}
+
+/// Wall time per stage.
+struct Stopwatch {
+    last: std::time::Instant,
+    stages: Vec<(String, f64)>,
+}
+
+impl Stopwatch {
+    fn new() -> Self {
+        Stopwatch {
+            last: std::time::Instant::now(),
+            stages: Vec::new(),
+        }
+    }
+
+    fn lap(&mut self, name: &str) {
+        let now = std::time::Instant::now();
+        self.stages
+            .push((name.to_string(), (now - self.last).as_secs_f64()));
+        self.last = now;
+    }
 }
 
 fn render_optimal(o: &mut String, measured: f64, opt: &Optimal) {

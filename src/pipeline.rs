@@ -196,10 +196,20 @@ pub fn solve_lap(
     use crate::ocp::{solve, vmax_from_measured, Problem, SolveOptions};
     let opts = SolveOptions::default();
     let profile = lap_profile(table);
-    let p1 = solve(&profile, vehicle, Problem::P1(*envelope), &opts)?;
-    let mut p3_profile = profile;
+    let mut p3_profile = profile.clone();
     p3_profile.v_max = vmax_from_measured(&table.v_mps, &table.grip_limited);
-    let mut p3 = solve(&p3_profile, vehicle, Problem::P3, &opts)?;
+    // The two problems are independent: solve them side by side.
+    let (p1, p3) = std::thread::scope(|sc| {
+        let h3 = sc.spawn(|| solve(&p3_profile, vehicle, Problem::P3, &opts));
+        let p1 = solve(&profile, vehicle, Problem::P1(*envelope), &opts);
+        let p3 = h3.join().unwrap_or_else(|_| {
+            Err(crate::Error::Solver(
+                "the Problem 3 solver thread panicked".into(),
+            ))
+        });
+        (p1, p3)
+    });
+    let (p1, mut p3) = (p1?, p3?);
     p3.envelope = Some(*envelope);
     Ok(Optimal { p1, p3 })
 }
