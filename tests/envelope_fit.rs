@@ -332,3 +332,83 @@ fn cli_fit_bad_input_is_a_one_line_error_with_exit_code_2() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+/// The acceptance case taken literally: grip-limited points of simulated laps (the lap
+/// simulator's 100 Hz telemetry with sensor noise, through MCAP and ingest), plus 10 %
+/// off-limit points strictly inside the envelope. c2 is weakly determined (v², v and 1
+/// are nearly collinear over the speed range), so the laps of a whole session are pooled.
+#[test]
+fn simulated_session_with_fast_transitions_recovers_within_five_percent() {
+    use lapmcap::ingest::ChannelMap;
+    use lapmcap::pipeline::Session;
+    use lapmcap::sim::{self, SimOptions, SimTrack};
+    use lapmcap::table::{LapTable, TableOptions};
+    use lapmcap::vehicle::Vehicle;
+
+    let dir = common::tmp("sim_fit");
+    let track = SimTrack::load(&common::repo().join("fixtures/tracks/lapmcap-gp.toml")).unwrap();
+    let truth = sim::default_envelope();
+    let opts = SimOptions {
+        laps: 8,
+        out_in_laps: false,
+        grip_spread: 0.0,
+        seed: 21,
+        envelope: truth,
+        ..SimOptions::default()
+    };
+    let vehicle = Vehicle::f1_hybrid();
+    let session = sim::simulate(&track, &vehicle, &opts).unwrap();
+    let path = dir.join("session.mcap");
+    sim::write::write_mcap(
+        &path,
+        &session,
+        sim::write::Layout::Canonical,
+        1_700_000_000_000_000_000,
+    )
+    .unwrap();
+    let s = Session::read(&path, &ChannelMap::canonical(), &|_, _| {}).unwrap();
+    let mut points = Vec::new();
+    for info in s.laps.iter().filter(|l| l.complete) {
+        let (_, samples) = s.lap(Some(info.number)).unwrap();
+        let t = LapTable::build(&samples, &vehicle, &TableOptions::default(), &path).unwrap();
+        points.extend(t.gl_samples);
+    }
+    // 10 % off-limit points: strictly inside the envelope at the speeds of the data.
+    let mut rng = lapmcap::sim::Rng::new(99);
+    let n_in = points.len() / 9;
+    for i in 0..n_in {
+        let p = points[(i * 7919) % points.len()];
+        let a = truth.a_lat_max(p.v);
+        let rho = 0.3 + 0.6 * rng.uniform();
+        let th = std::f64::consts::PI * rng.uniform();
+        // Upper or lower half, each with its own r.
+        let a_p = if rng.uniform() < 0.5 {
+            truth.r_pos
+        } else {
+            -truth.r_neg
+        } * rho
+            * a
+            * th.sin();
+        points.push(lapmcap::envelope::GlPoint {
+            v: p.v,
+            a_lat: rho * a * th.cos(),
+            a_p,
+        });
+    }
+    let report = fit(&points, &FitOptions::default()).unwrap();
+    print_report("simulated session", &report);
+    let e = errors("simulated session", &report.envelope, &truth);
+    let at_truth = objective(&truth, &points);
+    println!(
+        "{} points ({} off-limit): objective {:.3} vs {:.3} at the true parameters",
+        points.len(),
+        n_in,
+        report.objective,
+        at_truth
+    );
+    assert!(
+        e.iter().all(|x| x.abs() < 0.05),
+        "every parameter within 5 %: {e:?}"
+    );
+    assert!(report.objective <= at_truth);
+}
