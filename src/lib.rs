@@ -11,6 +11,7 @@ pub mod ingest;
 pub mod lap;
 pub mod ocp;
 pub mod output;
+pub mod outputs;
 pub mod pipeline;
 pub mod qss;
 pub mod schema;
