@@ -11,6 +11,7 @@ use lapmcap::curvature::CurvatureOptions;
 use lapmcap::envelope::{fit_evidence, EvidenceOptions};
 use lapmcap::grip::GripOptions;
 use lapmcap::ingest::{reader, ChannelMap};
+use lapmcap::outputs::{output_path, rrd::write_rrd, Study};
 use lapmcap::pipeline::{
     choose_envelope, solve_lap, EnvelopeChoice, MeasuredReport, Optimal, Session,
 };
@@ -166,6 +167,13 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         pb.finish_and_clear();
         Some(r?)
     };
+    let study = Study {
+        input: &a.input,
+        table: &table,
+        envelope: &choice,
+        optimal: optimal.as_ref(),
+    };
+    write_rrd(&output_path(&a.input, a.out_dir.as_deref(), "rrd")?, &study)?;
     let report = IngestReport {
         measured: MeasuredReport::new(&session, &map_name, &vehicle, &info, &table),
         envelope: choice,
