@@ -345,6 +345,9 @@ fn problem_style(problem: &str) -> (&'static str, [u8; 3]) {
 
 fn log_study(w: &mut Writer<'_>, study: &Study<'_>) -> Result<()> {
     let t = study.table;
+    if t.n() == 0 || t.t_s.len() != t.n() || t.v_mps.len() != t.n() {
+        return Err(w.fail("the lap table has no nodes or columns of unequal length"));
+    }
     let nodes = Axis::nodes(t);
     log_measured(w, t, &nodes)?;
     let mut dv_p1 = None;
