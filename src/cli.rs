@@ -155,7 +155,8 @@ pub struct IngestArgs {
     /// Encoding of lapmcap's channels in <stem>.lapmcap.mcap.
     #[arg(long, value_enum, default_value_t = OutputEncoding::Protobuf)]
     pub output_encoding: OutputEncoding,
-    /// Stop after the envelope: do not solve Problems 1 and 3 (and write no outputs).
+    /// Stop after the envelope: do not solve Problems 1 and 3 (the outputs then hold the
+    /// measured lap and the envelope only).
     #[arg(long)]
     pub no_solve: bool,
     /// Write the fit evidence tables (g-g per velocity class, limits against v) as CSV here.

@@ -13,7 +13,7 @@ use lapmcap::grip::GripOptions;
 use lapmcap::ingest::{reader, ChannelMap};
 use lapmcap::outputs::mcap::write_lapmcap;
 use lapmcap::outputs::summary::{summary, write_summary};
-use lapmcap::outputs::{output_paths, Study};
+use lapmcap::outputs::{output_path, rrd::write_rrd, Study};
 use lapmcap::pipeline::{
     choose_envelope, solve_lap, EnvelopeChoice, MeasuredReport, Optimal, Session,
 };
@@ -176,30 +176,31 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         clock.lap("solve p1 + p3");
         Some(r?)
     };
-    let mut written = Vec::new();
-    if let Some(opt) = &optimal {
-        let study = Study {
-            input: &a.input,
-            table: &table,
-            envelope: &choice,
-            optimal: Some(opt),
-        };
-        let (mcap_out, _rrd_out, summary_out) = output_paths(&a.input, a.out_dir.as_deref());
-        let data = lapmcap::ingest::reader::map_file(&a.input)?;
-        write_lapmcap(
-            &mcap_out,
-            &data,
-            &study,
-            info.number,
-            &vehicle.name,
-            a.output_encoding,
-        )?;
-        written.push(mcap_out);
-        clock.lap("write mcap");
-        write_summary(&summary_out, &summary(&study, info.number, &vehicle.name))?;
-        written.push(summary_out);
-        clock.lap("write summary");
-    }
+    let study = Study {
+        input: &a.input,
+        table: &table,
+        envelope: &choice,
+        optimal: optimal.as_ref(),
+    };
+    let out = |ext: &str| output_path(&a.input, a.out_dir.as_deref(), ext);
+    let (mcap_out, rrd_out, summary_out) =
+        (out("lapmcap.mcap")?, out("rrd")?, out("summary.json")?);
+    let data = lapmcap::ingest::reader::map_file(&a.input)?;
+    write_lapmcap(
+        &mcap_out,
+        &data,
+        &study,
+        info.number,
+        &vehicle.name,
+        a.output_encoding,
+    )?;
+    drop(data);
+    clock.lap("write mcap");
+    write_rrd(&rrd_out, &study)?;
+    clock.lap("write rrd");
+    write_summary(&summary_out, &summary(&study, info.number, &vehicle.name))?;
+    clock.lap("write summary");
+    let written = vec![mcap_out, rrd_out, summary_out];
     let report = IngestReport {
         measured: MeasuredReport::new(&session, &map_name, &vehicle, &info, &table),
         envelope: choice,

@@ -1,9 +1,11 @@
 //! The outputs of `ingest` (DESIGN.md, "Data contracts"): `<stem>.lapmcap.mcap` (the input
 //! copied record for record plus lapmcap's channels), `<stem>.rrd` (a Rerun recording) and
-//! `<stem>.summary.json`. [`Study`] is what they are all written from; [`Derived`] holds the
-//! comparison series they share (Euler lap time along s, Δv, cumulative ΔT).
+//! `<stem>.summary.json`. Every writer takes the same [`Study`]: what one run of the
+//! pipeline produced; [`Derived`] holds the comparison series they share (Euler lap time
+//! along s, Δv, cumulative ΔT).
 
 pub mod mcap;
+pub mod rrd;
 pub mod summary;
 
 use std::path::{Path, PathBuf};
@@ -11,11 +13,16 @@ use std::path::{Path, PathBuf};
 use crate::pipeline::{EnvelopeChoice, Optimal};
 use crate::table::LapTable;
 
-/// Everything an output is written from.
+/// One study of a measured lap, as the output writers see it.
+#[derive(Debug, Clone, Copy)]
 pub struct Study<'a> {
+    /// The input MCAP file.
     pub input: &'a Path,
+    /// The measured lap on the distance grid.
     pub table: &'a LapTable,
+    /// The g-g envelope used by Problem 1.
     pub envelope: &'a EnvelopeChoice,
+    /// Problems 1 and 3, unless solving was skipped (`--no-solve`).
     pub optimal: Option<&'a Optimal>,
 }
 
@@ -85,20 +92,30 @@ impl Derived {
     }
 }
 
-/// The three output paths of an input: `<dir>/<stem>.lapmcap.mcap`, `<stem>.rrd`,
-/// `<stem>.summary.json`, where `dir` is `out_dir` or the input's directory.
-pub fn output_paths(input: &Path, out_dir: Option<&Path>) -> (PathBuf, PathBuf, PathBuf) {
+/// `<dir>/<stem>.<ext>` for `input`: `dir` is `out_dir` or the input's directory. Refuses
+/// a path that would be the input itself (outputs never overwrite the input).
+pub fn output_path(input: &Path, out_dir: Option<&Path>, ext: &str) -> crate::Result<PathBuf> {
     let stem = input
         .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "lap".into());
+        .ok_or_else(|| crate::Error::input(input, "output", "the input has no file name"))?;
     let dir = match out_dir {
         Some(d) => d.to_path_buf(),
         None => input.parent().map(Path::to_path_buf).unwrap_or_default(),
     };
-    (
-        dir.join(format!("{stem}.lapmcap.mcap")),
-        dir.join(format!("{stem}.rrd")),
-        dir.join(format!("{stem}.summary.json")),
-    )
+    let mut name = stem.to_os_string();
+    name.push(".");
+    name.push(ext);
+    let out = dir.join(name);
+    let same = match (std::fs::canonicalize(input), std::fs::canonicalize(&out)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        return Err(crate::Error::input(
+            input,
+            "output",
+            format!("the output {} would overwrite the input", out.display()),
+        ));
+    }
+    Ok(out)
 }
