@@ -2,7 +2,8 @@
 //! (checked here with the mcap crate and, independently, with the official Python reader),
 //! lapmcap's channels decode with real clients (mcap-protobuf-support; jsonschema in JSON
 //! mode), the summary has the keys of the CLI contract, and a run killed at any moment
-//! leaves either the old output or a complete new one, never a partial file.
+//! leaves either the old outputs or complete new ones (MCAP, .rrd, summary), never a
+//! partial file.
 
 mod common;
 
@@ -227,7 +228,7 @@ fn killed_run_leaves_old_or_complete_outputs() {
     let dir = common::tmp("killed");
     let input = common::repo().join("fixtures/oval.mcap");
     let before = std::fs::read(&input).unwrap();
-    let outs = ["oval.lapmcap.mcap", "oval.summary.json"];
+    let outs = ["oval.lapmcap.mcap", "oval.rrd", "oval.summary.json"];
     // One full run for its duration.
     let t0 = std::time::Instant::now();
     ingest(&input, &dir, &[]);
@@ -238,7 +239,7 @@ fn killed_run_leaves_old_or_complete_outputs() {
     let steps = 12;
     let mut outcomes = BTreeMap::new();
     for i in 0..steps {
-        let delay = full.mul_f64(0.35 + 0.75 * i as f64 / steps as f64);
+        let delay = full.mul_f64(0.3 + 1.7 * i as f64 / steps as f64);
         let mut child = Command::new(common::bin())
             .arg("ingest")
             .arg(&input)
@@ -285,6 +286,6 @@ fn killed_run_leaves_old_or_complete_outputs() {
             .collect();
         assert!(stray.is_empty(), "no temporary or partial files: {stray:?}");
     }
-    println!("kills at 35..110 % of a {full:?} run: {outcomes:?}");
+    println!("kills at 30..200 % of a {full:?} run: {outcomes:?}");
     assert_eq!(std::fs::read(&input).unwrap(), before, "input untouched");
 }
