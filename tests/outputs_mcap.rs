@@ -268,6 +268,18 @@ fn killed_run_leaves_old_or_complete_outputs() {
                     s.stats.unwrap().message_count
                 );
                 "new"
+            } else if name.ends_with(".rrd") {
+                // A complete recording starts with the RRD magic and ends with its footer.
+                assert!(
+                    bytes.starts_with(b"RRF2"),
+                    "a replaced .rrd starts with its magic"
+                );
+                let tail = &bytes[bytes.len().saturating_sub(64)..];
+                assert!(
+                    tail.windows(8).any(|w| w == b"RRF2FOOT"),
+                    "a replaced .rrd ends with its footer"
+                );
+                "new"
             } else {
                 let v: serde_json::Value =
                     serde_json::from_slice(&bytes).expect("a replaced summary is complete JSON");
