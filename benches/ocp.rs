@@ -2,7 +2,8 @@
 //! line at each Δs, solves stage 1 (minimum lap time) a few times and prints one JSON
 //! line per Δs with build and solve time, iterations, sizes and lap time. With
 //! `--write-csv DIR` it also writes each grid profile as a curvature CSV so that
-//! `scripts/bench` can time the cvxpy reference on exactly the same grid.
+//! `scripts/bench` can time the cvxpy reference on exactly the same grid (plus the
+//! envelope used, as `envelope.json`).
 //!
 //! Usage: cargo bench --bench ocp -- [--track PATH] [--ds 10,5,2,1] [--problem p1|p3]
 //!        [--vehicle f1-hybrid|simple-gt|PATH] [--repeat 3] [--write-csv DIR]
@@ -82,6 +83,10 @@ fn run() -> Result<(), String> {
         "simple-gt" => Vehicle::simple_gt(),
         p => Vehicle::from_file(Path::new(p)).map_err(|e| e.to_string())?,
     };
+    if let Some(d) = &csv_dir {
+        let json = serde_json::to_string(&env).map_err(|e| e.to_string())?;
+        std::fs::write(d.join("envelope.json"), json).map_err(|e| e.to_string())?;
+    }
     for ds in dss {
         let prof = profile_from_raceline(&track, ds, 10.0).map_err(|e| e.to_string())?;
         if let Some(d) = &csv_dir {
