@@ -32,7 +32,8 @@ use solve::{RunOptions, Solved};
 /// Which problem to solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Problem {
-    /// Problem 1: the g-g envelope limits the accelerations.
+    /// Problem 1: the g-g envelope limits the accelerations (the profile's v_max is
+    /// not used).
     P1(Envelope),
     /// Problem 3: E_k ≤ v_max,k²/2 where the profile's v_max is finite.
     P3,
