@@ -404,6 +404,17 @@ impl Model {
                         vehicle.name
                     ))
                 })?;
+                if !(p.batt_energy_min_j <= p.batt_energy_init_j
+                    && p.batt_energy_init_j <= p.batt_energy_max_j)
+                {
+                    return Err(Error::Usage(format!(
+                        "vehicle {}: battery energy {} J at the start lies outside [{}, {}] J",
+                        vehicle.name,
+                        p.batt_energy_init_j,
+                        p.batt_energy_min_j,
+                        p.batt_energy_max_j
+                    )));
+                }
                 let pf = p.fuel_lhv_jpkg * p.fuel_flow_max_kgps;
                 let ak = p.mguk_loss_coeff_pw * units.p0;
                 let ah = p.mguh_loss_coeff_pw * units.p0;
