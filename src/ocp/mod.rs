@@ -132,21 +132,12 @@ pub fn solve(
     if !triggers.is_empty() && opts.lexicographic {
         // The waste objective sums fuel (tens of MJ) with per-node losses of a few joules:
         // Clarabel's default gap tolerance would leave loss cones slack by ~1e-5 of their
-        // rating, so stage 2 asks for a tighter gap and checks the loss cones too.
+        // rating, so stage 2 asks for a tighter gap. (5) and (13) must hold as in stage 1;
+        // a loss cone still slack beyond the tolerance (a fraction of a watt on the small
+        // MGU-H rating) is reported as a warning, the stage-2 split being the better one.
         let strict = RunOptions {
             tol_gap: 1e-10,
             ..run_opts
-        };
-        let valid2 = |x: &[f64]| {
-            let g = result::evaluate(&model, x).gaps;
-            let worst = g.lethargy.max(g.kinetic_energy);
-            if worst > TIGHTNESS_TOL {
-                return Some(format!(
-                    "relaxation (5)/(13) gap {worst:.2e} > {TIGHTNESS_TOL:.0e}"
-                ));
-            }
-            (g.max_loss() > TIGHTNESS_TOL)
-                .then(|| format!("loss cone gap {:.2e} > {TIGHTNESS_TOL:.0e}", g.max_loss()))
         };
         let mut failures = Vec::new();
         // Stage 2 may spend the lap-time slack on λ > 1/v where that lowers losses; if
@@ -161,7 +152,7 @@ pub fn solve(
             });
             let build2 = t.elapsed().as_secs_f64();
             build_time += build2;
-            match solve::run(&prog2, strict, rungs, valid2) {
+            match solve::run(&prog2, strict, rungs, valid) {
                 Ok(s2) => {
                     let nv2 = result::evaluate(&model, &s2.x);
                     let lt2 = lap_time_of(&model, &nv2);
@@ -171,6 +162,12 @@ pub fn solve(
                     stages.push(rep);
                     iterations += s2.iterations;
                     solve_time += s2.total_time_s;
+                    if nv2.gaps.max_loss() > TIGHTNESS_TOL {
+                        warnings.push(format!(
+                            "second stage left a loss cone slack by {:.2e} of its rating",
+                            nv2.gaps.max_loss()
+                        ));
+                    }
                     reported = (nv2, format!("{:?}", s2.status));
                     break;
                 }

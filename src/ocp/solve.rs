@@ -46,14 +46,14 @@ struct Rung {
 pub(crate) const LADDER_LEN: usize = 4;
 
 const LADDER: [Rung; LADDER_LEN] = [
-    // One iterative-refinement step per solve: ~20 % less time than Clarabel's default
-    // of up to 10, the same iterates on these problems; later rungs refine fully.
+    // Clarabel's default iterative refinement (up to 10 steps): a single step saves
+    // ~20 % of the time but stalls the strict second stage on some circuits.
     Rung {
         label: "scaled model, no equilibration",
         equilibrate: false,
         max_step_fraction: 0.99,
         static_reg: 1e-8,
-        refine_iter: 1,
+        refine_iter: 10,
     },
     Rung {
         label: "no equilibration, max_step_fraction=0.95",
