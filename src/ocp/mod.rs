@@ -27,7 +27,7 @@ use crate::track::GridProfile;
 use crate::vehicle::{Powertrain, Vehicle};
 use build::{Model, Objective};
 use result::NodeValues;
-use solve::{RunOptions, Solved};
+use solve::{RunOptions, Solved, Verdict};
 
 /// Which problem to solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,11 +112,27 @@ pub fn solve(
         verbose: opts.verbose,
         tol_gap: 1e-8,
     };
-    let valid = |x: &[f64]| {
-        let g = result::evaluate(&model, x).gaps;
+    let tight = |g: &RelaxationGaps| -> Option<String> {
         let worst = g.lethargy.max(g.kinetic_energy);
         (worst > TIGHTNESS_TOL)
             .then(|| format!("relaxation (5)/(13) gap {worst:.2e} > {TIGHTNESS_TOL:.0e}"))
+    };
+    let valid = |x: &[f64]| match tight(&result::evaluate(&model, x).gaps) {
+        None => Verdict::Accept,
+        Some(why) => Verdict::Reject(why),
+    };
+    // Stage 2 also wants every loss cone tight; an attempt that is not is kept as a
+    // fallback while the other settings are tried.
+    let valid2 = |x: &[f64]| {
+        let g = result::evaluate(&model, x).gaps;
+        match tight(&g) {
+            Some(why) => Verdict::Reject(why),
+            None if g.max_loss() > TIGHTNESS_TOL => Verdict::Soft(
+                format!("loss cone gap {:.2e} > {TIGHTNESS_TOL:.0e}", g.max_loss()),
+                g.max_loss(),
+            ),
+            None => Verdict::Accept,
+        }
     };
     let s1 = solve::run(&prog1, run_opts, solve::LADDER_LEN, valid)?;
     let nv1 = result::evaluate(&model, &s1.x);
@@ -133,8 +149,8 @@ pub fn solve(
         // The waste objective sums fuel (tens of MJ) with per-node losses of a few joules:
         // Clarabel's default gap tolerance would leave loss cones slack by ~1e-5 of their
         // rating, so stage 2 asks for a tighter gap. (5) and (13) must hold as in stage 1;
-        // a loss cone still slack beyond the tolerance (a fraction of a watt on the small
-        // MGU-H rating) is reported as a warning, the stage-2 split being the better one.
+        // if no setting makes every loss cone tight, the tightest attempt is reported with
+        // a warning (the slack is then a fraction of a watt on the small MGU-H rating).
         let strict = RunOptions {
             tol_gap: 1e-10,
             ..run_opts
@@ -142,17 +158,14 @@ pub fn solve(
         let mut failures = Vec::new();
         // Stage 2 may spend the lap-time slack on λ > 1/v where that lowers losses; if
         // that opens (5) beyond the tolerance, the slack is cut tenfold.
-        for (slack, rungs) in [
-            (LAP_TIME_SLACK, 1),
-            (LAP_TIME_SLACK / 10.0, solve::LADDER_LEN),
-        ] {
+        for slack in [LAP_TIME_SLACK, LAP_TIME_SLACK / 10.0] {
             let t = Instant::now();
             let prog2 = model.build(Objective::Waste {
                 lap_objective_max: s1.objective * (1.0 + slack),
             });
             let build2 = t.elapsed().as_secs_f64();
             build_time += build2;
-            match solve::run(&prog2, strict, rungs, valid) {
+            match solve::run(&prog2, strict, solve::LADDER_LEN, valid2) {
                 Ok(s2) => {
                     let nv2 = result::evaluate(&model, &s2.x);
                     let lt2 = lap_time_of(&model, &nv2);

@@ -87,6 +87,17 @@ pub(crate) struct RunOptions {
     pub tol_gap: f64,
 }
 
+/// The caller's judgement of a solver result.
+pub(crate) enum Verdict {
+    /// Valid.
+    Accept,
+    /// Invalid (e.g. relaxation (5) or (13) not tight): never returned.
+    Reject(String),
+    /// Usable but not as tight as wished; the attempt with the lowest score is returned
+    /// if no attempt is accepted.
+    Soft(String, f64),
+}
+
 /// Solves `prog`, trying the first `rungs` settings of the ladder until `check(x)`
 /// (None = valid) passes. A certificate of primal infeasibility ends the ladder with
 /// [`Error::Infeasible`].
@@ -94,12 +105,13 @@ pub(crate) fn run(
     prog: &Program,
     opts: RunOptions,
     rungs: usize,
-    check: impl Fn(&[f64]) -> Option<String>,
+    check: impl Fn(&[f64]) -> Verdict,
 ) -> Result<Solved> {
     let n = prog.q.len();
     let p = CscMatrix::new(n, n, vec![0; n + 1], vec![], vec![]);
     let mut attempts = Vec::new();
     let mut infeasible: Option<Error> = None;
+    let mut best_soft: Option<(f64, Solved)> = None;
     let t_all = Instant::now();
     for rung in LADDER.iter().take(rungs.max(1)) {
         let settings = DefaultSettings::<f64> {
@@ -126,31 +138,42 @@ pub(crate) fn run(
             rung.label, status, sol.iterations, elapsed
         );
         match status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => match check(&sol.x) {
-                None => {
-                    attempts.push(line);
-                    return Ok(Solved {
-                        x: sol.x.clone(),
-                        z: sol.z.clone(),
-                        s: sol.s.clone(),
-                        status,
-                        iterations: sol.iterations,
-                        solve_time_s: elapsed,
-                        total_time_s: t_all.elapsed().as_secs_f64(),
-                        objective: sol.obj_val,
-                        kkt: [
-                            n + prog.b.len(),
-                            solver.info.linsolver.nnzA,
-                            solver.info.linsolver.nnzL,
-                        ],
-                        attempts,
-                    });
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let verdict = check(&sol.x);
+                let solved = |attempts: Vec<String>| Solved {
+                    x: sol.x.clone(),
+                    z: sol.z.clone(),
+                    s: sol.s.clone(),
+                    status,
+                    iterations: sol.iterations,
+                    solve_time_s: elapsed,
+                    total_time_s: t_all.elapsed().as_secs_f64(),
+                    objective: sol.obj_val,
+                    kkt: [
+                        n + prog.b.len(),
+                        solver.info.linsolver.nnzA,
+                        solver.info.linsolver.nnzL,
+                    ],
+                    attempts,
+                };
+                match verdict {
+                    Verdict::Accept => {
+                        attempts.push(line);
+                        return Ok(solved(attempts));
+                    }
+                    Verdict::Reject(why) => {
+                        line.push_str(&format!(", rejected: {why}"));
+                        attempts.push(line);
+                    }
+                    Verdict::Soft(why, score) => {
+                        line.push_str(&format!(", kept as fallback: {why}"));
+                        attempts.push(line);
+                        if best_soft.as_ref().is_none_or(|(s, _)| score < *s) {
+                            best_soft = Some((score, solved(Vec::new())));
+                        }
+                    }
                 }
-                Some(why) => {
-                    line.push_str(&format!(", rejected: {why}"));
-                    attempts.push(line);
-                }
-            },
+            }
             SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
                 let e = diagnose(prog, &sol.z);
                 attempts.push(line);
@@ -166,6 +189,11 @@ pub(crate) fn run(
             }
             _ => attempts.push(line),
         }
+    }
+    if let Some((_, mut s)) = best_soft {
+        s.attempts = attempts;
+        s.total_time_s = t_all.elapsed().as_secs_f64();
+        return Ok(s);
     }
     if let Some(e) = infeasible {
         return Err(e);
