@@ -147,12 +147,12 @@ pub fn solve(
     let mut build_time = build1;
     if !triggers.is_empty() && opts.lexicographic {
         // The waste objective sums fuel (tens of MJ) with per-node losses of a few joules:
-        // Clarabel's default gap tolerance would leave loss cones slack by ~1e-5 of their
-        // rating, so stage 2 asks for a tighter gap. (5) and (13) must hold as in stage 1;
+        // Clarabel's default gap tolerance (1e-8) would leave loss cones slack by ~1e-5 of
+        // their rating, so stage 2 asks for 1e-9 (1e-10 stalls on harder circuits). (5) and (13) must hold as in stage 1;
         // if no setting makes every loss cone tight, the tightest attempt is reported with
         // a warning (the slack is then a fraction of a watt on the small MGU-H rating).
         let strict = RunOptions {
-            tol_gap: 1e-10,
+            tol_gap: 1e-9,
             ..run_opts
         };
         let mut failures = Vec::new();
