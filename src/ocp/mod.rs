@@ -111,10 +111,6 @@ pub fn solve(
         max_iter: opts.max_iter,
         verbose: opts.verbose,
         tol_gap: 1e-8,
-        // One refinement step per KKT solve: 20-30 % faster than Clarabel's default (up
-        // to 10) with the same lap times and duals; the strict stage 2 refines fully,
-        // since a single step stalls it on some circuits.
-        first_refine_iter: 1,
     };
     let tight = |g: &RelaxationGaps| -> Option<String> {
         let worst = g.lethargy.max(g.kinetic_energy);
@@ -157,7 +153,6 @@ pub fn solve(
         // a warning (the slack is then a fraction of a watt on the small MGU-H rating).
         let strict = RunOptions {
             tol_gap: 1e-9,
-            first_refine_iter: 10,
             ..run_opts
         };
         let mut failures = Vec::new();

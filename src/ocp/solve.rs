@@ -46,7 +46,8 @@ struct Rung {
 pub(crate) const LADDER_LEN: usize = 4;
 
 const LADDER: [Rung; LADDER_LEN] = [
-    // Refinement steps of this rung come from RunOptions::first_refine_iter.
+    // Clarabel's default iterative refinement (up to 10 steps): a single step saves
+    // ~20 % of the time but stalls the strict second stage on some circuits.
     Rung {
         label: "scaled model, no equilibration",
         equilibrate: false,
@@ -84,8 +85,6 @@ pub(crate) struct RunOptions {
     pub verbose: bool,
     /// Clarabel's duality-gap tolerances (absolute and relative).
     pub tol_gap: f64,
-    /// Iterative-refinement steps of the first rung (later rungs use their own).
-    pub first_refine_iter: u32,
 }
 
 /// The caller's judgement of a solver result.
@@ -114,18 +113,13 @@ pub(crate) fn run(
     let mut infeasible: Option<Error> = None;
     let mut best_soft: Option<(f64, Solved)> = None;
     let t_all = Instant::now();
-    for (i, rung) in LADDER.iter().take(rungs.max(1)).enumerate() {
-        let refine_iter = if i == 0 {
-            opts.first_refine_iter
-        } else {
-            rung.refine_iter
-        };
+    for rung in LADDER.iter().take(rungs.max(1)) {
         let settings = DefaultSettings::<f64> {
             max_iter: opts.max_iter,
             verbose: opts.verbose,
             max_step_fraction: rung.max_step_fraction,
             static_regularization_constant: rung.static_reg,
-            iterative_refinement_max_iter: refine_iter,
+            iterative_refinement_max_iter: rung.refine_iter,
             equilibrate_enable: rung.equilibrate,
             tol_gap_abs: opts.tol_gap,
             tol_gap_rel: opts.tol_gap,
