@@ -134,7 +134,7 @@ fn mcap_copy_is_faithful_and_channels_decode() {
         let Some(py) = common::python("mcap_copy_is_faithful_and_channels_decode") else {
             continue;
         };
-        let o = Command::new(py)
+        let o = Command::new(&py)
             .arg(common::repo().join("scripts/check_mcap_output.py"))
             .arg(&input)
             .arg(&mcap_out)
@@ -158,11 +158,61 @@ fn mcap_copy_is_faithful_and_channels_decode() {
         for t in ["/lapmcap/p1", "/lapmcap/p3", "/lapmcap/delta"] {
             assert_eq!(r["lapmcap_counts"][t].as_u64(), Some(n), "{t}");
         }
+        if enc == "protobuf" {
+            rerun_importer_decodes(&py, &mcap_out, &dir);
+        }
         // The decoded P1 speeds give back the lap time of the summary (Euler sum, λ·v = 1).
         let p1 = r["summary"]["p1_lap_time_s"].as_f64().unwrap();
         let euler = r["p1_euler_time_s"].as_f64().unwrap();
         assert!((p1 - euler).abs() < 1e-5 * p1, "{p1} vs {euler}");
     }
+}
+
+/// Rerun's own MCAP importer (`rerun mcap convert`, rerun-sdk of the crate's version)
+/// decodes lapmcap's protobuf channels into structured columns.
+fn rerun_importer_decodes(py: &Path, mcap_out: &Path, dir: &Path) {
+    let rerun = py.with_file_name("rerun");
+    let rrd = dir.join("imported.rrd");
+    let o = Command::new(&rerun)
+        .env("CI", "1")
+        .args(["mcap", "convert"])
+        .arg(mcap_out)
+        .arg("-o")
+        .arg(&rrd)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "rerun mcap convert: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let print = |verbose: &[&str]| {
+        let o = Command::new(&rerun)
+            .env("CI", "1")
+            .args(["rrd", "print"])
+            .args(verbose)
+            .arg(&rrd)
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    let text = print(&[]);
+    for (topic, schema) in [
+        ("/lapmcap/measured", "lapmcap.LapNode"),
+        ("/lapmcap/p1", "lapmcap.LapNode"),
+        ("/lapmcap/delta", "lapmcap.DeltaNode"),
+        ("/lapmcap/summary", "lapmcap.Summary"),
+    ] {
+        assert!(
+            text.contains(&format!("- {topic} - data columns: [{schema}:message]")),
+            "{topic} decoded by Rerun: {text}"
+        );
+    }
+    assert!(
+        print(&["-vv"]).contains(r#"Struct("s_m": Float64, "t_s": Float64, "v_mps": Float64"#),
+        "LapNode fields as columns"
+    );
 }
 
 #[test]
