@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 
 use super::{solve, Problem, SolveOptions};
-use crate::envelope::Envelope;
 use crate::error::{Error, Result};
 use crate::track::{grid, GridProfile};
 use crate::vehicle::Vehicle;
@@ -47,7 +46,7 @@ pub fn run_solve_command(cmd: &SolveCommand) -> Result<String> {
         Some(p) => Vehicle::from_file(p)?,
         None => Vehicle::f1_hybrid(),
     };
-    let envelope = read_envelope_json(&cmd.envelope)?;
+    let envelope = crate::envelope::read_envelope_json(&cmd.envelope)?;
     let problem = match cmd.problem {
         ProblemKind::P1 => Problem::P1(envelope),
         ProblemKind::P3 => Problem::P3,
@@ -62,34 +61,9 @@ pub fn run_solve_command(cmd: &SolveCommand) -> Result<String> {
     let text = serde_json::to_string_pretty(&sol)
         .map_err(|e| Error::Solver(format!("cannot encode the solution as JSON: {e}")))?;
     if let Some(out) = &cmd.json {
-        std::fs::write(out, format!("{text}\n")).map_err(|e| Error::io(out, e))?;
+        crate::output::write_bytes_atomic(out, format!("{text}\n").as_bytes())?;
     }
     Ok(text)
-}
-
-/// Reads the envelope JSON `{"c1","c2","c3","r_pos","r_neg"}`.
-fn read_envelope_json(path: &Path) -> Result<Envelope> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let env: Envelope =
-        serde_json::from_str(&text).map_err(|e| Error::input(path, "envelope", e.to_string()))?;
-    for (name, x) in [
-        ("c1", env.c1),
-        ("c2", env.c2),
-        ("c3", env.c3),
-        ("r_pos", env.r_pos),
-        ("r_neg", env.r_neg),
-    ] {
-        if !x.is_finite() {
-            return Err(Error::input(path, name, "must be finite"));
-        }
-    }
-    if env.r_pos <= 0.0 {
-        return Err(Error::input(path, "r_pos", "must be > 0"));
-    }
-    if env.r_neg <= 0.0 {
-        return Err(Error::input(path, "r_neg", "must be > 0"));
-    }
-    Ok(env)
 }
 
 /// Reads a curvature CSV and puts it on the grid of spacing ≈ `ds`.
@@ -235,7 +209,7 @@ pub fn write_curvature_csv(path: &Path, profile: &GridProfile) -> Result<()> {
             profile.s_m[k], profile.gamma[k], profile.slope[k]
         ));
     }
-    std::fs::write(path, out).map_err(|e| Error::io(path, e))
+    crate::output::write_bytes_atomic(path, out.as_bytes())
 }
 
 #[cfg(test)]
