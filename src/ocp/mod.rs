@@ -111,6 +111,7 @@ pub fn solve(
         max_iter: opts.max_iter,
         verbose: opts.verbose,
         tol_gap: 1e-8,
+        refine_tol: (3e-9, 3e-10),
     };
     let tight = |g: &RelaxationGaps| -> Option<String> {
         let worst = g.lethargy.max(g.kinetic_energy);
@@ -153,6 +154,7 @@ pub fn solve(
         // a warning (the slack is then a fraction of a watt on the small MGU-H rating).
         let strict = RunOptions {
             tol_gap: 1e-9,
+            refine_tol: solve::REFINE_TOL_DEFAULT,
             ..run_opts
         };
         let mut failures = Vec::new();

@@ -85,7 +85,16 @@ pub(crate) struct RunOptions {
     pub verbose: bool,
     /// Clarabel's duality-gap tolerances (absolute and relative).
     pub tol_gap: f64,
+    /// Iterative refinement tolerances (relative, absolute) of every rung but the last
+    /// (which keeps Clarabel's defaults, 1e-13 and 1e-12). Stage 1 uses 3e-9 and 3e-10:
+    /// about −25 % solve time at Δs = 5 and 2 m, same iterations, lap time within
+    /// 5e-8 relative. Stage 2 keeps the defaults: it is what stalled when refinement was
+    /// capped at one step.
+    pub refine_tol: (f64, f64),
 }
+
+/// Clarabel's default iterative refinement tolerances (relative, absolute).
+pub(crate) const REFINE_TOL_DEFAULT: (f64, f64) = (1e-13, 1e-12);
 
 /// The caller's judgement of a solver result.
 pub(crate) enum Verdict {
@@ -113,13 +122,20 @@ pub(crate) fn run(
     let mut infeasible: Option<Error> = None;
     let mut best_soft: Option<(f64, Solved)> = None;
     let t_all = Instant::now();
-    for rung in LADDER.iter().take(rungs.max(1)) {
+    for (i, rung) in LADDER.iter().take(rungs.max(1)).enumerate() {
+        let (reltol, abstol) = if i + 1 < LADDER_LEN {
+            opts.refine_tol
+        } else {
+            REFINE_TOL_DEFAULT
+        };
         let settings = DefaultSettings::<f64> {
             max_iter: opts.max_iter,
             verbose: opts.verbose,
             max_step_fraction: rung.max_step_fraction,
             static_regularization_constant: rung.static_reg,
             iterative_refinement_max_iter: rung.refine_iter,
+            iterative_refinement_reltol: reltol,
+            iterative_refinement_abstol: abstol,
             equilibrate_enable: rung.equilibrate,
             tol_gap_abs: opts.tol_gap,
             tol_gap_rel: opts.tol_gap,
