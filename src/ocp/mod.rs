@@ -152,9 +152,10 @@ pub fn solve(
         // their rating, so stage 2 asks for 1e-9 (1e-10 stalls on harder circuits). (5) and (13) must hold as in stage 1;
         // if no setting makes every loss cone tight, the tightest attempt is reported with
         // a warning (the slack is then a fraction of a watt on the small MGU-H rating).
+        // Its refinement stops at the stage-1 tolerances too (−25 % of its time); every
+        // gap is still checked against 1e-6 and the last rung keeps Clarabel's defaults.
         let strict = RunOptions {
             tol_gap: 1e-9,
-            refine_tol: solve::REFINE_TOL_DEFAULT,
             ..run_opts
         };
         let mut failures = Vec::new();
