@@ -312,7 +312,9 @@ fn export_table_round_trips_through_polars() {
     for ext in ["parquet", "csv"] {
         let out = dir.join(format!("t.{ext}"));
         let st = Command::new(common::bin())
-            .args(["ingest", "--quiet", "--export-table"])
+            .args(["ingest", "--quiet", "--no-solve", "--out-dir"])
+            .arg(&dir)
+            .arg("--export-table")
             .arg(&out)
             .arg(&fixture)
             .output()
