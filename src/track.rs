@@ -77,14 +77,7 @@ impl GridProfile {
                     .collect();
                 grid_s
                     .iter()
-                    .map(|&q| {
-                        let a = interp_periodic_bounded(&rel, &clean, lap_length, q);
-                        if a.is_finite() {
-                            a
-                        } else {
-                            f64::INFINITY
-                        }
-                    })
+                    .map(|&q| interp_periodic_bounded(&rel, &clean, lap_length, q))
                     .collect()
             }
         };

@@ -6,6 +6,7 @@
 
 use std::path::Path;
 
+use crate::curvature::Polyline;
 use crate::error::{Error, Result};
 use crate::track::{interp_periodic, GridProfile};
 
@@ -118,46 +119,7 @@ fn gauss_periodic(v: &[f64], sigma: f64) -> Vec<f64> {
 /// Reads an x/y racing-line CSV (`x_m, y_m` columns; a `#` header is allowed) and
 /// builds the grid profile with spacing ≈ `ds` (flat, no v_max).
 pub fn profile_from_raceline(path: &Path, ds: f64, smoothing_m: f64) -> Result<GridProfile> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty());
-    let (_, header) = lines
-        .next()
-        .ok_or_else(|| Error::input(path, "header", "empty file"))?;
-    let cols: Vec<&str> = header
-        .trim_start_matches('#')
-        .split(',')
-        .map(str::trim)
-        .collect();
-    let ix = cols
-        .iter()
-        .position(|c| *c == "x_m")
-        .ok_or_else(|| Error::input(path, "header", "missing column x_m"))?;
-    let iy = cols
-        .iter()
-        .position(|c| *c == "y_m")
-        .ok_or_else(|| Error::input(path, "header", "missing column y_m"))?;
-    let (mut x, mut y) = (Vec::new(), Vec::new());
-    for (line, l) in lines {
-        let f: Vec<&str> = l.split(',').map(str::trim).collect();
-        let get = |i: usize, name: &str| -> Result<f64> {
-            f.get(i)
-                .and_then(|r| r.parse::<f64>().ok())
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    Error::input(
-                        path,
-                        format!("row {line}, column {name}"),
-                        "not a finite number",
-                    )
-                })
-        };
-        x.push(get(ix, "x_m")?);
-        y.push(get(iy, "y_m")?);
-    }
+    let Polyline { x, y } = Polyline::from_csv(path)?;
     let (s, g, len) = raceline_curvature(&x, &y, smoothing_m)
         .map_err(|e| Error::input(path, "x_m/y_m", e.to_string()))?;
     Ok(GridProfile::from_samples(&s, &g, None, None, len, ds))
