@@ -21,6 +21,7 @@ use std::cell::Cell;
 
 use argmin::core::{CostFunction, Executor, State, TerminationReason};
 use argmin::solver::neldermead::NelderMead;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::distance::gg_distance;
@@ -118,12 +119,26 @@ pub struct FitReport {
     pub converged: bool,
 }
 
+/// Points per partial sum of [`objective`].
+const OBJECTIVE_CHUNK: usize = 1024;
+
 /// Problem 2 objective Σ δ_i of an envelope on a point set [m/s²].
+///
+/// Summed in fixed chunks of [`OBJECTIVE_CHUNK`] points, the chunks side by side on
+/// rayon's threads and their partial sums added in order: the value is the same
+/// whatever the number of threads (so the fit stays deterministic), and a lap's
+/// ~1000 evaluations of ~6000 distances use both cores.
 pub fn objective(env: &Envelope, points: &[GlPoint]) -> f64 {
-    points
-        .iter()
-        .map(|p| gg_distance(env, p.a_lat, p.a_p, p.v))
-        .sum()
+    let chunk_sum = |c: &[GlPoint]| -> f64 {
+        c.iter()
+            .map(|p| gg_distance(env, p.a_lat, p.a_p, p.v))
+            .sum()
+    };
+    if points.len() <= OBJECTIVE_CHUNK {
+        return chunk_sum(points);
+    }
+    let partial: Vec<f64> = points.par_chunks(OBJECTIVE_CHUNK).map(chunk_sum).collect();
+    partial.iter().sum()
 }
 
 /// Identify the envelope of a grip-limited point set (Problem 2).
