@@ -695,4 +695,39 @@ mod tests {
         let b = fit(&pts, &FitOptions::default()).unwrap();
         assert_eq!(a, b);
     }
+
+    #[test]
+    fn objective_is_the_same_on_any_number_of_threads() {
+        // Many chunks, so the parallel reduction has room to reorder.
+        let pts = sample_points(
+            &truth(),
+            &SynthOptions {
+                n: 20 * OBJECTIVE_CHUNK + 17,
+                noise_sigma: 0.3,
+                ..SynthOptions::default()
+            },
+        );
+        let env = truth().scaled(0.97);
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| objective(&env, &pts))
+        };
+        let one = on(1);
+        // The chunks' sums in order, written out: what every thread count must give.
+        let expected: f64 = pts
+            .chunks(OBJECTIVE_CHUNK)
+            .map(|c| {
+                c.iter()
+                    .map(|p| gg_distance(&env, p.a_lat, p.a_p, p.v))
+                    .sum::<f64>()
+            })
+            .sum();
+        assert_eq!(one.to_bits(), expected.to_bits());
+        for threads in [2, 3, 8] {
+            assert_eq!(on(threads).to_bits(), one.to_bits(), "{threads} threads");
+        }
+    }
 }
