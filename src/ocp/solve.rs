@@ -42,13 +42,6 @@ struct Rung {
     refine_iter: u32,
 }
 
-/// Static regularisation of the first two rungs. Clarabel's default, 1e-8, is large
-/// against the O(1) scaled model: iterative refinement then spends several extra
-/// triangular solves per KKT solve undoing it. 1e-9 cuts the solve time by 12–14 % on the
-/// 5.25 km fixture (both stages of P1 and P3, same iterations) and moves lap times by
-/// < 1e-7 relative; the equilibrated rungs keep 1e-8 and 1e-9 as before.
-const STATIC_REG: f64 = 1e-9;
-
 /// Number of rungs of the settings ladder.
 pub(crate) const LADDER_LEN: usize = 4;
 
@@ -59,14 +52,14 @@ const LADDER: [Rung; LADDER_LEN] = [
         label: "scaled model, no equilibration",
         equilibrate: false,
         max_step_fraction: 0.99,
-        static_reg: STATIC_REG,
+        static_reg: 1e-8,
         refine_iter: 10,
     },
     Rung {
         label: "no equilibration, max_step_fraction=0.95",
         equilibrate: false,
         max_step_fraction: 0.95,
-        static_reg: STATIC_REG,
+        static_reg: 1e-8,
         refine_iter: 10,
     },
     Rung {
