@@ -263,6 +263,36 @@ pub struct XyCurve {
     pub length_m: f64,
 }
 
+impl XyCurve {
+    /// The same closed curve re-parametrised by its own arc length: uniform positions
+    /// s_k = k·(L/n), n = round(L/`step`), with γ, x and y interpolated there, and
+    /// `length_m` = L (so that positions advance exactly with s).
+    pub fn by_arc_length(&self, step: f64) -> XyCurve {
+        let m = self.s.len();
+        let mut arc = vec![0.0; m + 1];
+        for k in 0..m {
+            let q = (k + 1) % m;
+            arc[k + 1] = arc[k] + (self.x[q] - self.x[k]).hypot(self.y[q] - self.y[k]);
+        }
+        let length = arc[m];
+        let n = (length / step).round() as usize;
+        let step = length / n as f64;
+        let close = |v: &[f64]| -> Vec<f64> {
+            let mut w = v.to_vec();
+            w.push(v[0]);
+            w
+        };
+        let at: Vec<f64> = (0..n).map(|k| k as f64 * step).collect();
+        XyCurve {
+            gamma: crate::lap::interp_sorted(&arc, &close(&self.gamma), &at),
+            x: crate::lap::interp_sorted(&arc, &close(&self.x), &at),
+            y: crate::lap::interp_sorted(&arc, &close(&self.y), &at),
+            s: at,
+            length_m: length,
+        }
+    }
+}
+
 /// Smooths a closed x(s), y(s) with Gaussian σ = `h` onto a grid of about `step`, and computes
 /// its signed curvature (x'y'' − y'x'')/|r'|³ and length. `s` need not be arc length.
 pub fn xy_curve(s: &[f64], x: &[f64], y: &[f64], period: f64, h: f64, step: f64) -> XyCurve {
@@ -402,6 +432,40 @@ mod tests {
                 k = c.gamma.iter().position(|x| x == g).unwrap()
             );
         }
+    }
+
+    #[test]
+    fn circle_by_arc_length_has_the_curvature_of_its_turning_direction() {
+        let r = 150.0;
+        let m = 400;
+        let (x, y): (Vec<f64>, Vec<f64>) = (0..m)
+            .map(|i| {
+                let a = 2.0 * std::f64::consts::PI * i as f64 / m as f64;
+                (r * a.cos(), r * a.sin())
+            })
+            .unzip();
+        let ccw = Polyline {
+            x: x.clone(),
+            y: y.clone(),
+        };
+        let c = ccw.curve(5.0, 1.0).by_arc_length(1.0);
+        // Counter-clockwise = left-hand turn: γ > 0. The polygon is slightly shorter than
+        // the circle; smoothing shrinks the radius a little.
+        let len = c.length_m;
+        assert!(
+            (len - 2.0 * std::f64::consts::PI * r).abs() / len < 2e-3,
+            "{len}"
+        );
+        assert!((c.s[1] * c.s.len() as f64 - len).abs() < 1e-9 * len);
+        for gi in &c.gamma {
+            assert!((gi - 1.0 / r).abs() < 0.01 / r, "{gi}");
+        }
+        let p = Polyline {
+            x: x.into_iter().rev().collect(),
+            y: y.into_iter().rev().collect(),
+        };
+        let c = p.curve(5.0, 1.0).by_arc_length(1.0);
+        assert!(c.gamma.iter().all(|gi| (gi + 1.0 / r).abs() < 0.01 / r));
     }
 
     #[test]

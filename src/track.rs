@@ -1,8 +1,17 @@
 //! Track profiles on the distance grid of DESIGN.md: the grid itself (N = round(S/Δs),
 //! Δs_eff = S/N), curvature γ(s), slope θ(s) and an optional v_max(s), plus periodic
-//! resampling of a closed-lap profile onto the grid.
+//! resampling of a closed-lap profile onto the grid, and the profile of an x/y racing
+//! line (e.g. `../shared/data/tracks/racelines`, for tests and benchmarks).
+
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
+
+use crate::curvature::Polyline;
+use crate::error::Result;
+
+/// Spacing of the smoothed racing line before it is resampled onto the grid [m].
+const RACELINE_STEP_M: f64 = 1.0;
 
 /// A closed lap sampled at N nodes s_k = k·Δs_eff, k = 0..N-1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -130,6 +139,19 @@ fn lerp(x0: f64, y0: f64, x1: f64, y1: f64, q: f64) -> f64 {
         return f64::INFINITY;
     }
     y0 + (y1 - y0) * (q - x0) / (x1 - x0)
+}
+
+/// Reads an x/y racing-line CSV (`x_m, y_m` columns, see [`Polyline::from_csv`]) and
+/// builds its flat, unbounded grid profile at spacing ≈ `ds`: the x/y method of the
+/// curvature module with Gaussian σ = `smoothing_m` (the OpenStreetMap lines are noisy),
+/// parametrised by the arc length of the smoothed line, as the simulator's tracks are.
+pub fn profile_from_raceline(path: &Path, ds: f64, smoothing_m: f64) -> Result<GridProfile> {
+    let c = Polyline::from_csv(path)?
+        .curve(smoothing_m, RACELINE_STEP_M)
+        .by_arc_length(RACELINE_STEP_M);
+    Ok(GridProfile::from_samples(
+        &c.s, &c.gamma, None, None, c.length_m, ds,
+    ))
 }
 
 #[cfg(test)]

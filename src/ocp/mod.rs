@@ -9,7 +9,6 @@
 mod build;
 pub mod io;
 mod lin;
-pub mod raceline;
 mod result;
 mod scaling;
 mod sensitivity;
@@ -18,7 +17,6 @@ mod solve;
 use std::time::Instant;
 
 pub use io::{read_curvature_csv, run_solve_command, ProblemKind, SolveCommand};
-pub use raceline::{profile_from_raceline, raceline_curvature};
 pub use result::{RelaxationGaps, Sensitivity, Solution, SolverSummary, StageReport};
 
 use crate::envelope::Envelope;

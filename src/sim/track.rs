@@ -209,33 +209,16 @@ impl SimTrack {
     /// OpenStreetMap-derived lines are noisy), re-parametrised by the arc length of the
     /// smoothed curve so that positions advance exactly with s.
     pub fn from_polyline(name: &str, p: &Polyline) -> SimTrack {
-        let c = p.curve(6.0, STEP_M);
-        let m = c.s.len();
-        let mut arc = vec![0.0; m + 1];
-        for k in 0..m {
-            let q = (k + 1) % m;
-            arc[k + 1] = arc[k] + (c.x[q] - c.x[k]).hypot(c.y[q] - c.y[k]);
-        }
-        let length = arc[m];
-        let n = (length / STEP_M).round() as usize;
-        let step = length / n as f64;
-        let close = |v: &[f64]| -> Vec<f64> {
-            let mut w = v.to_vec();
-            w.push(v[0]);
-            w
-        };
-        let at: Vec<f64> = (0..n).map(|k| k as f64 * step).collect();
-        let g = crate::lap::interp_sorted(&arc, &close(&c.gamma), &at);
-        let x = crate::lap::interp_sorted(&arc, &close(&c.x), &at);
-        let y = crate::lap::interp_sorted(&arc, &close(&c.y), &at);
+        let c = p.curve(6.0, STEP_M).by_arc_length(STEP_M);
+        let n = c.s.len();
         SimTrack {
             name: name.to_string(),
-            step,
-            length_m: length,
-            gamma: g,
+            step: c.length_m / n as f64,
+            length_m: c.length_m,
+            gamma: c.gamma,
             slope: vec![0.0; n],
-            x,
-            y,
+            x: c.x,
+            y: c.y,
         }
     }
 

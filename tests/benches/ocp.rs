@@ -12,7 +12,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use lapmcap::envelope::Envelope;
-use lapmcap::ocp::{io::write_curvature_csv, profile_from_raceline, solve, Problem, SolveOptions};
+use lapmcap::ocp::{io::write_curvature_csv, solve, Problem, SolveOptions};
+use lapmcap::track::profile_from_raceline;
 use lapmcap::vehicle::Vehicle;
 
 fn main() {

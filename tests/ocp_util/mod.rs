@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use lapmcap::envelope::Envelope;
-use lapmcap::ocp::{io::write_curvature_csv, profile_from_raceline};
-use lapmcap::track::GridProfile;
+use lapmcap::ocp::io::write_curvature_csv;
+use lapmcap::track::{profile_from_raceline, GridProfile};
 
 /// A plausible F1 envelope: a_lat,max ≈ 22 m/s² at 25 m/s and ≈ 52 m/s² at 80 m/s,
 /// which puts the F1 hybrid at ≈ 91 s around Silverstone. (The lighter envelope
