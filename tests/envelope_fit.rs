@@ -7,21 +7,11 @@ mod common;
 
 use std::process::Command;
 
-use lapmcap::envelope::synth::{sample_points, SynthOptions};
+use lapmcap::envelope::synth::{sample_points, SynthOptions, REFERENCE_ENVELOPE};
 use lapmcap::envelope::{
     fit, fit_evidence, fit_kappa, objective, read_envelope_json, write_gl_csv, Envelope,
     EvidenceOptions, FitOptions, FitReport, KappaOptions,
 };
-
-fn truth() -> Envelope {
-    Envelope {
-        c1: 1.2e-3,
-        c2: 0.02,
-        c3: 12.0,
-        r_pos: 0.55,
-        r_neg: 1.05,
-    }
-}
 
 /// Relative errors of (c1, c2, c3, r⁺, r⁻), printed as a table line.
 fn errors(label: &str, got: &Envelope, want: &Envelope) -> [f64; 5] {
@@ -54,7 +44,7 @@ fn print_report(label: &str, r: &FitReport) {
 
 fn noisy_points(n: usize, seed: u64) -> Vec<lapmcap::envelope::GlPoint> {
     sample_points(
-        &truth(),
+        &REFERENCE_ENVELOPE,
         &SynthOptions {
             n,
             noise_sigma: 0.3,
@@ -68,7 +58,7 @@ fn noisy_points(n: usize, seed: u64) -> Vec<lapmcap::envelope::GlPoint> {
 #[test]
 fn noise_free_points_recover_every_parameter_within_half_a_percent() {
     let pts = sample_points(
-        &truth(),
+        &REFERENCE_ENVELOPE,
         &SynthOptions {
             n: 2000,
             ..SynthOptions::default()
@@ -76,7 +66,7 @@ fn noise_free_points_recover_every_parameter_within_half_a_percent() {
     );
     let r = fit(&pts, &FitOptions::default()).unwrap();
     print_report("noise-free", &r);
-    let e = errors("noise-free", &r.envelope, &truth());
+    let e = errors("noise-free", &r.envelope, &REFERENCE_ENVELOPE);
     assert!(r.converged);
     for (name, err) in ["c1", "c2", "c3", "r+", "r-"].iter().zip(e) {
         assert!(err.abs() < 5e-3, "{name}: {err:+.3e}");
@@ -102,11 +92,11 @@ fn a_lat_max_error(got: &Envelope, want: &Envelope) -> f64 {
 fn noisy_points_with_fast_transitions_recover_within_five_percent() {
     let pts = noisy_points(5000, 7);
     let r = fit(&pts, &FitOptions::default()).unwrap();
-    let at_truth = objective(&truth(), &pts);
+    let at_truth = objective(&REFERENCE_ENVELOPE, &pts);
     print_report("noisy", &r);
     println!("noisy: objective at the true parameters {at_truth:.9}");
-    let e = errors("noisy", &r.envelope, &truth());
-    let ea = a_lat_max_error(&r.envelope, &truth());
+    let e = errors("noisy", &r.envelope, &REFERENCE_ENVELOPE);
+    let ea = a_lat_max_error(&r.envelope, &REFERENCE_ENVELOPE);
     println!("noisy: largest a_lat,max(v) error over 20..85 m/s {ea:.2e}");
     assert!(r.converged);
     for (name, err) in ["c1", "c3", "r+", "r-"]
@@ -125,10 +115,10 @@ fn noisy_points_with_fast_transitions_recover_within_five_percent() {
 fn many_noisy_points_recover_every_parameter_within_five_percent() {
     let pts = noisy_points(100_000, 3);
     let r = fit(&pts, &FitOptions::default()).unwrap();
-    let at_truth = objective(&truth(), &pts);
+    let at_truth = objective(&REFERENCE_ENVELOPE, &pts);
     print_report("noisy 100k", &r);
     println!("noisy 100k: objective at the true parameters {at_truth:.6}");
-    let e = errors("noisy 100k", &r.envelope, &truth());
+    let e = errors("noisy 100k", &r.envelope, &REFERENCE_ENVELOPE);
     assert!(r.converged);
     for (name, err) in ["c1", "c2", "c3", "r+", "r-"].iter().zip(e) {
         assert!(err.abs() < 0.05, "{name}: {err:+.3e}");
@@ -201,8 +191,8 @@ fn objective_matches_the_scipy_reference() {
         j["runs"],
         j["nfev"]
     );
-    errors("scipy vs truth", &scipy_env, &truth());
-    errors("lapmcap vs truth", &rust.envelope, &truth());
+    errors("scipy vs truth", &scipy_env, &REFERENCE_ENVELOPE);
+    errors("lapmcap vs truth", &rust.envelope, &REFERENCE_ENVELOPE);
     assert!(rust.objective <= scipy_obj * (1.0 + 1e-3));
     // The two exact distances agree: Rust's objective at scipy's parameters is scipy's.
     let cross = objective(&scipy_env, &pts);
@@ -217,7 +207,7 @@ fn kappa_of_a_scaled_envelope_is_recovered() {
     let kappa = 1.14;
     for (label, sigma, inside) in [("noise-free", 0.0, 0.0), ("noisy", 0.3, 0.1)] {
         let pts = sample_points(
-            &truth().scaled(kappa),
+            &REFERENCE_ENVELOPE.scaled(kappa),
             &SynthOptions {
                 n: 2000,
                 noise_sigma: sigma,
@@ -226,7 +216,7 @@ fn kappa_of_a_scaled_envelope_is_recovered() {
                 ..SynthOptions::default()
             },
         );
-        let r = fit_kappa(&truth(), &pts, &KappaOptions::default()).unwrap();
+        let r = fit_kappa(&REFERENCE_ENVELOPE, &pts, &KappaOptions::default()).unwrap();
         println!(
             "kappa {label}: {:.6} (error {:+.2e}), objective {:.6} vs {:.6} at kappa = 1, {} evaluations",
             r.kappa,
@@ -275,9 +265,9 @@ fn cli_fit_prints_the_envelope_json() {
     let json = dir.join("e.json");
     std::fs::write(&json, &out.stdout).unwrap();
     let env = read_envelope_json(&json).unwrap();
-    let e = errors("cli", &env, &truth());
+    let e = errors("cli", &env, &REFERENCE_ENVELOPE);
     assert!(e[3].abs() < 0.05 && e[4].abs() < 0.05);
-    assert!(a_lat_max_error(&env, &truth()) < 0.02);
+    assert!(a_lat_max_error(&env, &REFERENCE_ENVELOPE) < 0.02);
     let keys: Vec<String> =
         serde_json::from_slice::<serde_json::Map<String, serde_json::Value>>(&out.stdout)
             .unwrap()

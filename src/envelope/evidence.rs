@@ -326,17 +326,12 @@ fn num(x: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envelope::synth::REFERENCE_ENVELOPE;
     use crate::envelope::synth::{sample_points, SynthOptions};
 
     #[test]
     fn tables_are_consistent() {
-        let env = Envelope {
-            c1: 1.2e-3,
-            c2: 0.02,
-            c3: 12.0,
-            r_pos: 0.55,
-            r_neg: 1.05,
-        };
+        let env = REFERENCE_ENVELOPE;
         let pts = sample_points(
             &env,
             &SynthOptions {

@@ -573,23 +573,14 @@ fn nelder_mead(cost: &Cost, x0: &[f64], step: f64, max_iters: u64, sd_tol: f64) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envelope::synth::REFERENCE_ENVELOPE;
     use crate::envelope::synth::{sample_points, SynthOptions};
-
-    fn truth() -> Envelope {
-        Envelope {
-            c1: 1.2e-3,
-            c2: 0.02,
-            c3: 12.0,
-            r_pos: 0.55,
-            r_neg: 1.05,
-        }
-    }
 
     #[test]
     fn speed_model_round_trips_the_quadratic() {
-        let pts = sample_points(&truth(), &SynthOptions::default());
+        let pts = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default());
         let m = SpeedModel::new(&pts);
-        let e = m.envelope(&m.theta(&truth()));
+        let e = m.envelope(&m.theta(&REFERENCE_ENVELOPE));
         for (a, b) in [
             (e.c1, 1.2e-3),
             (e.c2, 0.02),
@@ -625,11 +616,11 @@ mod tests {
 
     #[test]
     fn initial_guess_is_near_the_truth() {
-        let pts = sample_points(&truth(), &SynthOptions::default());
+        let pts = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default());
         let m = SpeedModel::new(&pts);
         let g = m.envelope(&initial_guess(&pts, &m));
         for v in [20.0, 50.0, 85.0] {
-            let rel = g.a_lat_max(v) / truth().a_lat_max(v) - 1.0;
+            let rel = g.a_lat_max(v) / REFERENCE_ENVELOPE.a_lat_max(v) - 1.0;
             assert!(rel.abs() < 0.1, "v={v}: {rel}");
         }
         assert!((g.r_pos / 0.55 - 1.0).abs() < 0.1 && (g.r_neg / 1.05 - 1.0).abs() < 0.1);
@@ -684,7 +675,7 @@ mod tests {
     #[test]
     fn fit_is_deterministic() {
         let pts = sample_points(
-            &truth(),
+            &REFERENCE_ENVELOPE,
             &SynthOptions {
                 n: 500,
                 noise_sigma: 0.3,
@@ -700,14 +691,14 @@ mod tests {
     fn objective_is_the_same_on_any_number_of_threads() {
         // Many chunks, so the parallel reduction has room to reorder.
         let pts = sample_points(
-            &truth(),
+            &REFERENCE_ENVELOPE,
             &SynthOptions {
                 n: 20 * OBJECTIVE_CHUNK + 17,
                 noise_sigma: 0.3,
                 ..SynthOptions::default()
             },
         );
-        let env = truth().scaled(0.97);
+        let env = REFERENCE_ENVELOPE.scaled(0.97);
         let on = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use super::fit::{fit, FitOptions, FitReport};
-use super::{Envelope, GlPoint};
+use super::{Envelope, EnvelopeFault, GlPoint};
 use crate::{Error, Result};
 
 /// Column names of the GL table.
@@ -132,32 +132,15 @@ pub fn read_envelope_json(path: &Path) -> Result<Envelope> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let env: Envelope = serde_json::from_str(&text)
         .map_err(|e| Error::input(path, "envelope", format!("not an envelope JSON: {e}")))?;
-    for (name, x) in [
-        ("c1", env.c1),
-        ("c2", env.c2),
-        ("c3", env.c3),
-        ("r_pos", env.r_pos),
-        ("r_neg", env.r_neg),
-    ] {
-        if !x.is_finite() {
-            return Err(Error::input(path, name, "not a finite number"));
+    match env.fault() {
+        None => Ok(env),
+        Some(EnvelopeFault::NotFinite(name)) => {
+            Err(Error::input(path, name, "not a finite number"))
+        }
+        Some(EnvelopeFault::NotPositive(name, x)) => {
+            Err(Error::input(path, name, format!("must be > 0, got {x}")))
         }
     }
-    if env.r_pos <= 0.0 {
-        return Err(Error::input(
-            path,
-            "r_pos",
-            format!("must be > 0, got {}", env.r_pos),
-        ));
-    }
-    if env.r_neg <= 0.0 {
-        return Err(Error::input(
-            path,
-            "r_neg",
-            format!("must be > 0, got {}", env.r_neg),
-        ));
-    }
-    Ok(env)
 }
 
 /// Write an envelope JSON file (see [`envelope_json`]).
@@ -239,6 +222,7 @@ pub fn human_report(csv: &Path, r: &FitReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envelope::synth::REFERENCE_ENVELOPE;
 
     fn p() -> &'static Path {
         Path::new("GL.csv")
@@ -295,13 +279,7 @@ mod tests {
 
     #[test]
     fn envelope_json_is_exactly_the_contract() {
-        let env = Envelope {
-            c1: 1.2e-3,
-            c2: 0.02,
-            c3: 12.0,
-            r_pos: 0.55,
-            r_neg: 1.05,
-        };
+        let env = REFERENCE_ENVELOPE;
         let s = envelope_json(&env);
         assert_eq!(
             s,

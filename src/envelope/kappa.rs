@@ -153,17 +153,12 @@ impl CostFunction for &KappaCost<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::envelope::synth::REFERENCE_ENVELOPE;
     use crate::envelope::synth::{sample_points, SynthOptions};
 
     #[test]
     fn recovers_a_known_scaling() {
-        let base = Envelope {
-            c1: 1.2e-3,
-            c2: 0.02,
-            c3: 12.0,
-            r_pos: 0.55,
-            r_neg: 1.05,
-        };
+        let base = REFERENCE_ENVELOPE;
         let pts = sample_points(
             &base.scaled(0.8),
             &SynthOptions {

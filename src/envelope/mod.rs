@@ -47,7 +47,34 @@ pub struct Envelope {
     pub r_neg: f64,
 }
 
+/// What makes an envelope unusable (the first one found, in field order).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EnvelopeFault {
+    /// The named parameter is not a finite number.
+    NotFinite(&'static str),
+    /// The named ratio r± is not > 0 (its value).
+    NotPositive(&'static str, f64),
+}
+
 impl Envelope {
+    /// None when every parameter is finite and r⁺, r⁻ > 0.
+    pub fn fault(&self) -> Option<EnvelopeFault> {
+        let fields = [
+            ("c1", self.c1),
+            ("c2", self.c2),
+            ("c3", self.c3),
+            ("r_pos", self.r_pos),
+            ("r_neg", self.r_neg),
+        ];
+        if let Some(&(name, _)) = fields.iter().find(|(_, x)| !x.is_finite()) {
+            return Some(EnvelopeFault::NotFinite(name));
+        }
+        fields[3..]
+            .iter()
+            .find(|(_, x)| *x <= 0.0)
+            .map(|&(name, x)| EnvelopeFault::NotPositive(name, x))
+    }
+
     /// Maximum lateral acceleration at speed v [m/s²].
     pub fn a_lat_max(&self, v: f64) -> f64 {
         self.c1 * v * v + self.c2 * v + self.c3
@@ -81,5 +108,33 @@ impl Envelope {
         }
         let q = a_lat / amax;
         amax * (1.0 - q * q).max(0.0).sqrt()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::synth::REFERENCE_ENVELOPE;
+    use super::*;
+
+    #[test]
+    fn fault_names_the_first_bad_field() {
+        assert_eq!(REFERENCE_ENVELOPE.fault(), None);
+        let e = Envelope {
+            c2: f64::NAN,
+            r_pos: -1.0,
+            ..REFERENCE_ENVELOPE
+        };
+        assert_eq!(e.fault(), Some(EnvelopeFault::NotFinite("c2")));
+        let e = Envelope {
+            r_neg: 0.0,
+            ..REFERENCE_ENVELOPE
+        };
+        assert_eq!(e.fault(), Some(EnvelopeFault::NotPositive("r_neg", 0.0)));
+        let e = Envelope {
+            r_pos: -0.5,
+            r_neg: f64::INFINITY,
+            ..REFERENCE_ENVELOPE
+        };
+        assert_eq!(e.fault(), Some(EnvelopeFault::NotFinite("r_neg")));
     }
 }

@@ -8,6 +8,16 @@ use serde::{Deserialize, Serialize};
 
 use super::{Envelope, GlPoint};
 
+/// The envelope the tests and benchmarks sample from: a GT-like car, a_lat,max ≈ 12.9 m/s²
+/// at 20 m/s and ≈ 21.3 m/s² at 80 m/s.
+pub const REFERENCE_ENVELOPE: Envelope = Envelope {
+    c1: 1.2e-3,
+    c2: 0.02,
+    c3: 12.0,
+    r_pos: 0.55,
+    r_neg: 1.05,
+};
+
 /// A small deterministic pseudo-random generator (xorshift64*, Vigna 2016).
 #[derive(Debug, Clone)]
 pub struct XorShift64 {

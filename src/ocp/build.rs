@@ -19,6 +19,7 @@ use clarabel::solver::SupportedConeT;
 use super::lin::Lin;
 use super::scaling::{Units, A0, J0, V0};
 use super::Problem;
+use crate::envelope::EnvelopeFault;
 use crate::error::{Error, Result};
 use crate::track::GridProfile;
 use crate::vehicle::{Powertrain, Vehicle, G};
@@ -450,19 +451,14 @@ impl Model {
         };
         let (envelope, e_max) = match problem {
             Problem::P1(env) => {
-                for (name, x) in [
-                    ("c1", env.c1),
-                    ("c2", env.c2),
-                    ("c3", env.c3),
-                    ("r_pos", env.r_pos),
-                    ("r_neg", env.r_neg),
-                ] {
-                    if !x.is_finite() {
+                match env.fault() {
+                    None => {}
+                    Some(EnvelopeFault::NotFinite(name)) => {
                         return Err(Error::Usage(format!("envelope {name} is not finite")));
                     }
-                }
-                if env.r_pos <= 0.0 || env.r_neg <= 0.0 {
-                    return Err(Error::Usage("envelope r_pos and r_neg must be > 0".into()));
+                    Some(EnvelopeFault::NotPositive(..)) => {
+                        return Err(Error::Usage("envelope r_pos and r_neg must be > 0".into()));
+                    }
                 }
                 (Some((*env, kappa.to_vec())), vec![None; n])
             }
@@ -796,7 +792,7 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envelope::Envelope;
+    use crate::envelope::synth::REFERENCE_ENVELOPE;
 
     fn profile(n: usize) -> GridProfile {
         GridProfile {
@@ -808,26 +804,28 @@ mod tests {
         }
     }
 
-    fn env() -> Envelope {
-        Envelope {
-            c1: 1.2e-3,
-            c2: 0.02,
-            c3: 12.0,
-            r_pos: 0.55,
-            r_neg: 1.05,
-        }
-    }
-
     #[test]
     fn layout_is_lean() {
         let p = profile(10);
         let k = vec![1.0; 10];
-        let m = Model::new(&p, &Vehicle::simple_gt(), &Problem::P1(env()), &k).unwrap();
+        let m = Model::new(
+            &p,
+            &Vehicle::simple_gt(),
+            &Problem::P1(REFERENCE_ENVELOPE),
+            &k,
+        )
+        .unwrap();
         assert_eq!(m.lay.stride, 5);
         let prog = m.build(Objective::LapTime);
         // 4 SOCs and 5 nonnegative rows per node.
         assert_eq!(prog.b.len(), 10 * (4 * 3 + 5));
-        let m = Model::new(&p, &Vehicle::f1_hybrid(), &Problem::P1(env()), &k).unwrap();
+        let m = Model::new(
+            &p,
+            &Vehicle::f1_hybrid(),
+            &Problem::P1(REFERENCE_ENVELOPE),
+            &k,
+        )
+        .unwrap();
         assert_eq!(m.lay.stride, 11);
         let m = Model::new(&p, &Vehicle::f1_hybrid(), &Problem::P3, &k).unwrap();
         assert_eq!(m.lay.stride, 10);
@@ -837,7 +835,13 @@ mod tests {
     fn csc_columns_are_sorted_and_consistent() {
         let p = profile(7);
         let k = vec![1.0; 7];
-        let m = Model::new(&p, &Vehicle::f1_hybrid(), &Problem::P1(env()), &k).unwrap();
+        let m = Model::new(
+            &p,
+            &Vehicle::f1_hybrid(),
+            &Problem::P1(REFERENCE_ENVELOPE),
+            &k,
+        )
+        .unwrap();
         let prog = m.build(Objective::Waste {
             lap_objective_max: 1.0,
         });

@@ -5,8 +5,8 @@
 
 use std::time::Instant;
 
-use lapmcap::envelope::synth::{sample_points, SynthOptions};
-use lapmcap::envelope::{fit, gg_distance, Envelope, FitOptions};
+use lapmcap::envelope::synth::{sample_points, SynthOptions, REFERENCE_ENVELOPE};
+use lapmcap::envelope::{fit, gg_distance, FitOptions};
 
 fn main() {
     // `cargo bench` passes `--bench`; take the first numeric arguments.
@@ -16,13 +16,7 @@ fn main() {
         .collect();
     let n = nums.first().copied().unwrap_or(5000);
     let reps = nums.get(1).copied().unwrap_or(7).max(1);
-    let truth = Envelope {
-        c1: 1.2e-3,
-        c2: 0.02,
-        c3: 12.0,
-        r_pos: 0.55,
-        r_neg: 1.05,
-    };
+    let truth = REFERENCE_ENVELOPE;
     let opts = SynthOptions {
         n,
         noise_sigma: 0.3,
