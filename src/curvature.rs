@@ -342,11 +342,7 @@ impl Polyline {
         let header = lines
             .next()
             .ok_or_else(|| Error::input(path, "header", "empty file"))?;
-        let cols: Vec<String> = header
-            .trim_start_matches('#')
-            .split(',')
-            .map(|c| c.trim().to_string())
-            .collect();
+        let cols = crate::csvtext::header_columns(header);
         let find = |name: &str| {
             cols.iter()
                 .position(|c| c == name)

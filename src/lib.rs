@@ -3,6 +3,7 @@
 //! (Problems 1 and 3) → comparison outputs. Modules mirror that pipeline; the README's
 //! "Architecture" section says where each concept lives.
 
+mod csvtext;
 pub mod curvature;
 pub mod envelope;
 pub mod error;

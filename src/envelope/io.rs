@@ -8,6 +8,7 @@ use std::path::Path;
 
 use super::fit::{fit, FitOptions, FitReport};
 use super::{Envelope, EnvelopeFault, GlPoint};
+use crate::csvtext::{clean, header_columns};
 use crate::{Error, Result};
 
 /// Column names of the GL table.
@@ -24,16 +25,7 @@ pub fn read_gl_csv(path: &Path) -> Result<Vec<GlPoint>> {
     parse_gl_csv(path, &text)
 }
 
-fn clean(field: &str) -> &str {
-    let f = field.trim();
-    f.strip_prefix('"')
-        .and_then(|f| f.strip_suffix('"'))
-        .unwrap_or(f)
-        .trim()
-}
-
 fn parse_gl_csv(path: &Path, text: &str) -> Result<Vec<GlPoint>> {
-    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut lines = text
         .lines()
         .enumerate()
@@ -41,7 +33,7 @@ fn parse_gl_csv(path: &Path, text: &str) -> Result<Vec<GlPoint>> {
     let (_, header) = lines
         .next()
         .ok_or_else(|| Error::input(path, "header", "empty file, expected a CSV header"))?;
-    let names: Vec<&str> = header.split(',').map(clean).collect();
+    let names = header_columns(header);
     let col = |name: &str| {
         names.iter().position(|n| *n == name).ok_or_else(|| {
             Error::input(

@@ -86,11 +86,7 @@ pub fn parse_curvature_csv(text: &str, path: &Path, ds: f64) -> Result<GridProfi
     let (_, header) = lines
         .next()
         .ok_or_else(|| Error::input(path, "header", "empty file"))?;
-    let cols: Vec<String> = header
-        .trim_start_matches('#')
-        .split(',')
-        .map(|c| c.trim().to_string())
-        .collect();
+    let cols = crate::csvtext::header_columns(header);
     let find = |name: &str| cols.iter().position(|c| c == name);
     let i_s = find("s_m").ok_or_else(|| Error::input(path, "header", "missing column s_m"))?;
     let i_g = find("gamma_1pm")
