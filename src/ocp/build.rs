@@ -187,6 +187,11 @@ impl Assembly {
         r0
     }
 
+    /// The rotated cone x² ≤ y·z (y, z ≥ 0) as ‖(2x, y − z)‖ ≤ y + z.
+    fn rotated_soc3(&mut self, fam: Family, x: Lin, y: Lin, z: Lin) -> usize {
+        self.soc3(fam, y + z, x * 2.0, y - z)
+    }
+
     fn finish(self, q: Vec<f64>, mut keys: KeyRows) -> Program {
         let m_nn = self.nn_b.len();
         let m = m_nn + self.soc_b.len();
@@ -728,28 +733,25 @@ impl Model {
                     let eb = self.eb(k + 1);
                     asm.le0(Family::BatteryBounds, eb - h.eb_max);
                     asm.le0(Family::BatteryBounds, -eb + h.eb_min);
-                    // Rotated cones x² ≤ y·z as ‖(2x, y − z)‖ ≤ y + z.
-                    let y = self.fkdc(k) - fk;
-                    asm.soc3(
-                        Family::LossMguk,
-                        y + lam,
-                        fk * (2.0 * h.sqrt_alpha_k),
-                        y - lam,
-                    );
-                    let y = self.fhdc(k) - fh;
-                    asm.soc3(
-                        Family::LossMguh,
-                        y + lam,
-                        fh * (2.0 * h.sqrt_alpha_h),
-                        y - lam,
-                    );
+                    // Loss cones α·F² ≤ (F_dc − F)·λ, i.e. P_loss ≥ α·P² per node.
                     let fb = self.fb(k);
-                    let y = self.fi(k) - fb;
-                    asm.soc3(
+                    asm.rotated_soc3(
+                        Family::LossMguk,
+                        fk * h.sqrt_alpha_k,
+                        self.fkdc(k) - fk,
+                        lam,
+                    );
+                    asm.rotated_soc3(
+                        Family::LossMguh,
+                        fh * h.sqrt_alpha_h,
+                        self.fhdc(k) - fh,
+                        lam,
+                    );
+                    asm.rotated_soc3(
                         Family::LossBattery,
-                        y + lam,
-                        fb * (2.0 * h.sqrt_alpha_b),
-                        y - lam,
+                        fb * h.sqrt_alpha_b,
+                        self.fi(k) - fb,
+                        lam,
                     );
                 }
             }
