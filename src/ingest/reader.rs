@@ -37,6 +37,17 @@ pub struct Msg<'a> {
     pub data: &'a [u8],
 }
 
+impl<'a> Msg<'a> {
+    fn of(m: &'a mcap::Message<'_>) -> Msg<'a> {
+        Msg {
+            topic: &m.channel.topic,
+            message_encoding: &m.channel.message_encoding,
+            log_time: m.log_time,
+            data: &m.data,
+        }
+    }
+}
+
 fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
     Error::Mcap {
         path: path.to_path_buf(),
@@ -95,12 +106,7 @@ pub fn read_topics(
                     let m = m.map_err(|e| mcap_err(path, e))?;
                     stats.messages_seen += 1;
                     if ids.contains(&m.channel.id) {
-                        visit(Msg {
-                            topic: &m.channel.topic,
-                            message_encoding: &m.channel.message_encoding,
-                            log_time: m.log_time,
-                            data: &m.data,
-                        })?;
+                        visit(Msg::of(&m))?;
                     }
                 }
                 progress(i as u64 + 1, total);
@@ -114,12 +120,7 @@ pub fn read_topics(
         let m = m.map_err(|e| mcap_err(path, e))?;
         stats.messages_seen += 1;
         if wanted.contains(m.channel.topic.as_str()) {
-            visit(Msg {
-                topic: &m.channel.topic,
-                message_encoding: &m.channel.message_encoding,
-                log_time: m.log_time,
-                data: &m.data,
-            })?;
+            visit(Msg::of(&m))?;
         }
         if i % 4096 == 0 {
             progress((i as u64).min(total), total);
