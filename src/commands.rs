@@ -90,9 +90,9 @@ fn load_map(r: &ReadArgs) -> Result<(ChannelMap, String)> {
     }
 }
 
-fn read_session(path: &Path, map: &ChannelMap, hidden: bool) -> Result<Session> {
+fn read_session(path: &Path, data: &[u8], map: &ChannelMap, hidden: bool) -> Result<Session> {
     let pb = progress_bar(hidden, "reading");
-    let session = Session::read(path, map, &|done, total| {
+    let session = Session::from_bytes(path, data, map, &|done, total| {
         pb.set_length(total);
         pb.set_position(done);
     });
@@ -134,7 +134,9 @@ fn ingest(a: IngestArgs) -> Result<u8> {
     };
     let hidden = a.json || a.quiet;
     let mut clock = Stopwatch::new();
-    let session = read_session(&a.input, &map, hidden)?;
+    // One mapping of the input serves the analysis and the faithful copy.
+    let data = lapmcap::ingest::reader::map_file(&a.input)?;
+    let session = read_session(&a.input, &data, &map, hidden)?;
     clock.lap("read");
     let (info, table) = session.table(a.lap, &vehicle, &opts)?;
     clock.lap("lap table");
@@ -185,7 +187,6 @@ fn ingest(a: IngestArgs) -> Result<u8> {
     let out = |ext: &str| output_path(&a.input, a.out_dir.as_deref(), ext);
     let (mcap_out, rrd_out, summary_out) =
         (out("lapmcap.mcap")?, out("rrd")?, out("summary.json")?);
-    let data = lapmcap::ingest::reader::map_file(&a.input)?;
     write_lapmcap(
         &mcap_out,
         &data,
@@ -421,8 +422,7 @@ fn inspect(a: InspectArgs) -> Result<u8> {
     let (map, map_name) = load_map(&a.read)?;
     let data = reader::map_file(&a.input)?;
     let channels = reader::scan_channels(&a.input, &data)?;
-    drop(data);
-    let (telemetry, telemetry_error) = match read_session(&a.input, &map, true) {
+    let (telemetry, telemetry_error) = match read_session(&a.input, &data, &map, true) {
         Ok(s) => (
             Some(InspectTelemetry {
                 signals: s.telemetry.resolved.clone(),

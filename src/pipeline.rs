@@ -25,7 +25,19 @@ pub struct Session {
 impl Session {
     /// Reads `path` through `map` and splits it into laps.
     pub fn read(path: &Path, map: &ChannelMap, progress: &dyn Fn(u64, u64)) -> Result<Session> {
-        let telemetry = ingest::read_telemetry(path, map, progress)?;
+        let data = ingest::reader::map_file(path)?;
+        Session::from_bytes(path, &data, map, progress)
+    }
+
+    /// Like [`Session::read`] on the file's bytes already in memory (a mapping the caller
+    /// keeps, e.g. to copy the very same input into the output MCAP).
+    pub fn from_bytes(
+        path: &Path,
+        data: &[u8],
+        map: &ChannelMap,
+        progress: &dyn Fn(u64, u64),
+    ) -> Result<Session> {
+        let telemetry = ingest::read_telemetry_bytes(path, data, map, progress)?;
         let s = lap::cumulative_distance(&telemetry);
         let laps = lap::segment(&telemetry, &s);
         Ok(Session {

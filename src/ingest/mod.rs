@@ -58,17 +58,8 @@ impl Telemetry {
 /// One signal as read: (log_time ns, SI value).
 type Series = Vec<(u64, f64)>;
 
-/// Reads the telemetry of `path` through `map`. `progress(done, total)` reports the read.
-pub fn read_telemetry(
-    path: &Path,
-    map: &ChannelMap,
-    progress: &dyn Fn(u64, u64),
-) -> Result<Telemetry> {
-    let data = reader::map_file(path)?;
-    read_telemetry_bytes(path, &data, map, progress)
-}
-
-/// Like [`read_telemetry`] on bytes already in memory; `path` names them in errors.
+/// Reads the telemetry of an MCAP file's bytes (`path` names them in errors) through
+/// `map`. `progress(done, total)` reports the read.
 pub fn read_telemetry_bytes(
     path: &Path,
     data: &[u8],
