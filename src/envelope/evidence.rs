@@ -244,7 +244,7 @@ impl FitEvidence {
         let mut out = Vec::new();
         let mut put = |name: &str, text: String| -> Result<()> {
             let path = dir.join(format!("{stem}.{name}.csv"));
-            std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
+            crate::output::write_bytes_atomic(&path, text.as_bytes())?;
             out.push(path);
             Ok(())
         };

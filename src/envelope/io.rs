@@ -100,7 +100,7 @@ pub fn write_gl_csv(path: &Path, points: &[GlPoint]) -> Result<()> {
         // Writing to a String cannot fail.
         let _ = writeln!(s, "{:?},{:?},{:?}", p.a_lat, p.a_p, p.v);
     }
-    std::fs::write(path, s).map_err(|e| Error::io(path, e))
+    crate::output::write_bytes_atomic(path, s.as_bytes())
 }
 
 /// The envelope JSON of DESIGN.md, exactly `{"c1":…,"c2":…,"c3":…,"r_pos":…,"r_neg":…}`.
@@ -137,7 +137,7 @@ pub fn read_envelope_json(path: &Path) -> Result<Envelope> {
 
 /// Write an envelope JSON file (see [`envelope_json`]).
 pub fn write_envelope_json(path: &Path, env: &Envelope) -> Result<()> {
-    std::fs::write(path, envelope_json(env) + "\n").map_err(|e| Error::io(path, e))
+    crate::output::write_bytes_atomic(path, (envelope_json(env) + "\n").as_bytes())
 }
 
 /// `lapmcap fit GL.csv [--json]`: read the table, fit with the default options and return
