@@ -796,6 +796,8 @@ mod tests {
     use super::*;
     use crate::envelope::synth::REFERENCE_ENVELOPE;
 
+    const P1: Problem = Problem::P1(REFERENCE_ENVELOPE);
+
     fn profile(n: usize) -> GridProfile {
         GridProfile {
             ds: 5.0,
@@ -810,24 +812,12 @@ mod tests {
     fn layout_is_lean() {
         let p = profile(10);
         let k = vec![1.0; 10];
-        let m = Model::new(
-            &p,
-            &Vehicle::simple_gt(),
-            &Problem::P1(REFERENCE_ENVELOPE),
-            &k,
-        )
-        .unwrap();
+        let m = Model::new(&p, &Vehicle::simple_gt(), &P1, &k).unwrap();
         assert_eq!(m.lay.stride, 5);
         let prog = m.build(Objective::LapTime);
         // 4 SOCs and 5 nonnegative rows per node.
         assert_eq!(prog.b.len(), 10 * (4 * 3 + 5));
-        let m = Model::new(
-            &p,
-            &Vehicle::f1_hybrid(),
-            &Problem::P1(REFERENCE_ENVELOPE),
-            &k,
-        )
-        .unwrap();
+        let m = Model::new(&p, &Vehicle::f1_hybrid(), &P1, &k).unwrap();
         assert_eq!(m.lay.stride, 11);
         let m = Model::new(&p, &Vehicle::f1_hybrid(), &Problem::P3, &k).unwrap();
         assert_eq!(m.lay.stride, 10);
@@ -837,13 +827,7 @@ mod tests {
     fn csc_columns_are_sorted_and_consistent() {
         let p = profile(7);
         let k = vec![1.0; 7];
-        let m = Model::new(
-            &p,
-            &Vehicle::f1_hybrid(),
-            &Problem::P1(REFERENCE_ENVELOPE),
-            &k,
-        )
-        .unwrap();
+        let m = Model::new(&p, &Vehicle::f1_hybrid(), &P1, &k).unwrap();
         let prog = m.build(Objective::Waste {
             lap_objective_max: 1.0,
         });
