@@ -1,24 +1,25 @@
 //! lapmcap: logged race-car laps (MCAP) → distance-domain lap → curvature and grip-limited
 //! set → g-g envelope fit (Problem 2) → minimum-lap-time energy management SOCPs
-//! (Problems 1 and 3) → comparison outputs. Modules mirror that pipeline; the README's
-//! "Architecture" section says where each concept lives.
+//! (Problems 1 and 3) → comparison outputs. Modules mirror that pipeline; ARCHITECTURE.md
+//! at the repository root says where each concept lives.
+//!
+//! The stages in pipeline order: [`ingest`] (MCAP + channel map → telemetry), [`lap`]
+//! (laps, the distance grid, curvature, grip-limited set), [`envelope`] (the g-g
+//! envelope and its fit), [`ocp`] (Problems 1 and 3), [`study`] (all of them as one
+//! call), [`outputs`] (MCAP, Rerun, summary). Beside them: [`sim`] (the lap simulator),
+//! [`vehicle`], [`numeric`] (shared numerics), [`csvio`] (small CSV tables), [`schema`].
 
-mod csvtext;
-pub mod curvature;
+pub mod csvio;
 pub mod envelope;
 pub mod error;
-pub mod grip;
 pub mod ingest;
 pub mod lap;
+pub mod numeric;
 pub mod ocp;
-pub mod output;
 pub mod outputs;
-pub mod pipeline;
-pub mod qss;
 pub mod schema;
 pub mod sim;
-pub mod table;
-pub mod track;
+pub mod study;
 pub mod vehicle;
 
 pub use error::{Error, Result};

@@ -330,9 +330,9 @@ fn cli_fit_bad_input_is_a_one_line_error_with_exit_code_2() {
 #[test]
 fn simulated_session_with_fast_transitions_recovers_within_five_percent() {
     use lapmcap::ingest::ChannelMap;
-    use lapmcap::pipeline::Session;
+    use lapmcap::lap::{LapTable, TableOptions};
     use lapmcap::sim::{self, SimOptions, SimTrack};
-    use lapmcap::table::{LapTable, TableOptions};
+    use lapmcap::study::Session;
     use lapmcap::vehicle::Vehicle;
 
     let dir = common::tmp("sim_fit");
@@ -356,7 +356,7 @@ fn simulated_session_with_fast_transitions_recovers_within_five_percent() {
         1_700_000_000_000_000_000,
     )
     .unwrap();
-    let s = Session::read(&path, &ChannelMap::canonical(), &|_, _| {}).unwrap();
+    let s = Session::read(&path, &ChannelMap::canonical()).unwrap();
     let mut points = Vec::new();
     for info in s.laps.iter().filter(|l| l.complete) {
         let (_, samples) = s.lap(Some(info.number)).unwrap();
@@ -364,7 +364,7 @@ fn simulated_session_with_fast_transitions_recovers_within_five_percent() {
         points.extend(t.gl_samples);
     }
     // 10 % off-limit points: strictly inside the envelope at the speeds of the data.
-    let mut rng = lapmcap::sim::Rng::new(99);
+    let mut rng = lapmcap::numeric::rng::Rng::new(99);
     let n_in = points.len() / 9;
     for i in 0..n_in {
         let p = points[(i * 7919) % points.len()];

@@ -8,16 +8,14 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use lapmcap::curvature::{CurvatureOptions, CurvatureSource, Polyline};
 use lapmcap::ingest::ChannelMap;
-use lapmcap::pipeline::Session;
+use lapmcap::lap::curvature::{CurvatureOptions, CurvatureSource, Polyline};
+use lapmcap::lap::{LapTable, TableOptions};
 use lapmcap::sim::{self, write::Layout, SimOptions, SimTrack};
-use lapmcap::table::{LapTable, TableOptions};
+use lapmcap::study::Session;
 use lapmcap::vehicle::Vehicle;
 
 const T0: u64 = 1_700_000_000_000_000_000;
-
-fn no_progress(_: u64, _: u64) {}
 
 fn simulate_to(
     dir: &Path,
@@ -33,7 +31,7 @@ fn simulate_to(
 }
 
 fn table(path: &Path, map: &ChannelMap, opts: &TableOptions) -> (i64, LapTable) {
-    let s = Session::read(path, map, &no_progress).unwrap();
+    let s = Session::read(path, map).unwrap();
     let (info, t) = s.table(None, &Vehicle::f1_hybrid(), opts).unwrap();
     (info.number, t)
 }
@@ -218,7 +216,7 @@ fn split_layout_twin_matches_canonical() {
     assert!(dth < 0.02);
     assert!(gl_diff <= a.n() / 50);
     // The split file's own resolution: five topics, speed at half the IMU rate.
-    let s = Session::read(&split, &map, &no_progress).unwrap();
+    let s = Session::read(&split, &map).unwrap();
     assert_eq!(s.telemetry.base.key(), "accel_long");
     let rate = |k: &str| {
         s.telemetry
@@ -476,8 +474,8 @@ fn indexed_and_linear_reads_agree() {
         }
         w.finish().unwrap();
     }
-    let a = Session::read(&indexed, &ChannelMap::canonical(), &no_progress).unwrap();
-    let b = Session::read(&plain, &ChannelMap::canonical(), &no_progress).unwrap();
+    let a = Session::read(&indexed, &ChannelMap::canonical()).unwrap();
+    let b = Session::read(&plain, &ChannelMap::canonical()).unwrap();
     assert!(a.telemetry.stats.indexed && !b.telemetry.stats.indexed);
     assert_eq!(a.telemetry.t, b.telemetry.t);
     assert_eq!(a.telemetry.cols, b.telemetry.cols);

@@ -139,7 +139,7 @@ fn bad_input_exits_2_naming_the_file() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("bad.csv") && err.contains("row 3") && err.contains("gamma_1pm"),
+        err.contains("bad.csv") && err.contains("line 3") && err.contains("gamma_1pm"),
         "{err}"
     );
 

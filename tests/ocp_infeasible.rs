@@ -9,7 +9,7 @@ use lapmcap::vehicle::Vehicle;
 use lapmcap::Error;
 use ocp_util::*;
 
-fn family_of(veh: &Vehicle, prof: &lapmcap::track::GridProfile) -> (String, String) {
+fn family_of(veh: &Vehicle, prof: &lapmcap::lap::GridProfile) -> (String, String) {
     match solve(
         prof,
         veh,

@@ -7,7 +7,7 @@ mod common;
 mod ocp_util;
 
 use lapmcap::ocp::{solve, Problem, SolveOptions};
-use lapmcap::qss::{forward_backward, Ends, QssInput};
+use lapmcap::sim::qss::{forward_backward, Ends, QssInput};
 use lapmcap::vehicle::{Powertrain, Vehicle};
 use ocp_util::*;
 

@@ -4,8 +4,8 @@
 mod common;
 mod ocp_util;
 
+use lapmcap::lap::GridProfile;
 use lapmcap::ocp::{solve, Problem, SolveOptions};
-use lapmcap::track::GridProfile;
 use lapmcap::vehicle::Vehicle;
 use ocp_util::*;
 

@@ -26,9 +26,9 @@ fn rerun_cli(test: &str) -> Option<(PathBuf, PathBuf)> {
             cli.display()
         );
     }
-    eprintln!(
-        "{test}: SKIPPED ({} missing; run scripts/setup-python)",
-        cli.display()
+    common::skipped(
+        test,
+        &format!("{} missing; run scripts/setup-python", cli.display()),
     );
     None
 }

@@ -7,7 +7,6 @@
 //!
 //! [`FitEvidence::write_csv`] writes each table as a CSV file.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -15,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::distance::gg_distance;
 use super::fit::normalised_radius;
 use super::{Envelope, GlPoint};
+use crate::csvio::to_csv_text;
 use crate::{Error, Result};
 
 /// How the evidence tables are sampled.
@@ -244,72 +244,119 @@ impl FitEvidence {
         let mut out = Vec::new();
         let mut put = |name: &str, text: String| -> Result<()> {
             let path = dir.join(format!("{stem}.{name}.csv"));
-            crate::output::write_bytes_atomic(&path, text.as_bytes())?;
+            crate::outputs::atomic::write_bytes_atomic(&path, text.as_bytes())?;
             out.push(path);
             Ok(())
         };
-        let mut s = String::from("class,v_lo_mps,v_hi_mps,n_points,objective,mean_delta_mps2\n");
-        for c in &self.classes {
-            let _ = writeln!(
-                s,
-                "{},{:?},{:?},{},{:?},{}",
-                c.class,
-                c.v_lo_mps,
-                c.v_hi_mps,
-                c.n_points,
-                c.objective,
-                num(c.mean_delta_mps2)
-            );
-        }
-        put("gg_classes", s)?;
-        let mut s = String::from("class,v_mps,a_lat_mps2,a_p_mps2,delta_mps2,rho\n");
-        for p in &self.class_points {
-            let _ = writeln!(
-                s,
-                "{},{:?},{:?},{:?},{:?},{}",
-                p.class,
-                p.v_mps,
-                p.a_lat_mps2,
-                p.a_p_mps2,
-                p.delta_mps2,
-                num(p.rho)
-            );
-        }
-        put("gg_points", s)?;
-        let mut s = String::from("class,at,v_mps,half,a_lat_mps2,a_p_mps2\n");
-        for c in &self.class_curves {
-            let _ = writeln!(
-                s,
-                "{},{},{:?},{},{:?},{:?}",
-                c.class, c.at, c.v_mps, c.half, c.a_lat_mps2, c.a_p_mps2
-            );
-        }
-        put("gg_curves", s)?;
-        let mut s = String::from("v_mps,a_lat_max_mps2,a_p_pos_max_mps2,a_p_neg_max_mps2\n");
-        for r in &self.limits {
-            let _ = writeln!(
-                s,
-                "{:?},{:?},{:?},{:?}",
-                r.v_mps, r.a_lat_max_mps2, r.a_p_pos_max_mps2, r.a_p_neg_max_mps2
-            );
-        }
-        put("limits", s)?;
-        let mut s = String::from(
-            "v_mps,a_lat_abs_mps2,a_p_mps2,a_lat_max_mps2,a_p_pos_max_mps2,a_p_neg_max_mps2\n",
-        );
-        for r in &self.samples {
-            let _ = writeln!(
-                s,
-                "{:?},{:?},{:?},{:?},{:?},{:?}",
-                r.v_mps,
-                r.a_lat_abs_mps2,
-                r.a_p_mps2,
-                r.a_lat_max_mps2,
-                r.a_p_pos_max_mps2,
-                r.a_p_neg_max_mps2
-            );
-        }
-        put("limit_samples", s)?;
+        let d = |x: f64| format!("{x:?}");
+        put(
+            "gg_classes",
+            to_csv_text(
+                &[
+                    "class",
+                    "v_lo_mps",
+                    "v_hi_mps",
+                    "n_points",
+                    "objective",
+                    "mean_delta_mps2",
+                ],
+                self.classes.iter().map(|c| {
+                    vec![
+                        c.class.to_string(),
+                        d(c.v_lo_mps),
+                        d(c.v_hi_mps),
+                        c.n_points.to_string(),
+                        d(c.objective),
+                        num(c.mean_delta_mps2),
+                    ]
+                }),
+            )?,
+        )?;
+        put(
+            "gg_points",
+            to_csv_text(
+                &[
+                    "class",
+                    "v_mps",
+                    "a_lat_mps2",
+                    "a_p_mps2",
+                    "delta_mps2",
+                    "rho",
+                ],
+                self.class_points.iter().map(|p| {
+                    vec![
+                        p.class.to_string(),
+                        d(p.v_mps),
+                        d(p.a_lat_mps2),
+                        d(p.a_p_mps2),
+                        d(p.delta_mps2),
+                        num(p.rho),
+                    ]
+                }),
+            )?,
+        )?;
+        put(
+            "gg_curves",
+            to_csv_text(
+                &["class", "at", "v_mps", "half", "a_lat_mps2", "a_p_mps2"],
+                self.class_curves.iter().map(|c| {
+                    vec![
+                        c.class.to_string(),
+                        c.at.to_string(),
+                        d(c.v_mps),
+                        c.half.to_string(),
+                        d(c.a_lat_mps2),
+                        d(c.a_p_mps2),
+                    ]
+                }),
+            )?,
+        )?;
+        put(
+            "limits",
+            to_csv_text(
+                &[
+                    "v_mps",
+                    "a_lat_max_mps2",
+                    "a_p_pos_max_mps2",
+                    "a_p_neg_max_mps2",
+                ],
+                self.limits.iter().map(|r| {
+                    [
+                        r.v_mps,
+                        r.a_lat_max_mps2,
+                        r.a_p_pos_max_mps2,
+                        r.a_p_neg_max_mps2,
+                    ]
+                    .map(d)
+                    .to_vec()
+                }),
+            )?,
+        )?;
+        put(
+            "limit_samples",
+            to_csv_text(
+                &[
+                    "v_mps",
+                    "a_lat_abs_mps2",
+                    "a_p_mps2",
+                    "a_lat_max_mps2",
+                    "a_p_pos_max_mps2",
+                    "a_p_neg_max_mps2",
+                ],
+                self.samples.iter().map(|r| {
+                    [
+                        r.v_mps,
+                        r.a_lat_abs_mps2,
+                        r.a_p_mps2,
+                        r.a_lat_max_mps2,
+                        r.a_p_pos_max_mps2,
+                        r.a_p_neg_max_mps2,
+                    ]
+                    .map(d)
+                    .to_vec()
+                }),
+            )?,
+        )?;
         Ok(out)
     }
 }

@@ -143,7 +143,7 @@ pub fn objective(env: &Envelope, points: &[GlPoint]) -> f64 {
 
 /// Identify the envelope of a grip-limited point set (Problem 2).
 ///
-/// Errors (as [`Error::Usage`]): non-finite values, negative speeds, fewer than
+/// Errors (as [`Error::Model`]): non-finite values, negative speeds, fewer than
 /// [`MIN_POINTS_PER_HALF`] points in either half (a_p ≥ 0, a_p < 0), no lateral
 /// acceleration at all, or invalid options.
 pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
@@ -154,9 +154,9 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         None => initial_guess(points, &model),
     };
     if !model.admissible(&guess) {
-        return Err(Error::Usage(
-            "fit: the initial envelope violates r± > 0 or a_lat,max > 0 over the data's speed range"
-                .into(),
+        return Err(Error::model(
+            "fit initial envelope",
+            "violates r± > 0 or a_lat,max > 0 over the data's speed range",
         ));
     }
     let initial_guess = model.envelope(&guess);
@@ -257,28 +257,33 @@ pub fn normalised_radius(env: &Envelope, p: &GlPoint) -> f64 {
 fn validate(points: &[GlPoint], opts: &FitOptions) -> Result<()> {
     for (i, p) in points.iter().enumerate() {
         if !(p.a_lat.is_finite() && p.a_p.is_finite() && p.v.is_finite()) {
-            return Err(Error::Usage(format!(
-                "fit: point {i} has a non-finite value ({p:?})"
-            )));
+            return Err(Error::model(
+                format!("grip-limited point {i}"),
+                format!("has a non-finite value ({p:?})"),
+            ));
         }
         if p.v < 0.0 {
-            return Err(Error::Usage(format!(
-                "fit: point {i} has a negative speed {}",
-                p.v
-            )));
+            return Err(Error::model(
+                format!("grip-limited point {i}"),
+                format!("has a negative speed {}", p.v),
+            ));
         }
     }
     let upper = points.iter().filter(|p| p.a_p >= 0.0).count();
     let lower = points.len() - upper;
     if upper < MIN_POINTS_PER_HALF || lower < MIN_POINTS_PER_HALF {
-        return Err(Error::Usage(format!(
-            "fit: need at least {MIN_POINTS_PER_HALF} points with a_p >= 0 and with a_p < 0 \
-             to identify r_pos and r_neg, got {upper} and {lower}"
-        )));
+        return Err(Error::model(
+            "grip-limited points",
+            format!(
+                "need at least {MIN_POINTS_PER_HALF} points with a_p >= 0 and with a_p < 0 \
+                 to identify r_pos and r_neg, got {upper} and {lower}"
+            ),
+        ));
     }
     if points.iter().all(|p| p.a_lat == 0.0) {
-        return Err(Error::Usage(
-            "fit: every point has a_lat = 0; a_lat,max cannot be identified".into(),
+        return Err(Error::model(
+            "grip-limited points",
+            "every point has a_lat = 0; a_lat,max cannot be identified",
         ));
     }
     let ok = opts.max_starts >= 1
@@ -288,7 +293,7 @@ fn validate(points: &[GlPoint], opts: &FitOptions) -> Result<()> {
         && opts.initial_step > 0.0
         && opts.restart_step > 0.0;
     if !ok {
-        return Err(Error::Usage(format!("fit: invalid options {opts:?}")));
+        return Err(Error::model("fit options", format!("invalid: {opts:?}")));
     }
     Ok(())
 }

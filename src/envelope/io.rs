@@ -1,14 +1,13 @@
 //! Files of the envelope stage: the grip-limited point table (CSV with columns
-//! `a_lat_mps2, a_p_mps2, v_mps`), the envelope JSON of DESIGN.md
-//! (`{"c1":…, "c2":…, "c3":…, "r_pos":…, "r_neg":…}`), and [`run_fit_command`], the text
-//! that `lapmcap fit GL.csv [--json]` prints.
+//! `a_lat_mps2, a_p_mps2, v_mps`, read and written through [`crate::csvio`]) and the
+//! envelope JSON of DESIGN.md (`{"c1":…, "c2":…, "c3":…, "r_pos":…, "r_neg":…}`).
 
-use std::fmt::Write as _;
 use std::path::Path;
 
 use super::fit::{fit, FitOptions, FitReport};
 use super::{Envelope, EnvelopeFault, GlPoint};
-use crate::csvtext::{clean, header_columns};
+use crate::csvio::{to_csv_text, CsvTable};
+use crate::outputs::atomic::write_bytes_atomic;
 use crate::{Error, Result};
 
 /// Column names of the GL table.
@@ -21,86 +20,51 @@ pub const COL_V: &str = "v_mps";
 /// Errors name the file, the column and the line: a missing column, a missing, non-numeric
 /// or non-finite value, a negative speed, or no data rows.
 pub fn read_gl_csv(path: &Path) -> Result<Vec<GlPoint>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    parse_gl_csv(path, &text)
+    gl_points(&CsvTable::read(path)?)
 }
 
-fn parse_gl_csv(path: &Path, text: &str) -> Result<Vec<GlPoint>> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines
-        .next()
-        .ok_or_else(|| Error::input(path, "header", "empty file, expected a CSV header"))?;
-    let names = header_columns(header);
-    let col = |name: &str| {
-        names.iter().position(|n| *n == name).ok_or_else(|| {
-            Error::input(
-                path,
-                name,
-                format!("column missing (header has: {})", names.join(", ")),
-            )
-        })
-    };
-    let cols = [
-        (col(COL_A_LAT)?, COL_A_LAT),
-        (col(COL_A_P)?, COL_A_P),
-        (col(COL_V)?, COL_V),
-    ];
-    let mut points = Vec::new();
-    for (i, line) in lines {
-        let lineno = i + 1;
-        let fields: Vec<&str> = line.split(',').collect();
-        let mut vals = [0.0f64; 3];
-        for (val, &(c, name)) in vals.iter_mut().zip(&cols) {
-            let raw = fields.get(c).map(|f| clean(f)).unwrap_or("");
-            if raw.is_empty() {
-                return Err(Error::input(
-                    path,
-                    name,
-                    format!("line {lineno}: missing value"),
-                ));
-            }
-            let x: f64 = raw.parse().map_err(|_| {
-                Error::input(path, name, format!("line {lineno}: not a number: {raw:?}"))
-            })?;
-            if !x.is_finite() {
-                return Err(Error::input(
-                    path,
-                    name,
-                    format!("line {lineno}: non-finite value {raw:?}"),
-                ));
-            }
-            *val = x;
+fn gl_points(table: &CsvTable) -> Result<Vec<GlPoint>> {
+    let (ia, ip, iv) = (
+        table.column(COL_A_LAT)?,
+        table.column(COL_A_P)?,
+        table.column(COL_V)?,
+    );
+    let mut points = Vec::with_capacity(table.len());
+    for row in table.rows() {
+        let p = GlPoint {
+            a_lat: row.number(ia)?,
+            a_p: row.number(ip)?,
+            v: row.number(iv)?,
+        };
+        if p.v < 0.0 {
+            return Err(row.error(iv, format!("negative speed {}", p.v)));
         }
-        if vals[2] < 0.0 {
-            return Err(Error::input(
-                path,
-                COL_V,
-                format!("line {lineno}: negative speed {}", vals[2]),
-            ));
-        }
-        points.push(GlPoint {
-            a_lat: vals[0],
-            a_p: vals[1],
-            v: vals[2],
-        });
+        points.push(p);
     }
     if points.is_empty() {
-        return Err(Error::input(path, "rows", "no data rows after the header"));
+        return Err(Error::input(
+            table.path(),
+            "rows",
+            "no data rows after the header",
+        ));
     }
     Ok(points)
 }
 
+/// `lapmcap fit`: the Problem 2 fit of a GL table with the default options. Faults of
+/// the points (too few in a half, no lateral acceleration) name the file.
+pub fn fit_gl_file(path: &Path) -> Result<FitReport> {
+    let points = read_gl_csv(path)?;
+    fit(&points, &FitOptions::default()).map_err(|e| e.in_file(path))
+}
+
 /// Write a GL table that [`read_gl_csv`] reads back exactly (shortest round-trip floats).
 pub fn write_gl_csv(path: &Path, points: &[GlPoint]) -> Result<()> {
-    let mut s = format!("{COL_A_LAT},{COL_A_P},{COL_V}\n");
-    for p in points {
-        // Writing to a String cannot fail.
-        let _ = writeln!(s, "{:?},{:?},{:?}", p.a_lat, p.a_p, p.v);
-    }
-    crate::output::write_bytes_atomic(path, s.as_bytes())
+    let rows = points
+        .iter()
+        .map(|p| [p.a_lat, p.a_p, p.v].map(|x| format!("{x:?}")));
+    let text = to_csv_text(&[COL_A_LAT, COL_A_P, COL_V], rows)?;
+    write_bytes_atomic(path, text.as_bytes())
 }
 
 /// The envelope JSON of DESIGN.md, exactly `{"c1":…,"c2":…,"c3":…,"r_pos":…,"r_neg":…}`.
@@ -137,78 +101,7 @@ pub fn read_envelope_json(path: &Path) -> Result<Envelope> {
 
 /// Write an envelope JSON file (see [`envelope_json`]).
 pub fn write_envelope_json(path: &Path, env: &Envelope) -> Result<()> {
-    crate::output::write_bytes_atomic(path, (envelope_json(env) + "\n").as_bytes())
-}
-
-/// `lapmcap fit GL.csv [--json]`: read the table, fit with the default options and return
-/// the text to print: the envelope JSON (one line) with `json`, otherwise a human summary
-/// of the fit and its convergence that ends with the same JSON line.
-pub fn run_fit_command(csv: &Path, json: bool) -> Result<String> {
-    let points = read_gl_csv(csv)?;
-    let report = fit(&points, &FitOptions::default()).map_err(|e| match e {
-        Error::Usage(msg) => Error::input(csv, "rows", msg),
-        other => other,
-    })?;
-    if json {
-        return Ok(envelope_json(&report.envelope) + "\n");
-    }
-    Ok(human_report(csv, &report))
-}
-
-/// The human-readable summary of a fit.
-pub fn human_report(csv: &Path, r: &FitReport) -> String {
-    let e = &r.envelope;
-    let mut s = String::new();
-    let vm = 0.5 * (r.v_min + r.v_max);
-    let _ = writeln!(
-        s,
-        "envelope fit of {}: {} points, v {:.1}..{:.1} m/s ({} a_lat,max)",
-        csv.display(),
-        r.n_points,
-        r.v_min,
-        r.v_max,
-        r.speed_model
-    );
-    let _ = writeln!(
-        s,
-        "  c1 = {:.6e} 1/m   c2 = {:.6e} 1/s   c3 = {:.6} m/s²   r+ = {:.6}   r- = {:.6}",
-        e.c1, e.c2, e.c3, e.r_pos, e.r_neg
-    );
-    let _ = writeln!(
-        s,
-        "  a_lat,max = {:.3} / {:.3} / {:.3} m/s² at {:.1} / {:.1} / {:.1} m/s",
-        e.a_lat_max(r.v_min),
-        e.a_lat_max(vm),
-        e.a_lat_max(r.v_max),
-        r.v_min,
-        vm,
-        r.v_max
-    );
-    let _ = writeln!(
-        s,
-        "  objective Σδ = {:.6} m/s² (initial guess {:.6}); δ mean {:.4}, rms {:.4}, max {:.4} m/s²; {:.1} % of points outside",
-        r.objective,
-        r.initial_objective,
-        r.mean_distance,
-        r.rms_distance,
-        r.max_distance,
-        100.0 * r.fraction_outside
-    );
-    let _ = writeln!(
-        s,
-        "  Nelder–Mead: {} runs, {} iterations, {} evaluations, last run: {}; {}",
-        r.starts.len(),
-        r.iterations,
-        r.evaluations,
-        r.termination,
-        if r.converged {
-            "converged"
-        } else {
-            "NOT converged (restarts still improving or iteration cap)"
-        }
-    );
-    let _ = writeln!(s, "envelope JSON: {}", envelope_json(e));
-    s
+    write_bytes_atomic(path, (envelope_json(env) + "\n").as_bytes())
 }
 
 #[cfg(test)]
@@ -218,6 +111,10 @@ mod tests {
 
     fn p() -> &'static Path {
         Path::new("GL.csv")
+    }
+
+    fn parse_gl_csv(path: &Path, text: &str) -> Result<Vec<GlPoint>> {
+        gl_points(&CsvTable::parse(path, text.as_bytes())?)
     }
 
     #[test]

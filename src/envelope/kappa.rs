@@ -62,13 +62,19 @@ pub struct KappaReport {
 /// Find κ minimising Σ δ_i of `base.scaled(κ)` on `points`.
 pub fn fit_kappa(base: &Envelope, points: &[GlPoint], opts: &KappaOptions) -> Result<KappaReport> {
     if points.is_empty() {
-        return Err(Error::Usage("kappa: no grip-limited points".into()));
+        return Err(Error::model(
+            "grip-limited points",
+            "none to scale the envelope to (kappa)",
+        ));
     }
     if points
         .iter()
         .any(|p| !(p.a_lat.is_finite() && p.a_p.is_finite() && p.v.is_finite()))
     {
-        return Err(Error::Usage("kappa: a point has a non-finite value".into()));
+        return Err(Error::model(
+            "grip-limited points",
+            "a point has a non-finite value (kappa)",
+        ));
     }
     let ok = opts.kappa_min > 0.0
         && opts.kappa_max > opts.kappa_min
@@ -76,7 +82,7 @@ pub fn fit_kappa(base: &Envelope, points: &[GlPoint], opts: &KappaOptions) -> Re
         && opts.scan_points >= 3
         && opts.tolerance > 0.0;
     if !ok {
-        return Err(Error::Usage(format!("kappa: invalid options {opts:?}")));
+        return Err(Error::model("kappa options", format!("invalid: {opts:?}")));
     }
     let cost = KappaCost {
         base,

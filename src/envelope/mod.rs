@@ -4,9 +4,10 @@
 //!
 //! Submodules: [`distance`] (exact δ to a half-ellipse), [`fit`] (Problem 2 by
 //! Nelder–Mead), [`kappa`] (1-D grip scaling κ of eq. 65), [`evidence`] (tables behind the
-//! paper's Figs. 7 and 8), [`io`] (GL CSV, envelope JSON, the `fit` command) and
+//! paper's Figs. 7 and 8), [`io`] (GL CSV, envelope JSON), [`choice`] (which envelope a study uses: fitted, read, κ-scaled) and
 //! [`synth`] (deterministic synthetic g-g samples for tests and benchmarks).
 
+pub mod choice;
 pub mod distance;
 pub mod evidence;
 pub mod fit;
@@ -14,12 +15,12 @@ pub mod io;
 pub mod kappa;
 pub mod synth;
 
+pub use choice::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
 pub use distance::{ellipse_distance, gg_distance};
 pub use evidence::{fit_evidence, EvidenceOptions, FitEvidence};
 pub use fit::{fit, objective, FitOptions, FitReport};
 pub use io::{
-    envelope_json, read_envelope_json, read_gl_csv, run_fit_command, write_envelope_json,
-    write_gl_csv,
+    envelope_json, fit_gl_file, read_envelope_json, read_gl_csv, write_envelope_json, write_gl_csv,
 };
 pub use kappa::{fit_kappa, KappaOptions, KappaReport};
 

@@ -1,12 +1,13 @@
 //! Deterministic synthetic g-g samples on (or inside) a known envelope, for tests,
-//! benchmarks and demonstrations of the fit: a xorshift64* generator with Box–Muller
-//! normals (no external RNG crate), speeds uniform over a range, angles uniform around
+//! benchmarks and demonstrations of the fit, drawn with the seeded generator of
+//! [`crate::numeric::rng`]: speeds uniform over a range, angles uniform around
 //! the ellipse, optional Gaussian sensor noise on both axes and a fraction of off-limit
 //! points strictly inside the envelope (the paper's "fast transitions").
 
 use serde::{Deserialize, Serialize};
 
 use super::{Envelope, GlPoint};
+use crate::numeric::rng::Rng;
 
 /// The envelope the tests and benchmarks sample from: a GT-like car, a_lat,max ≈ 12.9 m/s²
 /// at 20 m/s and ≈ 21.3 m/s² at 80 m/s.
@@ -17,47 +18,6 @@ pub const REFERENCE_ENVELOPE: Envelope = Envelope {
     r_pos: 0.55,
     r_neg: 1.05,
 };
-
-/// A small deterministic pseudo-random generator (xorshift64*, Vigna 2016).
-#[derive(Debug, Clone)]
-pub struct XorShift64 {
-    state: u64,
-}
-
-impl XorShift64 {
-    /// A generator from any seed (0 included): the seed is scrambled by SplitMix64.
-    pub fn new(seed: u64) -> Self {
-        let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        XorShift64 {
-            state: if z == 0 { 0x2545_F491_4F6C_DD1D } else { z },
-        }
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        let mut x = self.state;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.state = x;
-        x.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Standard normal by Box–Muller (one of the pair; simple and deterministic).
-    pub fn normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.uniform(); // (0, 1]
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
 
 /// What [`sample_points`] draws.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -94,7 +54,7 @@ impl Default for SynthOptions {
 /// Points at uniform speeds and angles on the envelope's half-ellipses (r⁺ above,
 /// r⁻ below), `inside_fraction` of them pulled strictly inside, then noise added.
 pub fn sample_points(env: &Envelope, opts: &SynthOptions) -> Vec<GlPoint> {
-    let mut rng = XorShift64::new(opts.seed);
+    let mut rng = Rng::new(opts.seed);
     let n_inside = (opts.n as f64 * opts.inside_fraction).round() as usize;
     (0..opts.n)
         .map(|i| {
@@ -124,25 +84,6 @@ pub fn sample_points(env: &Envelope, opts: &SynthOptions) -> Vec<GlPoint> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn generator_is_deterministic_and_uniform_enough() {
-        let mut a = XorShift64::new(7);
-        let mut b = XorShift64::new(7);
-        let xs: Vec<f64> = (0..10_000).map(|_| a.uniform()).collect();
-        let ys: Vec<f64> = (0..10_000).map(|_| b.uniform()).collect();
-        assert_eq!(xs, ys);
-        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
-        assert!((mean - 0.5).abs() < 0.02);
-        let mut g = XorShift64::new(3);
-        let zs: Vec<f64> = (0..20_000).map(|_| g.normal()).collect();
-        let m = zs.iter().sum::<f64>() / zs.len() as f64;
-        let var = zs.iter().map(|z| (z - m) * (z - m)).sum::<f64>() / zs.len() as f64;
-        assert!(
-            m.abs() < 0.03 && (var - 1.0).abs() < 0.05,
-            "mean {m} var {var}"
-        );
-    }
 
     #[test]
     fn inside_fraction_is_respected() {

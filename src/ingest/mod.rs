@@ -13,6 +13,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+use crate::numeric::interp;
 pub use map::{ChannelMap, Signal, Source};
 pub use reader::ReadStats;
 
@@ -185,9 +186,9 @@ pub fn read_telemetry_bytes(
     let mut cols = BTreeMap::new();
     for (sig, s) in &series {
         let col = if *sig == Signal::Lap {
-            align::previous(s, &base_t)
+            interp::previous_series(s, &base_t)
         } else {
-            align::linear(s, &base_t)
+            interp::linear_series(s, &base_t)
         };
         cols.insert(*sig, col);
     }

@@ -21,7 +21,7 @@ use super::scaling::{Units, A0, J0, V0};
 use super::Problem;
 use crate::envelope::EnvelopeFault;
 use crate::error::{Error, Result};
-use crate::track::GridProfile;
+use crate::lap::GridProfile;
 use crate::vehicle::{Powertrain, Vehicle, G};
 
 /// The constraint families, as named in reports and infeasibility diagnoses.

@@ -7,7 +7,6 @@
 //! lap-time sensitivities to the energy targets and to grip.
 
 mod build;
-pub mod io;
 mod lin;
 mod result;
 mod scaling;
@@ -16,12 +15,13 @@ mod solve;
 
 use std::time::Instant;
 
-pub use io::{read_curvature_csv, run_solve_command, ProblemKind, SolveCommand};
+use serde::{Deserialize, Serialize};
+
 pub use result::{RelaxationGaps, Sensitivity, Solution, SolverSummary, StageReport};
 
 use crate::envelope::Envelope;
 use crate::error::Result;
-use crate::track::GridProfile;
+use crate::lap::GridProfile;
 use crate::vehicle::{Powertrain, Vehicle};
 use build::{Model, Objective};
 use result::NodeValues;
@@ -35,6 +35,54 @@ pub enum Problem {
     P1(Envelope),
     /// Problem 3: E_k ≤ v_max,k²/2 where the profile's v_max is finite.
     P3,
+}
+
+/// Which problem, without its data: `p1` or `p3` in files and on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProblemKind {
+    P1,
+    P3,
+}
+
+impl ProblemKind {
+    /// Both problems, in report order.
+    pub const ALL: [ProblemKind; 2] = [ProblemKind::P1, ProblemKind::P3];
+
+    /// `p1` or `p3`.
+    pub fn key(self) -> &'static str {
+        match self {
+            ProblemKind::P1 => "p1",
+            ProblemKind::P3 => "p3",
+        }
+    }
+}
+
+impl std::fmt::Display for ProblemKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+impl std::str::FromStr for ProblemKind {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "p1" => Ok(ProblemKind::P1),
+            "p3" => Ok(ProblemKind::P3),
+            _ => Err(format!("unknown problem '{s}' (expected p1 or p3)")),
+        }
+    }
+}
+
+impl Problem {
+    /// The problem without its data.
+    pub fn kind(&self) -> ProblemKind {
+        match self {
+            Problem::P1(_) => ProblemKind::P1,
+            Problem::P3 => ProblemKind::P3,
+        }
+    }
 }
 
 /// Options of [`solve`].

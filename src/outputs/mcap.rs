@@ -12,9 +12,9 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{Derived, Study};
 use crate::error::{Error, Result};
 use crate::ocp::Solution;
+use crate::study::{Deltas, Study};
 
 /// Generated protobuf types of `schemas/lapmcap.proto`.
 #[allow(clippy::all)]
@@ -46,13 +46,40 @@ pub const JSON_SCHEMAS: [(&str, &str); 4] = [
 ];
 
 /// Encoding of lapmcap's own channels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum OutputEncoding {
     /// Protobuf with the FileDescriptorSet in the schema records (Foxglove, Rerun).
     Protobuf,
     /// JSON with JSON Schemas.
     Json,
+}
+
+impl OutputEncoding {
+    /// The names on the command line.
+    pub const NAMES: [&'static str; 2] = ["protobuf", "json"];
+}
+
+impl std::fmt::Display for OutputEncoding {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            OutputEncoding::Protobuf => "protobuf",
+            OutputEncoding::Json => "json",
+        })
+    }
+}
+
+impl std::str::FromStr for OutputEncoding {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "protobuf" => Ok(OutputEncoding::Protobuf),
+            "json" => Ok(OutputEncoding::Json),
+            _ => Err(format!(
+                "unknown output encoding '{s}' (expected protobuf or json)"
+            )),
+        }
+    }
 }
 
 /// What was written.
@@ -65,8 +92,8 @@ pub struct McapWriteStats {
 }
 
 /// The measured lap as LapNode messages.
-pub fn measured_nodes(study: &Study<'_>, derived: &Derived) -> Vec<pb::LapNode> {
-    let t = study.table;
+pub fn measured_nodes(study: &Study, derived: &Deltas) -> Vec<pb::LapNode> {
+    let t = &study.table;
     (0..t.n())
         .map(|k| pb::LapNode {
             s_m: t.s_m[k],
@@ -85,7 +112,7 @@ pub fn measured_nodes(study: &Study<'_>, derived: &Derived) -> Vec<pb::LapNode> 
 }
 
 /// An optimal lap as LapNode messages.
-pub fn optimal_nodes(study: &Study<'_>, sol: &Solution, t_opt: &[f64]) -> Vec<pb::LapNode> {
+pub fn optimal_nodes(study: &Study, sol: &Solution, t_opt: &[f64]) -> Vec<pb::LapNode> {
     let at = |v: &Option<Vec<f64>>, k: usize| v.as_ref().and_then(|v| v.get(k).copied());
     (0..sol.v_mps.len())
         .map(|k| {
@@ -126,8 +153,8 @@ fn solver_stats(s: &Solution) -> pb::SolverStats {
 }
 
 /// The envelope message.
-pub fn envelope_msg(study: &Study<'_>) -> pb::Envelope {
-    let c = study.envelope;
+pub fn envelope_msg(study: &Study) -> pb::Envelope {
+    let c = &study.envelope;
     let e = &c.envelope;
     pb::Envelope {
         c1: e.c1,
@@ -146,8 +173,9 @@ pub fn envelope_msg(study: &Study<'_>) -> pb::Envelope {
 }
 
 /// The summary message.
-pub fn summary_msg(study: &Study<'_>, derived: &Derived, lap: i64, vehicle: &str) -> pb::Summary {
-    let t = study.table;
+pub fn summary_msg(study: &Study) -> pb::Summary {
+    let (t, derived) = (&study.table, &study.deltas);
+    let optimal = study.optimal.as_ref();
     let (m1, lo1, hi1) = derived
         .p1
         .as_ref()
@@ -158,16 +186,16 @@ pub fn summary_msg(study: &Study<'_>, derived: &Derived, lap: i64, vehicle: &str
         .map_or((0.0, 0.0, 0.0), |d| d.dv_stats());
     pb::Summary {
         input: study.input.display().to_string(),
-        lap,
+        lap: study.lap.number,
         lap_length_m: t.lap_length_m,
         ds_m: t.ds,
         nodes: t.n() as u32,
         measured_lap_time_s: t.euler_time_s,
         measured_clock_time_s: t.clock_time_s,
-        p1_lap_time_s: study.optimal.map_or(0.0, |o| o.p1.lap_time_s),
-        p3_lap_time_s: study.optimal.map_or(0.0, |o| o.p3.lap_time_s),
-        p1: study.optimal.map(|o| solver_stats(&o.p1)),
-        p3: study.optimal.map(|o| solver_stats(&o.p3)),
+        p1_lap_time_s: optimal.map_or(0.0, |o| o.p1.lap_time_s),
+        p3_lap_time_s: optimal.map_or(0.0, |o| o.p3.lap_time_s),
+        p1: optimal.map(|o| solver_stats(&o.p1)),
+        p3: optimal.map(|o| solver_stats(&o.p3)),
         dv_p1_mean_mps: m1,
         dv_p1_min_mps: lo1,
         dv_p1_max_mps: hi1,
@@ -175,7 +203,7 @@ pub fn summary_msg(study: &Study<'_>, derived: &Derived, lap: i64, vehicle: &str
         dv_p3_min_mps: lo3,
         dv_p3_max_mps: hi3,
         curvature_source: t.curvature.source.to_string(),
-        vehicle: vehicle.to_string(),
+        vehicle: study.vehicle.name.clone(),
     }
 }
 
@@ -188,7 +216,7 @@ fn encode<M: prost::Message + Serialize>(enc: OutputEncoding, m: &M) -> Result<V
     match enc {
         OutputEncoding::Protobuf => Ok(m.encode_to_vec()),
         OutputEncoding::Json => serde_json::to_vec(m)
-            .map_err(|e| Error::Usage(format!("encoding a lapmcap message as JSON: {e}"))),
+            .map_err(|e| Error::model("lapmcap message", format!("not encodable as JSON: {e}"))),
     }
 }
 
@@ -197,18 +225,16 @@ fn encode<M: prost::Message + Serialize>(enc: OutputEncoding, m: &M) -> Result<V
 pub fn write_lapmcap(
     out: &Path,
     input_data: &[u8],
-    study: &Study<'_>,
-    lap: i64,
-    vehicle: &str,
+    study: &Study,
     encoding: OutputEncoding,
 ) -> Result<McapWriteStats> {
-    let input = study.input;
-    let derived = Derived::new(study);
+    let input = study.input.as_path();
+    let derived = &study.deltas;
     let in_err = |e: mcap::McapError| Error::Mcap {
         path: input.to_path_buf(),
         source: e,
     };
-    crate::output::write_atomic(out, |file| {
+    crate::outputs::atomic::write_atomic(out, |file| {
         let out_err = |e: mcap::McapError| Error::Mcap {
             path: out.to_path_buf(),
             source: e,
@@ -326,7 +352,7 @@ pub fn write_lapmcap(
         }
 
         // Per-node messages are stamped with the measured lap's clock time at s.
-        let t = study.table;
+        let t = &study.table;
         let stamp = |k: usize| t.t0_ns + (t.t_s[k].max(0.0) * 1e9).round() as u64;
         let mut put = |w: &mut mcap::Writer<_>,
                        topic: &str,
@@ -344,7 +370,7 @@ pub fn write_lapmcap(
             stats.lapmcap_messages += 1;
             Ok(())
         };
-        for (k, m) in measured_nodes(study, &derived).iter().enumerate() {
+        for (k, m) in measured_nodes(study, derived).iter().enumerate() {
             put(
                 &mut w,
                 "/lapmcap/measured",
@@ -353,7 +379,7 @@ pub fn write_lapmcap(
                 &encode(own.encoding, m)?,
             )?;
         }
-        if let (Some(opt), Some(d1), Some(d3)) = (study.optimal, &derived.p1, &derived.p3) {
+        if let (Some(opt), Some(d1), Some(d3)) = (&study.optimal, &derived.p1, &derived.p3) {
             for (topic, sol, d) in [("/lapmcap/p1", &opt.p1, d1), ("/lapmcap/p3", &opt.p3, d3)] {
                 for (k, m) in optimal_nodes(study, sol, &d.t_opt).iter().enumerate() {
                     put(
@@ -389,7 +415,7 @@ pub fn write_lapmcap(
             t.t0_ns,
             &encode(own.encoding, &envelope_msg(study))?,
         )?;
-        let summary = summary_msg(study, &derived, lap, vehicle);
+        let summary = summary_msg(study);
         put(
             &mut w,
             "/lapmcap/summary",

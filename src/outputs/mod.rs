@@ -1,103 +1,99 @@
-//! The outputs of `ingest` (DESIGN.md, "Data contracts"): `<stem>.lapmcap.mcap` (the input
-//! copied record for record plus lapmcap's channels), `<stem>.rrd` (a Rerun recording) and
-//! `<stem>.summary.json`. Every writer takes the same [`Study`]: what one run of the
-//! pipeline produced; [`Derived`] holds the comparison series they share (Euler lap time
-//! along s, Δv, cumulative ΔT).
+//! The outputs of `ingest` (DESIGN.md, "Data contracts"), each a function of one
+//! [`Study`]: `<stem>.lapmcap.mcap` (the input copied record for record plus lapmcap's
+//! channels, [`mcap`]), `<stem>.rrd` (a Rerun recording, [`rrd`]) and
+//! `<stem>.summary.json` ([`summary`]); optionally the lap table (Parquet/CSV) and the
+//! fit evidence tables. Every file is written atomically ([`atomic`]).
 
+pub mod atomic;
 pub mod mcap;
 pub mod rrd;
 pub mod summary;
 
 use std::path::{Path, PathBuf};
 
-use crate::pipeline::{EnvelopeChoice, Optimal};
-use crate::table::LapTable;
+use serde::Serialize;
 
-/// One study of a measured lap, as the output writers see it.
-#[derive(Debug, Clone, Copy)]
-pub struct Study<'a> {
-    /// The input MCAP file.
-    pub input: &'a Path,
-    /// The measured lap on the distance grid.
-    pub table: &'a LapTable,
-    /// The g-g envelope used by Problem 1.
-    pub envelope: &'a EnvelopeChoice,
-    /// Problems 1 and 3, unless solving was skipped (`--no-solve`).
-    pub optimal: Option<&'a Optimal>,
+use crate::envelope::{fit_evidence, EvidenceOptions};
+use crate::error::{Error, Result};
+use crate::study::{Input, Stopwatch, Study};
+pub use mcap::OutputEncoding;
+
+/// Where and how `ingest` writes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputOptions {
+    /// Directory of the outputs; `None`: beside the input.
+    pub out_dir: Option<PathBuf>,
+    /// Encoding of lapmcap's channels in `<stem>.lapmcap.mcap`.
+    pub encoding: OutputEncoding,
+    /// Also write the distance-domain table here (`.parquet` or `.csv`).
+    pub export_table: Option<PathBuf>,
+    /// Also write the fit evidence tables (CSV) into this directory.
+    pub export_evidence: Option<PathBuf>,
 }
 
-/// Euler lap time along s: t_k = Σ_{j<k} Δs / v_j, k = 0..N (N+1 entries).
-pub fn euler_time(ds: f64, v: &[f64]) -> Vec<f64> {
-    let mut t = Vec::with_capacity(v.len() + 1);
-    let mut acc = 0.0;
-    t.push(0.0);
-    for x in v {
-        acc += ds / x;
-        t.push(acc);
-    }
-    t
-}
-
-/// Comparison series of an optimal lap against the measured one.
-#[derive(Debug, Clone)]
-pub struct Delta {
-    /// v_opt − v_measured per node [m/s].
-    pub dv: Vec<f64>,
-    /// t_opt(s_k) − t_measured(s_k), k = 0..N-1 [s].
-    pub dt: Vec<f64>,
-    /// The optimal lap's Euler time at each node [s].
-    pub t_opt: Vec<f64>,
-}
-
-impl Delta {
-    /// Δv and cumulative ΔT of `v_opt` against the measured table.
-    pub fn new(table: &LapTable, v_opt: &[f64]) -> Delta {
-        let tm = euler_time(table.ds, &table.v_mps);
-        let to = euler_time(table.ds, v_opt);
-        let n = table.n().min(v_opt.len());
-        Delta {
-            dv: (0..n).map(|k| v_opt[k] - table.v_mps[k]).collect(),
-            dt: (0..n).map(|k| to[k] - tm[k]).collect(),
-            t_opt: to[..n].to_vec(),
+impl Default for OutputOptions {
+    fn default() -> Self {
+        OutputOptions {
+            out_dir: None,
+            encoding: OutputEncoding::Protobuf,
+            export_table: None,
+            export_evidence: None,
         }
     }
-
-    /// (mean, min, max) of Δv [m/s].
-    pub fn dv_stats(&self) -> (f64, f64, f64) {
-        let n = self.dv.len().max(1) as f64;
-        let mean = self.dv.iter().sum::<f64>() / n;
-        let min = self.dv.iter().copied().fold(f64::INFINITY, f64::min);
-        let max = self.dv.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        (mean, min, max)
-    }
 }
 
-/// The comparison series of both problems, when solved.
-pub struct Derived {
-    /// Measured Euler time at each node [s].
-    pub t_measured: Vec<f64>,
-    pub p1: Option<Delta>,
-    pub p3: Option<Delta>,
+/// What was written.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Written {
+    /// The three outputs: MCAP, recording, summary.
+    pub outputs: Vec<PathBuf>,
+    /// The exported lap table, if asked for.
+    pub table: Option<PathBuf>,
+    /// The fit evidence tables, if asked for.
+    pub evidence: Vec<PathBuf>,
+    /// Wall time of each write [s].
+    #[serde(skip)]
+    pub timings: Vec<(String, f64)>,
 }
 
-impl Derived {
-    /// Computes the comparison series of a study.
-    pub fn new(study: &Study<'_>) -> Derived {
-        let t = euler_time(study.table.ds, &study.table.v_mps);
-        Derived {
-            t_measured: t[..study.table.n()].to_vec(),
-            p1: study.optimal.map(|o| Delta::new(study.table, &o.p1.v_mps)),
-            p3: study.optimal.map(|o| Delta::new(study.table, &o.p3.v_mps)),
-        }
+/// Writes every output of `study`; `input` is the study's input (copied into the MCAP).
+pub fn write_all(study: &Study, input: &Input, opts: &OutputOptions) -> Result<Written> {
+    let mut clock = Stopwatch::default();
+    let mut w = Written::default();
+    if let Some(p) = &opts.export_table {
+        study.table.export(p)?;
+        w.table = Some(p.clone());
+        clock.lap("export table");
     }
+    if let Some(dir) = &opts.export_evidence {
+        let ev = fit_evidence(
+            &study.envelope.envelope,
+            &study.table.gl_samples,
+            &EvidenceOptions::default(),
+        );
+        w.evidence = ev.write_csv(dir, &input.stem())?;
+        clock.lap("evidence");
+    }
+    let out = |ext: &str| output_path(&study.input, opts.out_dir.as_deref(), ext);
+    let (mcap_out, rrd_out, summary_out) =
+        (out("lapmcap.mcap")?, out("rrd")?, out("summary.json")?);
+    mcap::write_lapmcap(&mcap_out, input.bytes(), study, opts.encoding)?;
+    clock.lap("write mcap");
+    rrd::write_rrd(&rrd_out, study)?;
+    clock.lap("write rrd");
+    summary::write_summary(&summary_out, &summary::summary(study))?;
+    clock.lap("write summary");
+    w.outputs = vec![mcap_out, rrd_out, summary_out];
+    w.timings = clock.stages;
+    Ok(w)
 }
 
 /// `<dir>/<stem>.<ext>` for `input`: `dir` is `out_dir` or the input's directory. Refuses
 /// a path that would be the input itself (outputs never overwrite the input).
-pub fn output_path(input: &Path, out_dir: Option<&Path>, ext: &str) -> crate::Result<PathBuf> {
+pub fn output_path(input: &Path, out_dir: Option<&Path>, ext: &str) -> Result<PathBuf> {
     let stem = input
         .file_stem()
-        .ok_or_else(|| crate::Error::input(input, "output", "the input has no file name"))?;
+        .ok_or_else(|| Error::input(input, "output", "the input has no file name"))?;
     let dir = match out_dir {
         Some(d) => d.to_path_buf(),
         None => input.parent().map(Path::to_path_buf).unwrap_or_default(),
@@ -111,7 +107,7 @@ pub fn output_path(input: &Path, out_dir: Option<&Path>, ext: &str) -> crate::Re
         _ => false,
     };
     if same {
-        return Err(crate::Error::input(
+        return Err(Error::input(
             input,
             "output",
             format!("the output {} would overwrite the input", out.display()),

@@ -5,10 +5,10 @@
 
 use serde::Serialize;
 
-use super::{Derived, Study};
 use crate::envelope::Envelope;
 use crate::error::{Error, Result};
 use crate::ocp::{Sensitivity, SolverSummary};
+use crate::study::{Delta, Study};
 
 /// Lap times of the contract [s].
 #[derive(Debug, Clone, Serialize)]
@@ -62,7 +62,7 @@ pub struct SummaryDoc {
     pub envelope_source: String,
     pub kappa: f64,
     pub envelope_fit: Option<crate::envelope::FitReport>,
-    pub curvature: crate::curvature::CurvatureReport,
+    pub curvature: crate::lap::CurvatureReport,
     /// `solver` of the contract, per problem.
     pub solver: std::collections::BTreeMap<String, SolverSummary>,
     pub p1: Option<ProblemSummary>,
@@ -71,9 +71,9 @@ pub struct SummaryDoc {
     pub v_mps: Profiles,
 }
 
-fn delta_stats(d: &super::Delta) -> DeltaStats {
+fn delta_stats(d: &Delta) -> DeltaStats {
     let (mean, min, max) = d.dv_stats();
-    let rms = (d.dv.iter().map(|x| x * x).sum::<f64>() / d.dv.len().max(1) as f64).sqrt();
+    let rms = d.dv_rms();
     DeltaStats {
         dv_mean_mps: mean,
         dv_min_mps: min,
@@ -84,10 +84,10 @@ fn delta_stats(d: &super::Delta) -> DeltaStats {
 }
 
 /// Builds the summary of a study.
-pub fn summary(study: &Study<'_>, lap: i64, vehicle: &str) -> SummaryDoc {
-    let t = study.table;
-    let derived = Derived::new(study);
-    let problem = |sol: &crate::ocp::Solution, d: &super::Delta| ProblemSummary {
+pub fn summary(study: &Study) -> SummaryDoc {
+    let t = &study.table;
+    let optimal = study.optimal.as_ref();
+    let problem = |sol: &crate::ocp::Solution, d: &Delta| ProblemSummary {
         lap_time_s: sol.lap_time_s,
         solver: sol.solver.clone(),
         second_stage_trigger: sol.second_stage_trigger.clone(),
@@ -101,7 +101,7 @@ pub fn summary(study: &Study<'_>, lap: i64, vehicle: &str) -> SummaryDoc {
     };
     let mut solver = std::collections::BTreeMap::new();
     let (mut p1, mut p3) = (None, None);
-    if let (Some(o), Some(d1), Some(d3)) = (study.optimal, &derived.p1, &derived.p3) {
+    if let (Some(o), Some(d1), Some(d3)) = (optimal, &study.deltas.p1, &study.deltas.p3) {
         solver.insert("p1".to_string(), o.p1.solver.clone());
         solver.insert("p3".to_string(), o.p3.solver.clone());
         p1 = Some(problem(&o.p1, d1));
@@ -109,15 +109,15 @@ pub fn summary(study: &Study<'_>, lap: i64, vehicle: &str) -> SummaryDoc {
     }
     SummaryDoc {
         input: study.input.display().to_string(),
-        vehicle: vehicle.to_string(),
-        lap,
+        vehicle: study.vehicle.name.clone(),
+        lap: study.lap.number,
         lap_length_m: t.lap_length_m,
         ds_m: t.ds,
         nodes: t.n(),
         lap_time_s: LapTimes {
             measured: t.euler_time_s,
-            p1: study.optimal.map(|o| o.p1.lap_time_s),
-            p3: study.optimal.map(|o| o.p3.lap_time_s),
+            p1: optimal.map(|o| o.p1.lap_time_s),
+            p3: optimal.map(|o| o.p3.lap_time_s),
         },
         measured_clock_time_s: t.clock_time_s,
         envelope: study.envelope.envelope,
@@ -131,15 +131,14 @@ pub fn summary(study: &Study<'_>, lap: i64, vehicle: &str) -> SummaryDoc {
         s_m: t.s_m.clone(),
         v_mps: Profiles {
             measured: t.v_mps.clone(),
-            p1: study.optimal.map(|o| o.p1.v_mps.clone()),
-            p3: study.optimal.map(|o| o.p3.v_mps.clone()),
+            p1: optimal.map(|o| o.p1.v_mps.clone()),
+            p3: optimal.map(|o| o.p3.v_mps.clone()),
         },
     }
 }
 
 /// Writes the summary JSON atomically.
 pub fn write_summary(path: &std::path::Path, doc: &SummaryDoc) -> Result<()> {
-    let text = serde_json::to_string_pretty(doc)
-        .map_err(|e| Error::Usage(format!("encoding the summary: {e}")))?;
-    crate::output::write_bytes_atomic(path, format!("{text}\n").as_bytes())
+    let text = serde_json::to_string_pretty(doc).map_err(|e| Error::output(path, e.to_string()))?;
+    crate::outputs::atomic::write_bytes_atomic(path, format!("{text}\n").as_bytes())
 }

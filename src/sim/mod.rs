@@ -1,9 +1,10 @@
 //! `lapmcap simulate`: a quasi-steady-state lap simulator that makes realistic telemetry.
 //! A session (out-lap from the pit exit, several flying laps with slightly different
 //! grip, an in-lap to the pit entry) is solved as one forward–backward profile on a fine
-//! grid ([`crate::qss`]), sampled in time at a fixed rate with optional sensor noise, and
+//! grid ([`qss`]), sampled in time at a fixed rate with optional sensor noise, and
 //! written as MCAP in the canonical or a split multi-topic layout ([`write`]).
 
+pub mod qss;
 pub mod track;
 pub mod write;
 
@@ -11,8 +12,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::envelope::Envelope;
 use crate::error::{Error, Result};
-use crate::qss::{forward_backward, Ends, QssInput, Regime};
+use crate::numeric::rng::Rng;
 use crate::vehicle::Vehicle;
+use qss::{forward_backward, Ends, QssInput, Regime};
 pub use track::SimTrack;
 
 /// Settings of a simulated session.
@@ -118,29 +120,6 @@ pub struct Session {
     pub truth: Truth,
     /// Times of the line crossings [s] with the lap number that starts there.
     pub crossings: Vec<(f64, i64)>,
-}
-
-/// A tiny deterministic generator (xorshift64*) with Gaussian draws (Box–Muller).
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-    /// Uniform in [0, 1).
-    pub fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Standard normal.
-    pub fn normal(&mut self) -> f64 {
-        let u1 = self.uniform().max(1e-300);
-        let u2 = self.uniform();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
 }
 
 /// Simulates a session on `track` with `vehicle`.

@@ -18,8 +18,8 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::curvature::Polyline;
 use crate::error::{Error, Result};
+use crate::lap::curvature::Polyline;
 
 /// One piece of a track file.
 #[derive(Debug, Clone, Deserialize)]
@@ -180,20 +180,8 @@ impl SimTrack {
         } else {
             1.0
         };
-        let (mut psi, mut x, mut y) = (0.0, vec![0.0; n], vec![0.0; n]);
-        for k in 1..n {
-            let mid = psi + 0.5 * gamma[k - 1] * fix * step;
-            x[k] = x[k - 1] + step * mid.cos();
-            y[k] = y[k - 1] + step * mid.sin();
-            psi += gamma[k - 1] * fix * step;
-        }
-        let mid = psi + 0.5 * gamma[n - 1] * fix * step;
-        let (gx, gy) = (x[n - 1] + step * mid.cos(), y[n - 1] + step * mid.sin());
-        for k in 0..n {
-            let f = k as f64 / n as f64;
-            x[k] -= gx * f;
-            y[k] -= gy * f;
-        }
+        let dtheta: Vec<f64> = gamma.iter().map(|g| g * fix * step).collect();
+        let (x, y) = crate::numeric::path::closed_path(step, &dtheta);
         Ok(SimTrack {
             name: name.to_string(),
             step,

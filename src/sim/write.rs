@@ -14,7 +14,7 @@ use crate::error::{Error, Result};
 use crate::schema;
 
 /// Message layouts `simulate` can write.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Layout {
     /// `/vehicle/telemetry` with every canonical field, one message per sample.
@@ -23,6 +23,42 @@ pub enum Layout {
     /// (percent, half rate), `/gps/local` (fifth rate), `/timing/lap` (one message per
     /// line crossing).
     Split,
+}
+
+impl Layout {
+    /// The names on the command line.
+    pub const NAMES: [&'static str; 2] = ["canonical", "split"];
+
+    /// The layout's name.
+    pub fn key(self) -> &'static str {
+        match self {
+            Layout::Canonical => "canonical",
+            Layout::Split => "split",
+        }
+    }
+}
+
+impl std::fmt::Display for Layout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+impl std::str::FromStr for Layout {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        Layout::NAMES
+            .iter()
+            .zip([Layout::Canonical, Layout::Split])
+            .find(|(n, _)| **n == s)
+            .map(|(_, l)| l)
+            .ok_or_else(|| {
+                format!(
+                    "unknown layout '{s}' (expected {})",
+                    Layout::NAMES.join(", ")
+                )
+            })
+    }
 }
 
 fn json_schema(title: &str, props: &str) -> String {
@@ -52,10 +88,31 @@ fn canonical_json(s: &Sample) -> String {
     )
 }
 
+/// The log time of the first sample of a simulated session [ns]: a fixed start keeps
+/// `simulate` byte-for-byte reproducible.
+pub const T0_NS: u64 = 1_700_000_000_000_000_000;
+
+/// `lapmcap simulate`: the session as MCAP in `layout` (starting at [`T0_NS`]) and, when
+/// `truth` is given, what the simulator knows to be true as JSON there. Both atomic.
+pub fn write_session(
+    path: &Path,
+    truth: Option<&Path>,
+    session: &Session,
+    layout: Layout,
+) -> Result<()> {
+    write_mcap(path, session, layout, T0_NS)?;
+    if let Some(t) = truth {
+        let text = serde_json::to_string_pretty(&session.truth)
+            .map_err(|e| Error::output(t, e.to_string()))?;
+        crate::outputs::atomic::write_bytes_atomic(t, text.as_bytes())?;
+    }
+    Ok(())
+}
+
 /// Writes the session as an MCAP file (chunked, zstd, with summary and indexes),
 /// atomically. `t0_ns` is the log time of the first sample.
 pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) -> Result<()> {
-    crate::output::write_atomic(path, |file| {
+    crate::outputs::atomic::write_atomic(path, |file| {
         let mcap_err = |e: mcap::McapError| Error::Mcap {
             path: path.to_path_buf(),
             source: e,

@@ -12,8 +12,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use lapmcap::envelope::Envelope;
-use lapmcap::ocp::{io::write_curvature_csv, solve, Problem, SolveOptions};
-use lapmcap::track::profile_from_raceline;
+use lapmcap::lap::GridProfile;
+use lapmcap::ocp::{solve, Problem, SolveOptions};
 use lapmcap::vehicle::Vehicle;
 
 fn main() {
@@ -89,9 +89,9 @@ fn run() -> Result<(), String> {
         std::fs::write(d.join("envelope.json"), json).map_err(|e| e.to_string())?;
     }
     for ds in dss {
-        let prof = profile_from_raceline(&track, ds, 10.0).map_err(|e| e.to_string())?;
+        let prof = GridProfile::from_raceline(&track, ds, 10.0).map_err(|e| e.to_string())?;
         if let Some(d) = &csv_dir {
-            write_curvature_csv(&d.join(format!("ds{ds}.csv")), &prof)
+            prof.write_csv(&d.join(format!("ds{ds}.csv")))
                 .map_err(|e| e.to_string())?;
         }
         let prob = if problem == "p3" {

@@ -1,6 +1,9 @@
 //! Helpers shared by the integration tests: locating `../shared` and the Python
 //! reference environment, with the skip/fail rules of the project
 //! (LAPMCAP_REQUIRE_SHARED=1 and LAPMCAP_REQUIRE_PYTHON=1 turn a skip into a failure).
+//! A test that skips says so on stderr and appends its name to the file named by
+//! `LAPMCAP_SKIP_LOG` (set by `scripts/test`), so the closing count reports it as
+//! skipped, not passed.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -29,8 +32,23 @@ pub fn shared(test: &str) -> Option<PathBuf> {
             dir.display()
         );
     }
-    eprintln!("{test}: SKIPPED (../shared not found at {})", dir.display());
+    skipped(test, &format!("../shared not found at {}", dir.display()));
     None
+}
+
+/// Records that `test` skipped, and why.
+pub fn skipped(test: &str, why: &str) {
+    eprintln!("{test}: SKIPPED ({why})");
+    if let Some(log) = std::env::var_os("LAPMCAP_SKIP_LOG") {
+        use std::io::Write;
+        if let Ok(mut f) = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(log)
+        {
+            let _ = writeln!(f, "{test}: {why}");
+        }
+    }
 }
 
 /// The Python of the reference environment (`$LAPMCAP_PYTHON` or `.venv/bin/python`,
@@ -46,9 +64,12 @@ pub fn python(test: &str) -> Option<PathBuf> {
     if required("LAPMCAP_REQUIRE_PYTHON") {
         panic!("{test}: reference Python not found at {} and LAPMCAP_REQUIRE_PYTHON=1 (run scripts/setup-python)", py.display());
     }
-    eprintln!(
-        "{test}: SKIPPED (reference Python not found at {}; run scripts/setup-python)",
-        py.display()
+    skipped(
+        test,
+        &format!(
+            "reference Python not found at {}; run scripts/setup-python",
+            py.display()
+        ),
     );
     None
 }

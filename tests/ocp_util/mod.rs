@@ -6,8 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use lapmcap::envelope::Envelope;
-use lapmcap::ocp::io::write_curvature_csv;
-use lapmcap::track::{profile_from_raceline, GridProfile};
+use lapmcap::lap::GridProfile;
 
 /// A plausible F1 envelope: a_lat,max ≈ 22 m/s² at 25 m/s and ≈ 52 m/s² at 80 m/s,
 /// which puts the F1 hybrid at ≈ 91 s around Silverstone. (The lighter envelope
@@ -30,7 +29,7 @@ pub fn raceline(shared: &Path, name: &str, ds: f64) -> GridProfile {
     let p = shared
         .join("data/tracks/racelines")
         .join(format!("{name}.csv"));
-    profile_from_raceline(&p, ds, SMOOTHING_M).expect("racing line")
+    GridProfile::from_raceline(&p, ds, SMOOTHING_M).expect("racing line")
 }
 
 /// Writes the envelope JSON of the CLI contract.
@@ -43,7 +42,7 @@ pub fn write_envelope(dir: &Path, env: &Envelope) -> PathBuf {
 /// Writes a profile as a curvature CSV.
 pub fn write_profile(dir: &Path, name: &str, prof: &GridProfile) -> PathBuf {
     let p = dir.join(format!("{name}.csv"));
-    write_curvature_csv(&p, prof).expect("write csv");
+    prof.write_csv(&p).expect("write csv");
     p
 }
 

@@ -270,29 +270,6 @@ impl LapSamples {
 
     /// Linear interpolation of a column in s at the positions `at`.
     pub fn at_s(&self, y: &[f64], at: &[f64]) -> Vec<f64> {
-        interp_sorted(&self.s, y, at)
+        crate::numeric::interp::linear(&self.s, y, at)
     }
-}
-
-/// Linear interpolation of y(x) (x non-decreasing) at sorted positions, edge values held.
-pub fn interp_sorted(x: &[f64], y: &[f64], at: &[f64]) -> Vec<f64> {
-    let mut out = Vec::with_capacity(at.len());
-    let mut j = 0;
-    let n = x.len();
-    for &q in at {
-        while j + 1 < n && x[j + 1] <= q {
-            j += 1;
-        }
-        let v = if q <= x[0] {
-            y[0]
-        } else if j + 1 >= n {
-            y[n - 1]
-        } else if x[j + 1] > x[j] {
-            y[j] + (y[j + 1] - y[j]) * (q - x[j]) / (x[j + 1] - x[j])
-        } else {
-            y[j]
-        };
-        out.push(v);
-    }
-    out
 }

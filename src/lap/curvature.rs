@@ -7,9 +7,11 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use super::segment::LapSamples;
+use crate::csvio::CsvTable;
 use crate::error::{Error, Result};
 use crate::ingest::Signal;
-use crate::lap::LapSamples;
+use crate::numeric::{interp, smooth};
 
 /// Where γ comes from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -33,7 +35,24 @@ impl fmt::Display for CurvatureSource {
     }
 }
 
+impl std::str::FromStr for CurvatureSource {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "a-lat" => Ok(CurvatureSource::ALat),
+            "yaw-rate" => Ok(CurvatureSource::YawRate),
+            "xy" => Ok(CurvatureSource::Xy),
+            _ => Err(format!(
+                "unknown curvature source '{s}' (expected a-lat, yaw-rate or xy)"
+            )),
+        }
+    }
+}
+
 impl CurvatureSource {
+    /// The names on the command line and in reports.
+    pub const NAMES: [&'static str; 3] = ["a-lat", "yaw-rate", "xy"];
+
     /// Default smoothing σ [m]: positions need more than accelerations.
     pub fn default_smoothing_m(self) -> f64 {
         match self {
@@ -130,7 +149,7 @@ pub fn lap_curvature(
                     }
                 })
                 .collect();
-            smooth_periodic(&lap.s[..n], &raw, period, grid_s, h)
+            smooth::periodic(&lap.s[..n], &raw, period, grid_s, h)
         }
         CurvatureSource::Xy => {
             let x = need(Signal::X)?;
@@ -148,7 +167,7 @@ pub fn lap_curvature(
             );
             let g: Vec<f64> = grid_s
                 .iter()
-                .map(|&q| crate::track::interp_periodic(&curve.s, &curve.gamma, period, q))
+                .map(|&q| interp::periodic(&curve.s, &curve.gamma, period, q))
                 .collect();
             g
         }
@@ -175,79 +194,6 @@ pub fn lap_curvature(
             xy_length_m: xy_len,
         },
     ))
-}
-
-/// Periodic Gaussian-kernel smoothing (σ = `sigma`, cut at ±5σ and shifted to reach zero
-/// there) of samples y(s) (NaN = unusable) onto `at`. Weights that vanish continuously
-/// leave no jumps as samples enter the window, so the result can be differentiated twice
-/// (a box, or a Gaussian cut off abruptly, puts kinks into the curvature). Positions with
-/// no usable sample within 5σ are filled by periodic linear interpolation.
-pub fn smooth_periodic(s: &[f64], y: &[f64], period: f64, at: &[f64], sigma: f64) -> Vec<f64> {
-    let h = 5.0 * sigma;
-    let inv = 0.5 / (sigma * sigma);
-    let floor = (-12.5f64).exp();
-    // Extend by the wrapped neighbours so windows near the ends see across the line.
-    let mut xs: Vec<(f64, f64)> = Vec::with_capacity(s.len() + 64);
-    for (&si, &yi) in s.iter().zip(y) {
-        if yi.is_nan() {
-            continue;
-        }
-        if si >= period - h {
-            xs.push((si - period, yi));
-        }
-    }
-    let base = xs.len();
-    xs.extend(
-        s.iter()
-            .zip(y)
-            .filter(|(_, y)| !y.is_nan())
-            .map(|(a, b)| (*a, *b)),
-    );
-    let core_end = xs.len();
-    for i in base..core_end {
-        let (si, yi) = xs[i];
-        if si <= h {
-            xs.push((si + period, yi));
-        }
-    }
-    xs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut out: Vec<f64> = at
-        .iter()
-        .map(|&q| {
-            let lo = xs.partition_point(|p| p.0 < q - h);
-            let (mut sw, mut swy) = (0.0, 0.0);
-            for &(si, yi) in xs[lo..].iter().take_while(|p| p.0 <= q + h) {
-                let d = si - q;
-                let w = ((-d * d * inv).exp() - floor).max(0.0);
-                sw += w;
-                swy += w * yi;
-            }
-            if sw > 0.0 {
-                swy / sw
-            } else {
-                f64::NAN
-            }
-        })
-        .collect();
-    fill_gaps_periodic(at, &mut out, period);
-    out
-}
-
-fn fill_gaps_periodic(x: &[f64], y: &mut [f64], period: f64) {
-    let good: Vec<usize> = (0..y.len()).filter(|&i| !y[i].is_nan()).collect();
-    if good.is_empty() || good.len() == y.len() {
-        return;
-    }
-    let gx: Vec<f64> = good.iter().map(|&i| x[i]).collect();
-    let gy: Vec<f64> = good.iter().map(|&i| y[i]).collect();
-    // interp_periodic expects positions from 0: shift by the first good one.
-    let x0 = gx[0];
-    let rel: Vec<f64> = gx.iter().map(|v| v - x0).collect();
-    for i in 0..y.len() {
-        if y[i].is_nan() {
-            y[i] = crate::track::interp_periodic(&rel, &gy, period, x[i] - x0);
-        }
-    }
 }
 
 /// A smoothed closed x/y curve on a uniform fine grid.
@@ -284,9 +230,9 @@ impl XyCurve {
         };
         let at: Vec<f64> = (0..n).map(|k| k as f64 * step).collect();
         XyCurve {
-            gamma: crate::lap::interp_sorted(&arc, &close(&self.gamma), &at),
-            x: crate::lap::interp_sorted(&arc, &close(&self.x), &at),
-            y: crate::lap::interp_sorted(&arc, &close(&self.y), &at),
+            gamma: interp::linear(&arc, &close(&self.gamma), &at),
+            x: interp::linear(&arc, &close(&self.x), &at),
+            y: interp::linear(&arc, &close(&self.y), &at),
             s: at,
             length_m: length,
         }
@@ -299,8 +245,8 @@ pub fn xy_curve(s: &[f64], x: &[f64], y: &[f64], period: f64, h: f64, step: f64)
     let m = ((period / step).round() as usize).max(8);
     let d = period / m as f64;
     let grid: Vec<f64> = (0..m).map(|k| k as f64 * d).collect();
-    let xs = smooth_periodic(s, x, period, &grid, h);
-    let ys = smooth_periodic(s, y, period, &grid, h);
+    let xs = smooth::periodic(s, x, period, &grid, h);
+    let ys = smooth::periodic(s, y, period, &grid, h);
     let mut gamma = vec![0.0; m];
     let mut length = 0.0;
     for k in 0..m {
@@ -334,41 +280,15 @@ pub struct Polyline {
 }
 
 impl Polyline {
-    /// Reads a CSV with columns `x_m` and `y_m` (other columns ignored; `#` lines skipped).
+    /// Reads a CSV with columns `x_m` and `y_m` (other columns ignored; see [`CsvTable`]).
     /// A last row equal to the first is dropped.
     pub fn from_csv(path: &std::path::Path) -> Result<Polyline> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut lines = text.lines().filter(|l| !l.trim().is_empty());
-        let header = lines
-            .next()
-            .ok_or_else(|| Error::input(path, "header", "empty file"))?;
-        let cols = crate::csvtext::header_columns(header);
-        let find = |name: &str| {
-            cols.iter()
-                .position(|c| c == name)
-                .ok_or_else(|| Error::input(path, name, "column not found in the header"))
-        };
-        let (ix, iy) = (find("x_m")?, find("y_m")?);
+        let table = CsvTable::read(path)?;
+        let (ix, iy) = (table.column("x_m")?, table.column("y_m")?);
         let (mut x, mut y) = (Vec::new(), Vec::new());
-        for (row, line) in lines.enumerate() {
-            if line.trim_start().starts_with('#') {
-                continue;
-            }
-            let f: Vec<&str> = line.split(',').collect();
-            let get = |i: usize, name: &str| -> Result<f64> {
-                f.get(i)
-                    .and_then(|v| v.trim().parse::<f64>().ok())
-                    .filter(|v| v.is_finite())
-                    .ok_or_else(|| {
-                        Error::input(
-                            path,
-                            format!("{name} (row {})", row + 2),
-                            "not a finite number",
-                        )
-                    })
-            };
-            x.push(get(ix, "x_m")?);
-            y.push(get(iy, "y_m")?);
+        for row in table.rows() {
+            x.push(row.number(ix)?);
+            y.push(row.number(iy)?);
         }
         if x.len() < 8 {
             return Err(Error::input(
@@ -462,17 +382,5 @@ mod tests {
         };
         let c = p.curve(5.0, 1.0).by_arc_length(1.0);
         assert!(c.gamma.iter().all(|gi| (gi + 1.0 / r).abs() < 0.01 / r));
-    }
-
-    #[test]
-    fn smoothing_preserves_constants_and_fills_gaps() {
-        let s: Vec<f64> = (0..100).map(|i| i as f64).collect();
-        let mut y = vec![2.0; 100];
-        for v in y.iter_mut().take(60).skip(40) {
-            *v = f64::NAN;
-        }
-        let at: Vec<f64> = (0..20).map(|i| i as f64 * 5.0).collect();
-        let out = smooth_periodic(&s, &y, 100.0, &at, 1.0);
-        assert!(out.iter().all(|v| (v - 2.0).abs() < 1e-12), "{out:?}");
     }
 }

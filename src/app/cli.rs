@@ -1,13 +1,27 @@
 //! Command-line flags, parsed in one place (clap derive). The CLI contract of DESIGN.md:
-//! these names are what scripts and CI pipelines call; extend, never rename.
+//! these names are what scripts and CI pipelines call; extend, never rename. Options that
+//! several subcommands share are defined once (`VehicleArg`, `MapArg`, `GridArg`,
+//! `LapArgs`, `EnvelopeArgs`) with their defaults taken from the library's `Default`s.
 
 use std::path::PathBuf;
+use std::str::FromStr;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use clap::{Args, Parser, Subcommand};
 
-use lapmcap::curvature::CurvatureSource;
-use lapmcap::outputs::mcap::OutputEncoding;
+use lapmcap::lap::{CurvatureOptions, CurvatureSource, GripOptions, TableOptions};
+use lapmcap::ocp::ProblemKind;
+use lapmcap::outputs::OutputEncoding;
 use lapmcap::sim::write::Layout;
+use lapmcap::sim::SimOptions;
+
+/// A flag whose values are `names`, parsed into the library type `T`.
+fn choice<T>(names: &'static [&'static str]) -> impl TypedValueParser<Value = T>
+where
+    T: FromStr<Err = String> + Clone + Send + Sync + 'static,
+{
+    PossibleValuesParser::new(names).try_map(|s| s.parse::<T>())
+}
 
 #[derive(Debug, Parser)]
 #[command(
@@ -34,12 +48,64 @@ pub enum Command {
     Simulate(SimulateArgs),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ProblemArg {
-    /// Problem 1: the g-g envelope.
-    P1,
-    /// Problem 3: a v_max profile (the curvature CSV's v_max_mps column).
-    P3,
+/// `--vehicle`.
+#[derive(Debug, Args)]
+pub struct VehicleArg {
+    /// Vehicle parameter file (TOML); default: the built-in f1-hybrid car.
+    #[arg(long, value_name = "V.toml")]
+    pub vehicle: Option<PathBuf>,
+}
+
+/// `--map`.
+#[derive(Debug, Args)]
+pub struct MapArg {
+    /// Channel map (TOML) for a non-canonical layout; default: the canonical layout.
+    #[arg(long, value_name = "MAP.toml")]
+    pub map: Option<PathBuf>,
+}
+
+/// `--ds`.
+#[derive(Debug, Args)]
+pub struct GridArg {
+    /// Grid spacing Δs [m].
+    #[arg(long, default_value_t = TableOptions::default().ds)]
+    pub ds: f64,
+}
+
+/// How a measured lap is rebuilt on the grid: curvature and grip-limited settings.
+#[derive(Debug, Args)]
+pub struct LapArgs {
+    /// How to reconstruct the path curvature.
+    #[arg(long, default_value_t = CurvatureOptions::default().source,
+          value_parser = choice::<CurvatureSource>(&CurvatureSource::NAMES))]
+    pub curvature_source: CurvatureSource,
+    /// σ of the distance-domain (Gaussian) curvature smoothing [m]; default 4 (a-lat, yaw-rate), 8 (xy).
+    #[arg(long, value_name = "M")]
+    pub curvature_smoothing: Option<f64>,
+    /// Samples below this speed do not contribute to the curvature [m/s].
+    #[arg(long, default_value_t = CurvatureOptions::default().min_speed_mps)]
+    pub curvature_min_speed: f64,
+    /// Grip-limited when throttle is below this fraction.
+    #[arg(long, default_value_t = GripOptions::default().throttle_threshold)]
+    pub throttle_threshold: f64,
+    /// Grip-limited only above this speed [m/s].
+    #[arg(long, default_value_t = GripOptions::default().min_speed_mps)]
+    pub gl_min_speed: f64,
+}
+
+/// Which envelope Problem 1 uses on a measured lap.
+#[derive(Debug, Args)]
+pub struct EnvelopeArgs {
+    /// Use this envelope (envelope JSON) instead of fitting one to the lap.
+    #[arg(long, value_name = "E.json")]
+    pub envelope: Option<PathBuf>,
+    /// Scale the envelope's grip by κ (paper eq. 65: c1, c2, c3 times κ).
+    #[arg(long, value_name = "K")]
+    pub kappa: Option<f64>,
+    /// Find the κ that best matches the lap's grip-limited samples and apply it
+    /// (with --envelope: scale a base envelope to this lap).
+    #[arg(long)]
+    pub identify_kappa: bool,
 }
 
 #[derive(Debug, Args)]
@@ -47,18 +113,16 @@ pub struct SolveArgs {
     /// Curvature CSV: s_m, gamma_1pm [, slope_rad, v_max_mps], one closed lap.
     #[arg(long, value_name = "C.csv")]
     pub curvature: PathBuf,
-    /// Grid spacing Δs [m].
-    #[arg(long, default_value_t = 5.0)]
-    pub ds: f64,
-    /// Vehicle parameter file (TOML); default: the built-in f1-hybrid car.
-    #[arg(long, value_name = "V.toml")]
-    pub vehicle: Option<PathBuf>,
+    #[command(flatten)]
+    pub grid: GridArg,
+    #[command(flatten)]
+    pub vehicle: VehicleArg,
     /// Envelope JSON {"c1","c2","c3","r_pos","r_neg"}.
     #[arg(long, value_name = "E.json")]
     pub envelope: PathBuf,
     /// Which problem to solve.
-    #[arg(long, value_enum)]
-    pub problem: ProblemArg,
+    #[arg(long, value_parser = choice::<ProblemKind>(&["p1", "p3"]))]
+    pub problem: ProblemKind,
     /// Grip scale κ (multiplies c1, c2, c3).
     #[arg(long, default_value_t = 1.0)]
     pub kappa: f64,
@@ -77,47 +141,17 @@ pub struct FitArgs {
     pub json: bool,
 }
 
-/// Options shared by the commands that read telemetry.
-#[derive(Debug, Args)]
-pub struct ReadArgs {
-    /// Channel map (TOML) for a non-canonical layout; default: the canonical layout.
-    #[arg(long, value_name = "MAP.toml")]
-    pub map: Option<PathBuf>,
-    /// Vehicle parameter file (TOML); default: the built-in f1-hybrid car.
-    #[arg(long, value_name = "V.toml")]
-    pub vehicle: Option<PathBuf>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum CurvatureArg {
-    /// γ = a_lat / v²
-    ALat,
-    /// γ = yaw_rate / v
-    YawRate,
-    /// γ from the x/y path
-    Xy,
-}
-
-impl From<CurvatureArg> for CurvatureSource {
-    fn from(c: CurvatureArg) -> Self {
-        match c {
-            CurvatureArg::ALat => CurvatureSource::ALat,
-            CurvatureArg::YawRate => CurvatureSource::YawRate,
-            CurvatureArg::Xy => CurvatureSource::Xy,
-        }
-    }
-}
-
 #[derive(Debug, Args)]
 pub struct IngestArgs {
     /// The logged session (MCAP).
     #[arg(value_name = "LAP.mcap")]
     pub input: PathBuf,
     #[command(flatten)]
-    pub read: ReadArgs,
-    /// Grid spacing Δs [m].
-    #[arg(long, default_value_t = 5.0)]
-    pub ds: f64,
+    pub map: MapArg,
+    #[command(flatten)]
+    pub vehicle: VehicleArg,
+    #[command(flatten)]
+    pub grid: GridArg,
     /// Lap number to study; default: the fastest complete lap.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub lap: Option<i64>,
@@ -127,33 +161,13 @@ pub struct IngestArgs {
     /// Write the distance-domain table to this .parquet or .csv file.
     #[arg(long, value_name = "OUT.parquet|OUT.csv")]
     pub export_table: Option<PathBuf>,
-    /// How to reconstruct the path curvature.
-    #[arg(long, value_enum, default_value_t = CurvatureArg::ALat)]
-    pub curvature_source: CurvatureArg,
-    /// σ of the distance-domain (Gaussian) curvature smoothing [m]; default 4 (a-lat, yaw-rate), 8 (xy).
-    #[arg(long, value_name = "M")]
-    pub curvature_smoothing: Option<f64>,
-    /// Samples below this speed do not contribute to the curvature [m/s].
-    #[arg(long, default_value_t = 10.0)]
-    pub curvature_min_speed: f64,
-    /// Grip-limited when throttle is below this fraction.
-    #[arg(long, default_value_t = 0.99)]
-    pub throttle_threshold: f64,
-    /// Grip-limited only above this speed [m/s].
-    #[arg(long, default_value_t = 15.0)]
-    pub gl_min_speed: f64,
-    /// Use this envelope (envelope JSON) instead of fitting one to the lap.
-    #[arg(long, value_name = "E.json")]
-    pub envelope: Option<PathBuf>,
-    /// Scale the envelope's grip by κ (paper eq. 65: c1, c2, c3 times κ).
-    #[arg(long, value_name = "K")]
-    pub kappa: Option<f64>,
-    /// Find the κ that best matches the lap's grip-limited samples and apply it
-    /// (with --envelope: scale a base envelope to this lap).
-    #[arg(long)]
-    pub identify_kappa: bool,
+    #[command(flatten)]
+    pub lap_args: LapArgs,
+    #[command(flatten)]
+    pub envelope: EnvelopeArgs,
     /// Encoding of lapmcap's channels in <stem>.lapmcap.mcap.
-    #[arg(long, value_enum, default_value_t = OutputEncoding::Protobuf)]
+    #[arg(long, default_value_t = OutputEncoding::Protobuf,
+          value_parser = choice::<OutputEncoding>(&OutputEncoding::NAMES))]
     pub output_encoding: OutputEncoding,
     /// Stop after the envelope: do not solve Problems 1 and 3 (the outputs then hold the
     /// measured lap and the envelope only).
@@ -176,7 +190,7 @@ pub struct InspectArgs {
     #[arg(value_name = "LAP.mcap")]
     pub input: PathBuf,
     #[command(flatten)]
-    pub read: ReadArgs,
+    pub map: MapArg,
     /// Print JSON on stdout.
     #[arg(long)]
     pub json: bool,
@@ -187,9 +201,8 @@ pub struct SimulateArgs {
     /// Track: a .toml segment file or a closed x/y .csv (x_m, y_m).
     #[arg(long, value_name = "TRACK")]
     pub track: PathBuf,
-    /// Vehicle parameter file (TOML); default: the built-in f1-hybrid car.
-    #[arg(long, value_name = "V.toml")]
-    pub vehicle: Option<PathBuf>,
+    #[command(flatten)]
+    pub vehicle: VehicleArg,
     /// The car's true g-g envelope (envelope JSON); default: a plausible F1 envelope.
     #[arg(long, value_name = "E.json")]
     pub envelope: Option<PathBuf>,
@@ -197,25 +210,26 @@ pub struct SimulateArgs {
     #[arg(long, value_name = "W")]
     pub power: Option<f64>,
     /// Number of flying laps.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = SimOptions::default().laps)]
     pub laps: usize,
     /// Leave out the out-lap and the in-lap.
     #[arg(long)]
     pub no_out_in: bool,
     /// Sample rate [Hz].
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = SimOptions::default().rate_hz)]
     pub rate: f64,
     /// Noise-free sensors.
     #[arg(long)]
     pub no_noise: bool,
     /// Seed of the noise and lap-to-lap variation.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = SimOptions::default().seed)]
     pub seed: u64,
     /// Lap-to-lap grip variation (fraction).
-    #[arg(long, default_value_t = 0.02)]
+    #[arg(long, default_value_t = SimOptions::default().grip_spread)]
     pub grip_spread: f64,
     /// Message layout.
-    #[arg(long, value_enum, default_value_t = Layout::Canonical)]
+    #[arg(long, default_value_t = Layout::Canonical,
+          value_parser = choice::<Layout>(&Layout::NAMES))]
     pub layout: Layout,
     /// Output MCAP file.
     #[arg(long, short, value_name = "OUT.mcap")]

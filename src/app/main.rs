@@ -1,9 +1,11 @@
-//! The `lapmcap` binary: parses the flags (`cli`), runs the library stages (`commands`),
-//! prints, and maps errors to the exit codes of the CLI contract (0 ok, 1 comparison
-//! threshold exceeded, 2 bad input or usage, 3 solver failure or infeasible problem).
+//! The `lapmcap` binary: parses the flags (`cli`), makes one library call per subcommand
+//! (`commands`), renders the result (`render`), and maps errors to the exit codes of the
+//! CLI contract (0 ok, 1 a check failed, 2 bad input or usage, 3 solver failure or
+//! infeasible problem).
 
 mod cli;
 mod commands;
+mod render;
 
 use std::process::ExitCode;
 

@@ -8,12 +8,15 @@ use std::path::Path;
 use polars::prelude::*;
 use serde::Serialize;
 
-use crate::curvature::{lap_curvature, CurvatureOptions, CurvatureReport};
+use super::curvature::{lap_curvature, CurvatureOptions, CurvatureReport};
+use super::grip::{propulsive_accel, GripOptions};
+use super::profile::{check_ds, grid, GridProfile};
+use super::segment::LapSamples;
 use crate::envelope::GlPoint;
 use crate::error::{Error, Result};
-use crate::grip::{propulsive_accel, GripOptions};
 use crate::ingest::Signal;
-use crate::lap::LapSamples;
+use crate::numeric::interp;
+use crate::outputs::atomic::write_atomic;
 use crate::vehicle::Vehicle;
 
 /// Settings of the distance-domain reconstruction.
@@ -75,9 +78,7 @@ impl LapTable {
         opts: &TableOptions,
         path: &Path,
     ) -> Result<LapTable> {
-        if !(opts.ds.is_finite() && opts.ds > 0.0) {
-            return Err(Error::Usage(format!("--ds must be > 0, got {}", opts.ds)));
-        }
+        check_ds(opts.ds)?;
         if lap.length_m < 3.0 * opts.ds {
             return Err(Error::input(
                 path,
@@ -88,7 +89,7 @@ impl LapTable {
                 ),
             ));
         }
-        let (n, ds) = crate::track::grid(lap.length_m, opts.ds);
+        let (n, ds) = grid(lap.length_m, opts.ds);
         let s_m: Vec<f64> = (0..n).map(|k| k as f64 * ds).collect();
         let (gamma, report) = lap_curvature(lap, &s_m, &opts.curvature, path)?;
         let at = |sig: Signal| lap.col(sig).map(|c| lap.at_s(c, &s_m));
@@ -120,7 +121,7 @@ impl LapTable {
         let m = lap.s.len().saturating_sub(1);
         let gamma_at_samples: Vec<f64> = lap.s[..m]
             .iter()
-            .map(|&q| crate::track::interp_periodic(&s_m, &gamma, lap.length_m, q))
+            .map(|&q| interp::periodic(&s_m, &gamma, lap.length_m, q))
             .collect();
         let col = |sig: Signal| lap.col(sig).unwrap_or(&[]);
         let (sv, sal, sat, sth) = (
@@ -181,6 +182,18 @@ impl LapTable {
         self.s_m.len()
     }
 
+    /// The lap's grid profile for the optimal-control problems: its curvature and slope,
+    /// speed unbounded.
+    pub fn profile(&self) -> GridProfile {
+        GridProfile {
+            ds: self.ds,
+            s_m: self.s_m.clone(),
+            gamma: self.gamma_1pm.clone(),
+            slope: self.slope_rad.clone(),
+            v_max: vec![f64::INFINITY; self.n()],
+        }
+    }
+
     /// The table as a polars DataFrame.
     pub fn to_dataframe(&self) -> Result<DataFrame> {
         let f = |name: &str, v: &[f64]| Column::new(name.into(), v);
@@ -206,8 +219,7 @@ impl LapTable {
                 cols.push(f(name, c));
             }
         }
-        DataFrame::new(self.n(), cols)
-            .map_err(|e| Error::Usage(format!("building the lap table: {e}")))
+        DataFrame::new(self.n(), cols).map_err(|e| Error::model("lap table", e.to_string()))
     }
 
     /// Writes the table to `.parquet` or `.csv` (by extension), atomically.
@@ -219,13 +231,13 @@ impl LapTable {
             .map(|e| e.to_ascii_lowercase());
         let fail = |e: PolarsError| Error::io(path, std::io::Error::other(e.to_string()));
         match ext.as_deref() {
-            Some("parquet") => crate::output::write_atomic(path, |file| {
+            Some("parquet") => write_atomic(path, |file| {
                 ParquetWriter::new(file)
                     .finish(&mut df)
                     .map(|_| ())
                     .map_err(fail)
             }),
-            Some("csv") => crate::output::write_atomic(path, |file| {
+            Some("csv") => write_atomic(path, |file| {
                 CsvWriter::new(file).finish(&mut df).map_err(fail)
             }),
             _ => Err(Error::input(

@@ -1,0 +1,207 @@
+//! The subcommands: each turns its flags into library options, makes one library call and
+//! hands the result to `render` (text, or JSON with `--json`). Progress goes to stderr
+//! through indicatif and is hidden in JSON/quiet mode and when stderr is not a terminal.
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use lapmcap::envelope::{fit_gl_file, read_envelope_json, EnvelopeRequest};
+use lapmcap::ingest::ChannelMap;
+use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
+use lapmcap::outputs::{atomic::write_bytes_atomic, OutputOptions};
+use lapmcap::sim::{self, SimOptions, SimTrack};
+use lapmcap::study::{self, Progress, SolveRequest, StudyOptions};
+use lapmcap::vehicle::Vehicle;
+use lapmcap::{Error, Result};
+
+use crate::cli::{
+    Cli, Command, EnvelopeArgs, FitArgs, GridArg, IngestArgs, InspectArgs, LapArgs, MapArg,
+    SimulateArgs, SolveArgs, VehicleArg,
+};
+use crate::render;
+
+/// Runs one command; returns the exit code on success.
+pub fn run(cli: Cli) -> Result<u8> {
+    match cli.command {
+        Command::Ingest(a) => ingest(a),
+        Command::Inspect(a) => inspect(a),
+        Command::Fit(a) => fit(a),
+        Command::Solve(a) => solve(a),
+        Command::Simulate(a) => simulate(a),
+    }
+}
+
+fn vehicle(a: &VehicleArg) -> Result<Vehicle> {
+    match &a.vehicle {
+        Some(p) => Vehicle::from_file(p),
+        None => Ok(Vehicle::f1_hybrid()),
+    }
+}
+
+fn map(a: &MapArg) -> Result<(ChannelMap, String)> {
+    match &a.map {
+        Some(p) => Ok((ChannelMap::from_file(p)?, p.display().to_string())),
+        None => Ok((ChannelMap::canonical(), "canonical".to_string())),
+    }
+}
+
+fn table_options(grid: &GridArg, lap: &LapArgs) -> TableOptions {
+    TableOptions {
+        ds: grid.ds,
+        curvature: CurvatureOptions {
+            source: lap.curvature_source,
+            smoothing_m: lap.curvature_smoothing,
+            min_speed_mps: lap.curvature_min_speed,
+        },
+        grip: GripOptions {
+            throttle_threshold: lap.throttle_threshold,
+            min_speed_mps: lap.gl_min_speed,
+        },
+    }
+}
+
+fn envelope_request(a: &EnvelopeArgs) -> Result<EnvelopeRequest> {
+    let given = match &a.envelope {
+        Some(p) => Some((read_envelope_json(p)?, p.display().to_string())),
+        None => None,
+    };
+    Ok(EnvelopeRequest {
+        given,
+        kappa: a.kappa,
+        identify_kappa: a.identify_kappa,
+    })
+}
+
+/// A progress bar on stderr, one stage at a time.
+struct Bar(ProgressBar);
+
+impl Bar {
+    fn new(hidden: bool) -> Bar {
+        let pb = if hidden {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
+        };
+        pb.set_style(
+            ProgressStyle::with_template("{msg:12} [{bar:30}] {percent:>3}%")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        Bar(pb)
+    }
+}
+
+impl Progress for Bar {
+    fn update(&self, stage: &str, done: u64, total: u64) {
+        if self.0.message() != stage {
+            self.0.reset();
+            self.0.set_message(stage.to_string());
+        }
+        self.0.set_length(total);
+        self.0.set_position(done);
+    }
+
+    fn finish(&self, _stage: &str) {
+        self.0.finish_and_clear();
+    }
+}
+
+fn ingest(a: IngestArgs) -> Result<u8> {
+    let (channel_map, map_name) = map(&a.map)?;
+    let opts = StudyOptions {
+        map: channel_map,
+        map_name,
+        vehicle: vehicle(&a.vehicle)?,
+        lap: a.lap,
+        table: table_options(&a.grid, &a.lap_args),
+        envelope: envelope_request(&a.envelope)?,
+        solve: !a.no_solve,
+    };
+    if let Some(dir) = &a.out_dir {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    let out = OutputOptions {
+        out_dir: a.out_dir.clone(),
+        encoding: a.output_encoding,
+        export_table: a.export_table.clone(),
+        export_evidence: a.export_evidence.clone(),
+    };
+    let bar = Bar::new(a.json || a.quiet);
+    let done = study::ingest(&a.input, &opts, &out, &bar)?;
+    if a.json {
+        render::emit(&render::to_json(&render::IngestReport::of(&done))?);
+    } else {
+        render::emit(&render::ingest_text(&done));
+    }
+    Ok(0)
+}
+
+fn inspect(a: InspectArgs) -> Result<u8> {
+    let (channel_map, map_name) = map(&a.map)?;
+    let r = study::inspect(&a.input, &channel_map, &map_name)?;
+    if a.json {
+        render::emit(&render::to_json(&r)?);
+    } else {
+        render::emit(&render::inspect_text(&r));
+    }
+    Ok(0)
+}
+
+fn fit(a: FitArgs) -> Result<u8> {
+    let report = fit_gl_file(&a.csv)?;
+    if a.json {
+        render::emit(&(lapmcap::envelope::envelope_json(&report.envelope) + "\n"));
+    } else {
+        render::emit(&render::fit_text(&a.csv, &report));
+    }
+    Ok(0)
+}
+
+fn solve(a: SolveArgs) -> Result<u8> {
+    let req = SolveRequest {
+        curvature: a.curvature.clone(),
+        ds: a.grid.ds,
+        vehicle: vehicle(&a.vehicle)?,
+        envelope: a.envelope.clone(),
+        problem: a.problem,
+        kappa: a.kappa,
+    };
+    let sol = study::solve_profile(&req)?;
+    let text = render::to_json(&sol)?;
+    match &a.json {
+        None => render::emit(&text),
+        Some(p) => {
+            write_bytes_atomic(p, text.as_bytes())?;
+            render::emit(&format!("lapmcap solve: wrote {}\n", p.display()));
+        }
+    }
+    Ok(0)
+}
+
+fn simulate(a: SimulateArgs) -> Result<u8> {
+    let vehicle = vehicle(&a.vehicle)?;
+    let track = SimTrack::load(&a.track)?;
+    let envelope = match &a.envelope {
+        Some(p) => read_envelope_json(p)?,
+        None => sim::default_envelope(),
+    };
+    let opts = SimOptions {
+        envelope,
+        power_w: a.power,
+        laps: a.laps,
+        out_in_laps: !a.no_out_in,
+        rate_hz: a.rate,
+        noise: !a.no_noise,
+        seed: a.seed,
+        grip_spread: a.grip_spread,
+    };
+    let session = sim::simulate(&track, &vehicle, &opts)?;
+    sim::write::write_session(&a.output, a.truth.as_deref(), &session, a.layout)?;
+    if a.json {
+        render::emit(&render::to_json(&session.truth)?);
+    } else {
+        render::emit(&render::simulate_text(
+            &a.output, &session, a.layout, &vehicle, &track,
+        ));
+    }
+    Ok(0)
+}

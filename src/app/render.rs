@@ -1,0 +1,365 @@
+//! Rendering for people and machines: the text each subcommand prints, and its JSON. The
+//! library returns data; only this module formats it. Writes to stdout tolerate a closed
+//! pipe (`| head`).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use lapmcap::envelope::{envelope_json, EnvelopeChoice, FitReport};
+use lapmcap::lap::LapInfo;
+use lapmcap::sim::write::Layout;
+use lapmcap::sim::{Session, SimTrack};
+use lapmcap::study::{Ingested, InspectReport, MeasuredReport, Optimal};
+use lapmcap::vehicle::Vehicle;
+use lapmcap::{Error, Result};
+
+/// Writes to stdout; a closed pipe (e.g. `| head`) is not an error.
+pub fn emit(s: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(s.as_bytes()).and_then(|_| out.flush());
+}
+
+/// Pretty JSON with a final newline.
+pub fn to_json<T: Serialize>(v: &T) -> Result<String> {
+    serde_json::to_string_pretty(v)
+        .map(|s| s + "\n")
+        .map_err(|e| Error::model("report", format!("not encodable as JSON: {e}")))
+}
+
+/// The JSON of `ingest --json`.
+#[derive(Serialize)]
+pub struct IngestReport<'a> {
+    measured: MeasuredReport,
+    envelope: &'a EnvelopeChoice,
+    optimal: Option<&'a Optimal>,
+    outputs: &'a [PathBuf],
+    /// Wall time of each stage [s].
+    timings_s: &'a [(String, f64)],
+}
+
+impl<'a> IngestReport<'a> {
+    /// The report of an ingest.
+    pub fn of(done: &'a Ingested) -> IngestReport<'a> {
+        IngestReport {
+            measured: done.study.measured_report(),
+            envelope: &done.study.envelope,
+            optimal: done.study.optimal.as_ref(),
+            outputs: &done.outputs.outputs,
+            timings_s: &done.study.timings.stages,
+        }
+    }
+}
+
+/// The text of `ingest`.
+pub fn ingest_text(done: &Ingested) -> String {
+    let report = IngestReport::of(done);
+    let mut o = render_measured(&report.measured, done.outputs.table.as_deref());
+    render_envelope(&mut o, &report.envelope);
+    if let Some(opt) = &report.optimal {
+        render_optimal(&mut o, report.measured.measured_euler_time_s, opt);
+    }
+    if let Some(d) = done.outputs.evidence.first().and_then(|p| p.parent()) {
+        let _ = writeln!(o, "evidence {}", d.display());
+    }
+    for p in report.outputs {
+        let _ = writeln!(o, "wrote    {}", p.display());
+    }
+    let total: f64 = report.timings_s.iter().map(|(_, t)| t).sum();
+    let parts: Vec<String> = report
+        .timings_s
+        .iter()
+        .map(|(n, t)| format!("{n} {t:.3}"))
+        .collect();
+    let _ = writeln!(o, "timing   {total:.3} s: {}", parts.join(", "));
+    o
+}
+
+fn render_optimal(o: &mut String, measured: f64, opt: &Optimal) {
+    for (name, s) in [("p1", &opt.p1), ("p3", &opt.p3)] {
+        let _ = writeln!(
+            o,
+            "{name}       {:.3} s ({:+.3} s, {:+.2} % vs measured): {} in {} iterations, {:.3} s build + {:.3} s solve, max gap {:.1e}{}",
+            s.lap_time_s,
+            s.lap_time_s - measured,
+            100.0 * (s.lap_time_s / measured - 1.0),
+            s.solver.status,
+            s.solver.iterations,
+            s.solver.build_time_s,
+            s.solver.solve_time_s,
+            s.solver.max_relaxation_gap,
+            if s.second_stage_trigger.is_empty() {
+                String::new()
+            } else {
+                format!("; stage 2 ({})", s.second_stage_trigger.join(", "))
+            }
+        );
+    }
+}
+
+fn render_envelope(o: &mut String, c: &EnvelopeChoice) {
+    let e = &c.envelope;
+    let _ =
+        writeln!(
+        o,
+        "envelope {}: c1 = {:.4e} 1/m, c2 = {:.4e} 1/s, c3 = {:.4} m/s², r+ = {:.4}, r- = {:.4}{}",
+        c.source,
+        e.c1,
+        e.c2,
+        e.c3,
+        e.r_pos,
+        e.r_neg,
+        if c.kappa != 1.0 { format!(" (κ = {:.4})", c.kappa) } else { String::new() }
+    );
+    if let Some(f) = &c.fit {
+        let _ = writeln!(
+            o,
+            "fit      {} points, Σδ = {:.4} m/s² (rms δ {:.4}), {} iterations, {}",
+            f.n_points,
+            f.objective,
+            f.rms_distance,
+            f.iterations,
+            if f.converged {
+                "converged"
+            } else {
+                "NOT converged"
+            }
+        );
+    }
+    if let Some(k) = &c.kappa_fit {
+        let _ = writeln!(
+            o,
+            "kappa    κ = {:.4}: Σδ {:.4} (base {:.4})",
+            k.kappa, k.objective, k.base_objective
+        );
+    }
+}
+
+fn render_laps(out: &mut String, laps: &[LapInfo]) {
+    let _ = writeln!(
+        out,
+        "  {:>4}  {:<10} {:>10} {:>10}  complete",
+        "lap", "kind", "time [s]", "length [m]"
+    );
+    for l in laps {
+        let kind = serde_json::to_value(l.kind)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        let _ = writeln!(
+            out,
+            "  {:>4}  {:<10} {:>10.3} {:>10.1}  {}",
+            l.number,
+            kind,
+            l.time_s,
+            l.length_m,
+            if l.complete { "yes" } else { "no" }
+        );
+    }
+}
+
+fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "input    {} (map: {}, vehicle: {})",
+        r.input.display(),
+        r.map,
+        r.vehicle
+    );
+    let _ = writeln!(
+        o,
+        "read     {} messages, {} ({} chunks read, {} skipped); time base: {}",
+        r.read.messages_seen,
+        if r.read.indexed { "indexed" } else { "linear" },
+        r.read.chunks_read,
+        r.read.chunks_skipped,
+        r.time_base
+    );
+    let _ = writeln!(o, "laps");
+    render_laps(&mut o, &r.laps);
+    let _ = writeln!(o, "lap      {} selected", r.lap);
+    let _ = writeln!(
+        o,
+        "length   {:.2} m, {} nodes at Δs = {:.4} m",
+        r.lap_length_m, r.nodes, r.ds_m
+    );
+    let _ = writeln!(
+        o,
+        "time     {:.3} s clock, {:.3} s Euler sum on the grid",
+        r.measured_clock_time_s, r.measured_euler_time_s
+    );
+    let _ = writeln!(
+        o,
+        "gamma    source {}, smoothing σ = {} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m",
+        r.curvature.source,
+        r.curvature.smoothing_m,
+        r.curvature.min_speed_mps,
+        r.curvature.excluded_samples,
+        r.curvature.rms_1pm
+    );
+    let _ = writeln!(
+        o,
+        "grip     {} of {} nodes grip-limited, {} samples",
+        r.grip_limited_nodes, r.nodes, r.grip_limited_samples
+    );
+    if let Some(t) = table {
+        let _ = writeln!(o, "table    {}", t.display());
+    }
+    o
+}
+
+/// The text of `inspect`.
+pub fn inspect_text(r: &InspectReport) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "file     {}", r.input.display());
+    let _ = writeln!(o, "channels {}", r.channels.len());
+    let _ = writeln!(
+        o,
+        "  {:>3}  {:<24} {:<28} {:<10} {:<11} {:>8} {:>9}",
+        "id", "topic", "schema", "schema enc", "message enc", "messages", "rate [Hz]"
+    );
+    for c in &r.channels {
+        let _ = writeln!(
+            o,
+            "  {:>3}  {:<24} {:<28} {:<10} {:<11} {:>8} {:>9}",
+            c.id,
+            c.topic,
+            c.schema_name.as_deref().unwrap_or("-"),
+            c.schema_encoding.as_deref().unwrap_or("-"),
+            c.message_encoding,
+            c.message_count,
+            c.rate_hz.map(fmt_rate).unwrap_or_else(|| "-".into())
+        );
+    }
+    let _ = writeln!(o, "map      {}", r.map);
+    match (&r.telemetry, &r.telemetry_error) {
+        (Some(t), _) => {
+            let _ = writeln!(o, "signals  (time base: {})", t.time_base);
+            for s in &t.signals {
+                let _ = writeln!(
+                    o,
+                    "  {:<11} {:<44} {:>7} samples{}{}",
+                    s.signal.key(),
+                    format!("{}:{}", s.topic, s.field),
+                    s.samples,
+                    s.rate_hz
+                        .map(|r| format!(" at {} Hz", fmt_rate(r)))
+                        .unwrap_or_default(),
+                    if s.missing > 0 {
+                        format!(", {} messages without it", s.missing)
+                    } else {
+                        String::new()
+                    }
+                );
+            }
+            let _ = writeln!(o, "laps");
+            render_laps(&mut o, &t.laps);
+        }
+        (None, Some(e)) => {
+            let _ = writeln!(o, "telemetry none: {e}");
+        }
+        _ => {}
+    }
+    o
+}
+
+/// A rate with a precision that suits it (beacons publish well below 1 Hz).
+fn fmt_rate(r: f64) -> String {
+    if r >= 10.0 {
+        format!("{r:.1}")
+    } else {
+        format!("{r:.3}")
+    }
+}
+
+/// The text of `simulate`.
+pub fn simulate_text(
+    output: &Path,
+    session: &Session,
+    layout: Layout,
+    vehicle: &Vehicle,
+    track: &SimTrack,
+) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "wrote {} ({} samples, {} layout): {} on {} ({:.1} m)",
+        output.display(),
+        session.samples.len(),
+        layout,
+        vehicle.name,
+        track.name,
+        track.length_m
+    );
+    for l in &session.truth.laps {
+        let _ = writeln!(
+            o,
+            "  lap {:>2}  κ = {:.4}  {}",
+            l.number,
+            l.kappa,
+            l.lap_time_s
+                .map(|t| format!("{t:.3} s"))
+                .unwrap_or_else(|| "partial".into())
+        );
+    }
+    o
+}
+
+/// The human-readable summary of a fit.
+pub fn fit_text(csv: &Path, r: &FitReport) -> String {
+    let e = &r.envelope;
+    let mut s = String::new();
+    let vm = 0.5 * (r.v_min + r.v_max);
+    let _ = writeln!(
+        s,
+        "envelope fit of {}: {} points, v {:.1}..{:.1} m/s ({} a_lat,max)",
+        csv.display(),
+        r.n_points,
+        r.v_min,
+        r.v_max,
+        r.speed_model
+    );
+    let _ = writeln!(
+        s,
+        "  c1 = {:.6e} 1/m   c2 = {:.6e} 1/s   c3 = {:.6} m/s²   r+ = {:.6}   r- = {:.6}",
+        e.c1, e.c2, e.c3, e.r_pos, e.r_neg
+    );
+    let _ = writeln!(
+        s,
+        "  a_lat,max = {:.3} / {:.3} / {:.3} m/s² at {:.1} / {:.1} / {:.1} m/s",
+        e.a_lat_max(r.v_min),
+        e.a_lat_max(vm),
+        e.a_lat_max(r.v_max),
+        r.v_min,
+        vm,
+        r.v_max
+    );
+    let _ = writeln!(
+        s,
+        "  objective Σδ = {:.6} m/s² (initial guess {:.6}); δ mean {:.4}, rms {:.4}, max {:.4} m/s²; {:.1} % of points outside",
+        r.objective,
+        r.initial_objective,
+        r.mean_distance,
+        r.rms_distance,
+        r.max_distance,
+        100.0 * r.fraction_outside
+    );
+    let _ = writeln!(
+        s,
+        "  Nelder–Mead: {} runs, {} iterations, {} evaluations, last run: {}; {}",
+        r.starts.len(),
+        r.iterations,
+        r.evaluations,
+        r.termination,
+        if r.converged {
+            "converged"
+        } else {
+            "NOT converged (restarts still improving or iteration cap)"
+        }
+    );
+    let _ = writeln!(s, "envelope JSON: {}", envelope_json(e));
+    s
+}

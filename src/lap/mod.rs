@@ -1,0 +1,17 @@
+//! One lap, from time-domain telemetry to the distance grid: distance s = ∫v dt, lap
+//! segmentation, classification and selection ([`segment`]); the grid and closed-lap
+//! profiles the optimal-control problems take ([`profile`]); the path curvature γ(s)
+//! ([`curvature`]); the grip-limited set and the propulsive acceleration ([`grip`]); and
+//! the distance-domain lap table that carries all of them ([`table`]).
+
+pub mod curvature;
+pub mod grip;
+pub mod profile;
+pub mod segment;
+pub mod table;
+
+pub use curvature::{CurvatureOptions, CurvatureReport, CurvatureSource};
+pub use grip::GripOptions;
+pub use profile::{grid, GridProfile};
+pub use segment::{LapInfo, LapKind, LapSamples};
+pub use table::{LapTable, TableOptions};

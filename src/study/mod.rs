@@ -1,0 +1,203 @@
+//! The study layer: one library call takes an input file and options and returns a typed
+//! [`Study`] — the session and its laps, the measured lap on the distance grid, the g-g
+//! envelope, the Problem 1 and 3 optima and their comparison series. Every output (MCAP,
+//! Rerun recording, summary, compare, report) is a function of a `Study`; the binary only
+//! parses flags, calls this layer and renders what it returns.
+//!
+//! Stages: [`session`] (read and split into laps) → [`crate::lap`] (the grid table) →
+//! [`crate::envelope`] (fit or choose the envelope) → [`solve`] (Problems 1 and 3) →
+//! [`delta`] (Δv, ΔT). [`ingest`] adds the outputs of `lapmcap ingest`.
+
+pub mod delta;
+pub mod input;
+pub mod inspect;
+pub mod report;
+pub mod session;
+pub mod solve;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+pub use delta::{Delta, Deltas};
+pub use input::Input;
+pub use inspect::{inspect, InspectReport};
+pub use report::MeasuredReport;
+pub use session::Session;
+pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
+
+use crate::envelope::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
+use crate::error::Result;
+use crate::ingest::ChannelMap;
+use crate::lap::{LapInfo, LapTable, TableOptions};
+use crate::outputs::{self, OutputOptions};
+use crate::vehicle::Vehicle;
+
+/// Everything a study needs besides its input.
+#[derive(Debug, Clone)]
+pub struct StudyOptions {
+    /// How signals are found in the input.
+    pub map: ChannelMap,
+    /// The map's name in reports ("canonical" or its file).
+    pub map_name: String,
+    pub vehicle: Vehicle,
+    /// The lap to study by number; `None`: the fastest complete lap.
+    pub lap: Option<i64>,
+    /// Grid spacing, curvature and grip-limited settings.
+    pub table: TableOptions,
+    /// Which envelope Problem 1 uses.
+    pub envelope: EnvelopeRequest,
+    /// Solve Problems 1 and 3 (false: stop after the envelope).
+    pub solve: bool,
+}
+
+impl Default for StudyOptions {
+    fn default() -> Self {
+        StudyOptions {
+            map: ChannelMap::canonical(),
+            map_name: "canonical".to_string(),
+            vehicle: Vehicle::f1_hybrid(),
+            lap: None,
+            table: TableOptions::default(),
+            envelope: EnvelopeRequest::default(),
+            solve: true,
+        }
+    }
+}
+
+/// Progress of a long stage (`done` of `total` units), for a progress display.
+pub trait Progress: Sync {
+    /// `stage` has advanced to `done` of `total`.
+    fn update(&self, stage: &str, done: u64, total: u64);
+    /// `stage` is finished.
+    fn finish(&self, stage: &str);
+}
+
+/// No progress display.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn update(&self, _: &str, _: u64, _: u64) {}
+    fn finish(&self, _: &str) {}
+}
+
+/// Wall time per stage [s].
+#[derive(Debug, Clone)]
+pub struct Stopwatch {
+    last: Instant,
+    pub stages: Vec<(String, f64)>,
+}
+
+impl Default for Stopwatch {
+    fn default() -> Self {
+        Stopwatch {
+            last: Instant::now(),
+            stages: Vec::new(),
+        }
+    }
+}
+
+impl Stopwatch {
+    /// Ends the stage `name` now.
+    pub fn lap(&mut self, name: &str) {
+        let now = Instant::now();
+        self.stages
+            .push((name.to_string(), (now - self.last).as_secs_f64()));
+        self.last = now;
+    }
+}
+
+/// One study of a measured lap.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// The input file.
+    pub input: PathBuf,
+    /// The channel map's name ("canonical" or its file).
+    pub map_name: String,
+    pub vehicle: Vehicle,
+    /// The session the lap was cut from.
+    pub session: Session,
+    /// The lap studied.
+    pub lap: LapInfo,
+    /// The measured lap on the distance grid.
+    pub table: LapTable,
+    /// The g-g envelope used by Problem 1.
+    pub envelope: EnvelopeChoice,
+    /// Problems 1 and 3, unless solving was skipped.
+    pub optimal: Option<Optimal>,
+    /// Δv and ΔT of the optima against the measurement.
+    pub deltas: Deltas,
+    /// Wall time of each stage [s].
+    pub timings: Stopwatch,
+}
+
+impl Study {
+    /// Runs the study of `input`.
+    pub fn run(input: &Input, opts: &StudyOptions, progress: &dyn Progress) -> Result<Study> {
+        let mut clock = Stopwatch::default();
+        let session = Session::from_bytes(&input.path, input.bytes(), &opts.map, &|d, t| {
+            progress.update("reading", d, t)
+        })?;
+        progress.finish("reading");
+        clock.lap("read");
+        let (lap, table) = session.table(opts.lap, &opts.vehicle, &opts.table)?;
+        clock.lap("lap table");
+        let envelope = choose_envelope(&table.gl_samples, &opts.envelope)?;
+        clock.lap("envelope");
+        let optimal = if opts.solve {
+            progress.update("solving", 0, 2);
+            let o = solve_lap(&table, &opts.vehicle, &envelope.envelope);
+            progress.finish("solving");
+            clock.lap("solve p1 + p3");
+            Some(o?)
+        } else {
+            None
+        };
+        let deltas = Deltas::new(
+            &table,
+            optimal.as_ref().map(|o| o.p1.v_mps.as_slice()),
+            optimal.as_ref().map(|o| o.p3.v_mps.as_slice()),
+        );
+        Ok(Study {
+            input: input.path.clone(),
+            map_name: opts.map_name.clone(),
+            vehicle: opts.vehicle.clone(),
+            session,
+            lap,
+            table,
+            envelope,
+            optimal,
+            deltas,
+            timings: clock,
+        })
+    }
+
+    /// What the study reports about its measured lap.
+    pub fn measured_report(&self) -> MeasuredReport {
+        MeasuredReport::of(self)
+    }
+}
+
+/// A study with the outputs `ingest` wrote.
+#[derive(Debug, Clone)]
+pub struct Ingested {
+    pub study: Study,
+    /// Every file written, in order.
+    pub outputs: outputs::Written,
+}
+
+/// `lapmcap ingest`: studies `path` and writes its outputs.
+pub fn ingest(
+    path: &Path,
+    opts: &StudyOptions,
+    out: &OutputOptions,
+    progress: &dyn Progress,
+) -> Result<Ingested> {
+    let input = Input::open(path)?;
+    let mut study = Study::run(&input, opts, progress)?;
+    let written = outputs::write_all(&study, &input, out)?;
+    study.timings.stages.extend(written.timings.iter().cloned());
+    Ok(Ingested {
+        study,
+        outputs: written,
+    })
+}
