@@ -4,6 +4,7 @@
 //! for continuous signals, previous value for the lap counter).
 
 pub mod align;
+pub mod decode;
 pub mod map;
 pub mod reader;
 
