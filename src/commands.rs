@@ -542,10 +542,7 @@ fn simulate(a: SimulateArgs) -> Result<u8> {
             "wrote {} ({} samples, {} layout): {} on {} ({:.1} m)",
             a.output.display(),
             session.samples.len(),
-            match a.layout {
-                sim::write::Layout::Canonical => "canonical",
-                sim::write::Layout::Split => "split",
-            },
+            a.layout.name(),
             vehicle.name,
             track.name,
             track.length_m

@@ -2,8 +2,11 @@
 //! A session (out-lap from the pit exit, several flying laps with slightly different
 //! grip, an in-lap to the pit entry) is solved as one forward–backward profile on a fine
 //! grid ([`crate::qss`]), sampled in time at a fixed rate with optional sensor noise, and
-//! written as MCAP in the canonical or a split multi-topic layout ([`write`]).
+//! written as MCAP in the canonical, a split multi-topic, a ROS 2 or a protobuf layout
+//! ([`write`], [`ros2`], [`foxglove`]).
 
+pub mod foxglove;
+pub mod ros2;
 pub mod track;
 pub mod write;
 

@@ -1,7 +1,8 @@
 //! Writing a simulated session as MCAP: the canonical layout (`/vehicle/telemetry`,
-//! `lapmcap.VehicleTelemetry`, one JSON message per sample) or a split layout that looks
+//! `lapmcap.VehicleTelemetry`, one JSON message per sample), a split layout that looks
 //! like a real logger (several topics, other field names and units, different rates, a
-//! lap-timing beacon), read back through `fixtures/maps/split.toml`.
+//! lap-timing beacon), read back through `fixtures/maps/split.toml`, and the ROS 2 and
+//! protobuf layouts of racing stacks ([`super::ros2`], [`super::foxglove`]).
 
 use std::collections::BTreeMap;
 use std::io::BufWriter;
@@ -23,6 +24,25 @@ pub enum Layout {
     /// (percent, half rate), `/gps/local` (fifth rate), `/timing/lap` (one message per
     /// line crossing).
     Split,
+    /// A ROS 2 bag (cdr, ros2msg): `sensor_msgs/msg/Imu` (full rate),
+    /// `nav_msgs/msg/Odometry`, pedal and brake reports in percent, wheel speeds in km/h
+    /// (half rate), no lap counter; read with `fixtures/maps/ros2.toml`.
+    Ros2,
+    /// Foxglove-style protobuf: `racecar.Imu` (full rate), `foxglove.PoseInFrame` and
+    /// `racecar.VehicleState` (half rate); read with `fixtures/maps/protobuf.toml`.
+    Protobuf,
+}
+
+impl Layout {
+    /// The layout's name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Canonical => "canonical",
+            Layout::Split => "split",
+            Layout::Ros2 => "ros2",
+            Layout::Protobuf => "protobuf",
+        }
+    }
 }
 
 fn json_schema(title: &str, props: &str) -> String {
@@ -52,9 +72,33 @@ fn canonical_json(s: &Sample) -> String {
     )
 }
 
+/// The sample with each field at the precision the canonical JSON prints it
+/// ([`canonical_json`]), so that every layout carries the numbers of its canonical twin.
+pub(super) fn as_logged(s: &Sample) -> Sample {
+    let r = |x: f64, digits: usize| format!("{x:.digits$}").parse().unwrap_or(x);
+    Sample {
+        speed_mps: r(s.speed_mps, 2),
+        accel_long_mps2: r(s.accel_long_mps2, 2),
+        accel_lat_mps2: r(s.accel_lat_mps2, 2),
+        throttle: r(s.throttle, 3),
+        brake: r(s.brake, 3),
+        yaw_rate_radps: r(s.yaw_rate_radps, 3),
+        x_m: r(s.x_m, 2),
+        y_m: r(s.y_m, 2),
+        slope_rad: r(s.slope_rad, 4),
+        distance_m: r(s.distance_m, 1),
+        ..*s
+    }
+}
+
 /// Writes the session as an MCAP file (chunked, zstd, with summary and indexes),
 /// atomically. `t0_ns` is the log time of the first sample.
 pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) -> Result<()> {
+    match layout {
+        Layout::Ros2 => return super::ros2::write_mcap(path, session, t0_ns),
+        Layout::Protobuf => return super::foxglove::write_mcap(path, session, t0_ns),
+        Layout::Canonical | Layout::Split => {}
+    }
     crate::output::write_atomic(path, |file| {
         let mcap_err = |e: mcap::McapError| Error::Mcap {
             path: path.to_path_buf(),
@@ -97,6 +141,7 @@ pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) ->
                     put(&mut w, ch, &mut seq, s.t_s, &canonical_json(s)).map_err(mcap_err)?;
                 }
             }
+            Layout::Ros2 | Layout::Protobuf => {}
             Layout::Split => {
                 let mut add = |name: &str, props: &str, topic: &str| -> Result<u16> {
                     let sid = w
@@ -213,3 +258,48 @@ pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) ->
 
 /// The channel map that reads the split layout.
 pub const SPLIT_MAP: &str = include_str!("../../fixtures/maps/split.toml");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn as_logged_holds_the_canonical_json_numbers() {
+        let s = Sample {
+            t_s: 1.25,
+            speed_mps: 52.123_456,
+            accel_long_mps2: -3.004_9,
+            accel_lat_mps2: 0.005,
+            throttle: 0.999_6,
+            brake: 0.000_4,
+            yaw_rate_radps: -0.123_456,
+            x_m: -112.674_9,
+            y_m: 72.165,
+            slope_rad: 0.012_34,
+            lap: 2,
+            distance_m: 1234.56,
+        };
+        let l = as_logged(&s);
+        let v: serde_json::Value = serde_json::from_str(&canonical_json(&s)).unwrap();
+        let pairs = [
+            ("speed_mps", l.speed_mps),
+            ("accel_long_mps2", l.accel_long_mps2),
+            ("accel_lat_mps2", l.accel_lat_mps2),
+            ("throttle", l.throttle),
+            ("brake", l.brake),
+            ("yaw_rate_radps", l.yaw_rate_radps),
+            ("x_m", l.x_m),
+            ("y_m", l.y_m),
+            ("slope_rad", l.slope_rad),
+            ("distance_m", l.distance_m),
+        ];
+        for (k, x) in pairs {
+            assert_eq!(v[k].as_f64(), Some(x), "{k}");
+        }
+        assert_eq!(
+            (l.speed_mps, l.throttle, l.lap, l.t_s),
+            (52.12, 1.0, 2, 1.25)
+        );
+        assert_eq!(canonical_json(&l), canonical_json(&s));
+    }
+}
