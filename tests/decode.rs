@@ -382,6 +382,14 @@ fn every_type_array_form_and_byte_order_decodes() {
             assert_eq!(*got, Some(want[*p]), "{} {p}", m.channel.topic);
         }
         assert_eq!(t, time.map(|_| m.log_time as i64));
+        // Each path alone: the plan then stops right after it (the tail of the message,
+        // of nested messages and of arrays is not walked).
+        for p in &paths {
+            let ex = dec.compile(&[p], None).unwrap();
+            let mut v = [None];
+            ex.extract(&m.data, &mut v).unwrap();
+            assert_eq!(v[0], Some(want[*p]), "{} {p} alone", m.channel.topic);
+        }
         // One past the recorded elements of a variable-length array is missing.
         for (arr, probe) in [
             ("point_seq", "x"),

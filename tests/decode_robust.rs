@@ -236,6 +236,36 @@ fn hostile_lengths_fail_at_their_offset() {
         "{msg}"
     );
 
+    // The plan reads nothing after the last wanted field: the IMU's stamp decodes from
+    // the first 12 bytes, and the frame id's length is the first read past them.
+    let data = std::fs::read(common::repo().join("fixtures/oval-ros2.mcap")).unwrap();
+    let m = mcap::MessageStream::new(&data)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .find(|m| m.channel.topic == "/imu/data")
+        .unwrap();
+    let dec = Decoder::new(&ChannelSchema::of(&m.channel)).unwrap();
+    let ex = dec
+        .compile(&["header.stamp.nanosec"], Some("header.stamp"))
+        .unwrap();
+    let mut v = [None];
+    let t = ex.extract(&m.data[..12], &mut v).unwrap();
+    assert_eq!(
+        (v[0], t),
+        (
+            Some((m.log_time % 1_000_000_000) as f64),
+            Some(m.log_time as i64)
+        )
+    );
+    let ex = dec
+        .compile(&["header.frame_id", "orientation.x"][1..], None)
+        .unwrap();
+    let (at, msg) = payload_error(&ex, &m.data[..12]);
+    assert!(
+        at == 12 && msg.contains("string length needs 4 bytes"),
+        "{at} {msg}"
+    );
+
     // Protobuf: google.protobuf.Timestamp from the well-known types.
     let fds = timestamp_descriptor_set();
     let ex = one_channel(
