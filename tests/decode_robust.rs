@@ -257,9 +257,7 @@ fn hostile_lengths_fail_at_their_offset() {
             Some(m.log_time as i64)
         )
     );
-    let ex = dec
-        .compile(&["header.frame_id", "orientation.x"][1..], None)
-        .unwrap();
+    let ex = dec.compile(&["orientation.x"], None).unwrap();
     let (at, msg) = payload_error(&ex, &m.data[..12]);
     assert!(
         at == 12 && msg.contains("string length needs 4 bytes"),
