@@ -169,17 +169,21 @@ impl Decoder {
         };
         let kind = match ch.message_encoding {
             "json" => Kind::Json,
-            "cdr" | "ros2" => match ch.schema_encoding {
+            "cdr" => match ch.schema_encoding {
                 "ros2msg" => Kind::Cdr(cdr::CdrSchema::parse(ch)?),
                 other => {
                     return Err(unknown(format!(
-                        "cdr with schema encoding '{other}' (ros2idl or none)"
+                        "cdr with schema encoding '{other}' (only ros2msg schemas are read)"
                     )))
                 }
             },
             "protobuf" => match ch.schema_encoding {
                 "protobuf" => Kind::Protobuf(protobuf::ProtoSchema::parse(ch)?),
-                other => return Err(unknown(format!("protobuf with schema encoding '{other}'"))),
+                other => {
+                    return Err(unknown(format!(
+                        "protobuf with schema encoding '{other}' (a FileDescriptorSet 'protobuf' schema is needed)"
+                    )))
+                }
             },
             other => return Err(unknown(format!("message encoding '{other}'"))),
         };
