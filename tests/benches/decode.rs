@@ -124,10 +124,10 @@ fn main() {
         }
         let dt = median(times);
         println!(
-            "{enc:<8} decode: {:>6} messages, {:>5.0} B/message, {:>3} values/message: {:>6.0} ns/message, {:>5.1} ns/value, {:>6.0} MB/s",
+            "{enc:<8} decode: {:>6} messages, {:>5.0} B/message, {:>4.1} values/message: {:>6.0} ns/message, {:>5.1} ns/value, {:>6.0} MB/s",
             payloads.len(),
             bytes as f64 / payloads.len() as f64,
-            values / payloads.len(),
+            values as f64 / payloads.len() as f64,
             dt * 1e9 / payloads.len() as f64,
             dt * 1e9 / values as f64,
             bytes as f64 / dt / 1e6
