@@ -1,4 +1,4 @@
-//! The channel map: which MCAP topic and JSON field path carries each telemetry signal,
+//! The channel map: which MCAP topic and field path carries each telemetry signal,
 //! with a unit scale and offset (SI value = raw·scale + offset). A TOML file with one
 //! table per signal; the canonical layout (`/vehicle/telemetry`) is the built-in default.
 //!
@@ -105,13 +105,19 @@ impl fmt::Display for Signal {
 pub struct Source {
     /// MCAP topic.
     pub topic: String,
-    /// Dotted path into the JSON message, e.g. `twist.linear.x`; numeric segments index arrays.
+    /// Dotted path into the message (any encoding), e.g. `twist.twist.linear.x`; numeric
+    /// segments index arrays.
     pub field: String,
     /// SI value = raw·scale + offset.
     #[serde(default = "one")]
     pub scale: f64,
     #[serde(default)]
     pub offset: f64,
+    /// Take the sample time from this field of the message (a time message with integer
+    /// seconds and nanoseconds, e.g. `header.stamp`) instead of the MCAP log time. Every
+    /// signal of one topic must name the same time field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_field: Option<String>,
 }
 
 fn one() -> f64 {
@@ -155,6 +161,7 @@ impl ChannelMap {
                         field: s.canonical_field().to_string(),
                         scale: 1.0,
                         offset: 0.0,
+                        time_field: None,
                     },
                 )
             })
@@ -208,6 +215,22 @@ impl ChannelMap {
             }
             signals.insert(signal, src);
         }
+        let mut time_fields: BTreeMap<&str, (&Signal, Option<&str>)> = BTreeMap::new();
+        for (sig, src) in &signals {
+            let tf = src.time_field.as_deref();
+            if let Some((other, otf)) = time_fields.insert(&src.topic, (sig, tf)) {
+                if otf != tf {
+                    return Err(Error::input(
+                        path,
+                        sig.key(),
+                        format!(
+                            "time_field {tf:?} differs from {other}'s {otf:?} on the same topic {}",
+                            src.topic
+                        ),
+                    ));
+                }
+            }
+        }
         for s in Signal::ALL.iter().filter(|s| s.required()) {
             if !signals.contains_key(s) {
                 return Err(Error::input(path, s.key(), "required signal is not mapped"));
@@ -225,24 +248,6 @@ impl ChannelMap {
         t.sort_unstable();
         t.dedup();
         t
-    }
-}
-
-/// Looks up a dotted path (`a.b.0.c`) in a JSON value and returns it as a number
-/// (booleans as 0/1).
-pub fn lookup(value: &serde_json::Value, path: &str) -> Option<f64> {
-    let mut v = value;
-    for part in path.split('.') {
-        v = match v {
-            serde_json::Value::Object(m) => m.get(part)?,
-            serde_json::Value::Array(a) => a.get(part.parse::<usize>().ok()?)?,
-            _ => return None,
-        };
-    }
-    match v {
-        serde_json::Value::Number(n) => n.as_f64(),
-        serde_json::Value::Bool(b) => Some(if *b { 1.0 } else { 0.0 }),
-        _ => None,
     }
 }
 
@@ -288,15 +293,5 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("speed"), "{e}");
-    }
-
-    #[test]
-    fn looks_up_dotted_paths() {
-        let v: serde_json::Value =
-            serde_json::from_str(r#"{"a":{"b":[1.5,{"c":true}]},"d":"x"}"#).unwrap();
-        assert_eq!(lookup(&v, "a.b.0"), Some(1.5));
-        assert_eq!(lookup(&v, "a.b.1.c"), Some(1.0));
-        assert_eq!(lookup(&v, "d"), None);
-        assert_eq!(lookup(&v, "a.z"), None);
     }
 }

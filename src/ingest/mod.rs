@@ -1,14 +1,15 @@
 //! Ingest: an MCAP file and a channel map → time-domain telemetry. Each mapped signal is
-//! read from its topic and field (JSON messages), converted to SI, sorted by log time,
-//! and aligned onto the time base of the fastest required signal (linear interpolation
-//! for continuous signals, previous value for the lap counter).
+//! read from its topic and field through the channel's decoder ([`decode`]: JSON, ROS 2
+//! CDR, protobuf), converted to SI, stamped with the log time (or a time field of the
+//! message), sorted, and aligned onto the time base of the fastest required signal
+//! (linear interpolation for continuous signals, previous value for the lap counter).
 
 pub mod align;
 pub mod decode;
 pub mod map;
 pub mod reader;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use serde::Serialize;
@@ -57,8 +58,37 @@ impl Telemetry {
     }
 }
 
-/// One signal as read: (log_time ns, SI value).
+/// One signal as read: (sample time ns, SI value).
 type Series = Vec<(u64, f64)>;
+
+/// How the messages of one mapped channel are read: its compiled field paths (one per
+/// signal on the channel's topic, in `sigs` order) and the time field, if the map takes
+/// the sample time from the message.
+struct ChannelReader<'m> {
+    sigs: Vec<(Signal, &'m Source)>,
+    extractor: decode::Extractor,
+    values: Vec<Option<f64>>,
+    time_field: Option<&'m str>,
+}
+
+impl<'m> ChannelReader<'m> {
+    fn new(
+        channel: &mcap::Channel<'_>,
+        sigs: &[(Signal, &'m Source)],
+    ) -> std::result::Result<ChannelReader<'m>, decode::DecodeError> {
+        let decoder = decode::Decoder::new(&decode::ChannelSchema::of(channel))?;
+        let fields: Vec<&str> = sigs.iter().map(|(_, s)| s.field.as_str()).collect();
+        // The map's parser makes every source of a topic agree on the time field.
+        let time_field = sigs.iter().find_map(|(_, s)| s.time_field.as_deref());
+        let extractor = decoder.compile(&fields, time_field)?;
+        Ok(ChannelReader {
+            sigs: sigs.to_vec(),
+            values: vec![None; extractor.len()],
+            extractor,
+            time_field,
+        })
+    }
+}
 
 /// Reads the telemetry of an MCAP file's bytes (`path` names them in errors) through
 /// `map`. `progress(done, total)` reports the read.
@@ -80,37 +110,42 @@ pub fn read_telemetry_bytes(
     let mut series: BTreeMap<Signal, Series> = BTreeMap::new();
     let mut missing: BTreeMap<Signal, usize> = BTreeMap::new();
     let mut topic_msgs: BTreeMap<String, usize> = BTreeMap::new();
+    // The decoder of each channel, built on its first message.
+    let mut channels: HashMap<u16, ChannelReader<'_>> = HashMap::new();
     let stats = reader::read_topics(path, data, &topics, progress, |m| {
-        *topic_msgs.entry(m.topic.to_string()).or_default() += 1;
-        if m.message_encoding != "json" {
-            return Err(Error::input(
+        let topic = m.channel.topic.as_str();
+        *topic_msgs.entry(topic.to_string()).or_default() += 1;
+        let Some(sigs) = by_topic.get(topic) else {
+            return Ok(());
+        };
+        let ch = match channels.entry(m.channel.id) {
+            std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(ChannelReader::new(m.channel, sigs).map_err(|e| e.into_error(path))?)
+            }
+        };
+        let stamp = ch
+            .extractor
+            .extract(m.data, &mut ch.values)
+            .map_err(|e| e.into_error(path))?;
+        let time = match (ch.time_field, stamp) {
+            (None, _) => m.log_time,
+            (Some(_), Some(t)) if t >= 0 => t as u64,
+            (Some(f), _) => return Err(Error::input(
                 path,
-                m.topic,
+                format!("channel {topic}"),
                 format!(
-                    "message encoding '{}' is not supported (lapmcap reads JSON messages)",
-                    m.message_encoding
-                ),
-            ));
-        }
-        let v: serde_json::Value = serde_json::from_slice(m.data).map_err(|e| {
-            Error::input(
-                path,
-                m.topic,
-                format!(
-                    "message at log_time {} ns is not valid JSON: {e}",
+                    "time_field '{f}' of the message at log_time {} ns is missing or before 1970",
                     m.log_time
                 ),
-            )
-        })?;
-        if let Some(sigs) = by_topic.get(m.topic) {
-            for (sig, src) in sigs {
-                match map::lookup(&v, &src.field) {
-                    Some(x) if x.is_finite() => series
-                        .entry(*sig)
-                        .or_default()
-                        .push((m.log_time, src.apply(x))),
-                    _ => *missing.entry(*sig).or_default() += 1,
+            )),
+        };
+        for ((sig, src), v) in ch.sigs.iter().zip(&ch.values) {
+            match v {
+                Some(x) if x.is_finite() => {
+                    series.entry(*sig).or_default().push((time, src.apply(*x)))
                 }
+                _ => *missing.entry(*sig).or_default() += 1,
             }
         }
         Ok(())

@@ -29,10 +29,9 @@ pub struct ReadStats {
     pub messages_seen: u64,
 }
 
-/// One message handed to a visitor.
+/// One message handed to a visitor, with its channel (topic, encoding, schema).
 pub struct Msg<'a> {
-    pub topic: &'a str,
-    pub message_encoding: &'a str,
+    pub channel: &'a mcap::Channel<'a>,
     pub log_time: u64,
     pub data: &'a [u8],
 }
@@ -40,8 +39,7 @@ pub struct Msg<'a> {
 impl<'a> Msg<'a> {
     fn of(m: &'a mcap::Message<'_>) -> Msg<'a> {
         Msg {
-            topic: &m.channel.topic,
-            message_encoding: &m.channel.message_encoding,
+            channel: &m.channel,
             log_time: m.log_time,
             data: &m.data,
         }

@@ -1,6 +1,6 @@
 //! JSON payloads (`json` message encoding): each message parsed with `serde_json`, the
 //! pre-split paths looked up in it (object keys by name, arrays by index; numbers, and
-//! booleans as 0/1), as [`crate::ingest::map::lookup`] does for one path.
+//! booleans as 0/1); an object key that is a number matches an index segment too.
 
 use serde_json::Value;
 
