@@ -169,6 +169,9 @@ pub struct IngestArgs {
     #[arg(long, default_value_t = OutputEncoding::Protobuf,
           value_parser = choice::<OutputEncoding>(&OutputEncoding::NAMES))]
     pub output_encoding: OutputEncoding,
+    /// Go on when the data break a units or sign check (the findings become warnings).
+    #[arg(long)]
+    pub accept_warnings: bool,
     /// Stop after the envelope: do not solve Problems 1 and 3 (the outputs then hold the
     /// measured lap and the envelope only).
     #[arg(long)]

@@ -115,6 +115,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         table: table_options(&a.grid, &a.lap_args),
         envelope: envelope_request(&a.envelope)?,
         solve: !a.no_solve,
+        accept_warnings: a.accept_warnings,
     };
     if let Some(dir) = &a.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use lapmcap::envelope::{envelope_json, EnvelopeChoice, FitReport};
-use lapmcap::lap::LapInfo;
+use lapmcap::lap::{LapInfo, LapTiming};
 use lapmcap::sim::write::Layout;
 use lapmcap::sim::{Session, SimTrack};
 use lapmcap::study::{Ingested, InspectReport, MeasuredReport, Optimal};
@@ -137,6 +137,31 @@ fn render_envelope(o: &mut String, c: &EnvelopeChoice) {
     }
 }
 
+fn render_timing(o: &mut String, t: &LapTiming) {
+    let source = serde_json::to_value(t.source)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default();
+    let line = t
+        .line
+        .map(|l| {
+            format!(
+                ", line through ({:.1}, {:.1}) m heading {:.1}°",
+                l.x_m, l.y_m, l.heading_deg
+            )
+        })
+        .unwrap_or_default();
+    let _ = writeln!(
+        o,
+        "laps     {} crossings, timing: {source}{line}{}",
+        t.crossings.len(),
+        t.note
+            .as_ref()
+            .map(|n| format!(" ({n})"))
+            .unwrap_or_default()
+    );
+}
+
 fn render_laps(out: &mut String, laps: &[LapInfo]) {
     let _ = writeln!(
         out,
@@ -178,8 +203,11 @@ fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {
         r.read.chunks_skipped,
         r.time_base
     );
-    let _ = writeln!(o, "laps");
+    render_timing(&mut o, &r.timing);
     render_laps(&mut o, &r.laps);
+    for w in &r.warnings {
+        let _ = writeln!(o, "warning  {w}");
+    }
     let _ = writeln!(o, "lap      {} selected", r.lap);
     let _ = writeln!(
         o,
@@ -255,11 +283,18 @@ pub fn inspect_text(r: &InspectReport) -> String {
                     }
                 );
             }
-            let _ = writeln!(o, "laps");
+            render_timing(&mut o, &t.timing);
             render_laps(&mut o, &t.laps);
+            for f in &t.findings {
+                let _ = writeln!(o, "check    {f}");
+            }
         }
         (None, Some(e)) => {
             let _ = writeln!(o, "telemetry none: {e}");
+            let _ = writeln!(o, "suggested map (candidates by name and type):");
+            for line in r.suggested_map.lines() {
+                let _ = writeln!(o, "  {line}");
+            }
         }
         _ => {}
     }

@@ -131,6 +131,28 @@ impl Source {
     }
 }
 
+/// A start/finish line: through a point, across a heading.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartLine {
+    /// A point of the line in the x/y frame of the data [m].
+    pub x_m: f64,
+    pub y_m: f64,
+    /// The direction of travel across the line, counter-clockwise from +x [deg].
+    pub heading_deg: f64,
+    /// Crossings farther than this from the point, along the line, do not count [m].
+    #[serde(default = "default_half_width")]
+    pub half_width_m: f64,
+}
+
+/// The default half-width of a start/finish line [m].
+pub fn default_half_width() -> f64 {
+    30.0
+}
+
+/// The map table that gives the start/finish line.
+pub const START_LINE_KEY: &str = "start_line";
+
 /// The topic of the canonical layout.
 pub const CANONICAL_TOPIC: &str = "/vehicle/telemetry";
 
@@ -138,6 +160,9 @@ pub const CANONICAL_TOPIC: &str = "/vehicle/telemetry";
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ChannelMap {
     pub signals: BTreeMap<Signal, Source>,
+    /// The start/finish line in the data's x/y frame (table `[start_line]`), for lap
+    /// timing from the path.
+    pub start_line: Option<StartLine>,
     /// Whether this is the built-in canonical map (optional signals may then be absent).
     pub canonical: bool,
 }
@@ -168,6 +193,7 @@ impl ChannelMap {
             .collect();
         ChannelMap {
             signals,
+            start_line: None,
             canonical: true,
         }
     }
@@ -183,7 +209,26 @@ impl ChannelMap {
         let table: BTreeMap<String, toml::Value> =
             toml::from_str(text).map_err(|e| Error::input(path, "channel map", e.message()))?;
         let mut signals = BTreeMap::new();
+        let mut start_line = None;
         for (key, value) in table {
+            if key == START_LINE_KEY {
+                let line: StartLine = value
+                    .try_into()
+                    .map_err(|e: toml::de::Error| Error::input(path, &key, e.message()))?;
+                let ok = [line.x_m, line.y_m, line.heading_deg]
+                    .iter()
+                    .all(|v| v.is_finite())
+                    && line.half_width_m > 0.0;
+                if !ok {
+                    return Err(Error::input(
+                        path,
+                        &key,
+                        "x_m, y_m and heading_deg must be finite, half_width_m > 0",
+                    ));
+                }
+                start_line = Some(line);
+                continue;
+            }
             let signal = Signal::ALL
                 .iter()
                 .copied()
@@ -193,7 +238,10 @@ impl ChannelMap {
                     Error::input(
                         path,
                         &key,
-                        format!("unknown signal (known: {})", known.join(", ")),
+                        format!(
+                            "unknown signal (known: {}; and the table {START_LINE_KEY})",
+                            known.join(", ")
+                        ),
                     )
                 })?;
             let src: Source = value
@@ -238,6 +286,7 @@ impl ChannelMap {
         }
         Ok(ChannelMap {
             signals,
+            start_line,
             canonical: false,
         })
     }

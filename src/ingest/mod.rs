@@ -5,6 +5,7 @@
 //! (linear interpolation for continuous signals, previous value for the lap counter).
 
 pub mod align;
+pub mod checks;
 pub mod decode;
 pub mod map;
 pub mod reader;
@@ -42,6 +43,9 @@ pub struct Telemetry {
     pub cols: BTreeMap<Signal, Vec<f64>>,
     /// The signal whose timestamps are the time base.
     pub base: Signal,
+    /// The lap signal's own messages (time since `t0_ns` [s], value), before alignment:
+    /// lap timing finds the crossings in them.
+    pub lap_events: Option<Vec<(f64, f64)>>,
     pub resolved: Vec<Resolved>,
     pub stats: ReadStats,
 }
@@ -131,14 +135,16 @@ pub fn read_telemetry_bytes(
         let time = match (ch.time_field, stamp) {
             (None, _) => m.log_time,
             (Some(_), Some(t)) if t >= 0 => t as u64,
-            (Some(f), _) => return Err(Error::input(
-                path,
-                format!("channel {topic}"),
-                format!(
+            (Some(f), _) => {
+                return Err(Error::input(
+                    path,
+                    format!("channel {topic}"),
+                    format!(
                     "time_field '{f}' of the message at log_time {} ns is missing or before 1970",
                     m.log_time
                 ),
-            )),
+                ))
+            }
         };
         for ((sig, src), v) in ch.sigs.iter().zip(&ch.values) {
             match v {
@@ -228,11 +234,17 @@ pub fn read_telemetry_bytes(
         };
         cols.insert(*sig, col);
     }
+    let lap_events = series.get(&Signal::Lap).map(|s| {
+        s.iter()
+            .map(|&(ti, v)| ((ti as i128 - t0_ns as i128) as f64 * 1e-9, v))
+            .collect()
+    });
     Ok(Telemetry {
         t0_ns,
         t,
         cols,
         base,
+        lap_events,
         resolved,
         stats,
     })

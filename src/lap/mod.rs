@@ -1,5 +1,6 @@
-//! One lap, from time-domain telemetry to the distance grid: distance s = ∫v dt, lap
-//! segmentation, classification and selection ([`segment`]); the grid and closed-lap
+//! One lap, from time-domain telemetry to the distance grid: the line crossings
+//! ([`timing`]); distance s = ∫v dt, lap segmentation, classification and selection
+//! ([`segment`]); the grid and closed-lap
 //! profiles the optimal-control problems take ([`profile`]); the path curvature γ(s)
 //! ([`curvature`]); the grip-limited set and the propulsive acceleration ([`grip`]); and
 //! the distance-domain lap table that carries all of them ([`table`]).
@@ -9,9 +10,11 @@ pub mod grip;
 pub mod profile;
 pub mod segment;
 pub mod table;
+pub mod timing;
 
 pub use curvature::{CurvatureOptions, CurvatureReport, CurvatureSource};
 pub use grip::GripOptions;
 pub use profile::{grid, GridProfile};
 pub use segment::{LapInfo, LapKind, LapSamples};
 pub use table::{LapTable, TableOptions};
+pub use timing::{LapTiming, TimingSource};

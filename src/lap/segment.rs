@@ -1,12 +1,14 @@
-//! Laps: splitting time-domain telemetry into laps by the lap counter (or the whole file
-//! as one lap), distance s = ∫v dt (or the mapped distance), classification of out-laps,
-//! in-laps and incomplete laps, selection of the lap to study, and extraction of one lap's
-//! samples with s measured from its start.
+//! Laps: distance s = ∫v dt (or the mapped distance), splitting the session at the line
+//! crossings of [`super::timing`] (or the whole file as one lap), classification of
+//! out-laps, in-laps and incomplete laps, selection of the lap to study, and extraction of
+//! one lap's samples with s and t measured from its crossing.
 
 use serde::Serialize;
 
+use super::timing::LapTiming;
 use crate::error::{Error, Result};
 use crate::ingest::{Signal, Telemetry};
+use crate::numeric::interp;
 
 /// What kind of lap a segment is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -44,7 +46,7 @@ pub struct LapInfo {
     pub time_s: f64,
     /// Distance covered [m].
     pub length_m: f64,
-    /// Start time since the file's first sample [s].
+    /// Start time (the crossing) since the file's first sample [s].
     pub start_s: f64,
     /// Sample index range: first sample, and the closing sample (first of the next lap,
     /// or the file's last sample), inclusive.
@@ -85,34 +87,43 @@ pub fn cumulative_distance(tel: &Telemetry) -> Vec<f64> {
     s
 }
 
-/// Splits the telemetry into laps and classifies them.
-pub fn segment(tel: &Telemetry, s: &[f64]) -> Vec<LapInfo> {
+/// Splits the telemetry at the crossings of `timing` and classifies the segments. A
+/// segment runs from one crossing to the next (the file's first and last samples close
+/// the first and last segments); its time and length are measured between the
+/// interpolated crossing times.
+pub fn segment(tel: &Telemetry, s: &[f64], timing: &LapTiming) -> Vec<LapInfo> {
     let n = tel.t.len();
-    let mk = |number: i64, first: usize, last: usize, kind: LapKind| LapInfo {
-        number,
-        kind,
-        complete: kind.complete(),
-        time_s: tel.t[last] - tel.t[first],
-        length_m: s[last] - s[first],
-        start_s: tel.t[first],
-        first,
-        last,
-    };
-    let Some(lap) = tel.col(Signal::Lap) else {
-        return vec![mk(0, 0, n - 1, LapKind::Whole)];
-    };
-    let mut bounds = vec![0];
-    for i in 1..n {
-        if lap[i].round() != lap[i - 1].round() {
-            bounds.push(i);
+    let s_at = |t: f64| interp::linear(&tel.t, s, &[t])[0];
+    // The first sample at or after time `t`.
+    let at_or_after = |t: f64| tel.t.partition_point(|&q| q < t).min(n - 1);
+    let mk = |number: i64, start: f64, end: f64, kind: LapKind| {
+        let (first, last) = (at_or_after(start), at_or_after(end));
+        LapInfo {
+            number,
+            kind,
+            complete: kind.complete(),
+            time_s: end - start,
+            length_m: s_at(end) - s_at(start),
+            start_s: start,
+            first,
+            last,
         }
+    };
+    let (t_first, t_last) = (tel.t[0], tel.t[n - 1]);
+    if timing.crossings.is_empty() {
+        return vec![mk(0, t_first, t_last, LapKind::Whole)];
     }
+    let mut bounds: Vec<(f64, i64)> = vec![(t_first, timing.first_lap)];
+    bounds.extend(timing.crossings.iter().map(|c| (c.t_s, c.lap)));
     let nseg = bounds.len();
     let mut laps: Vec<LapInfo> = (0..nseg)
         .map(|j| {
-            let first = bounds[j];
-            let last = if j + 1 < nseg { bounds[j + 1] } else { n - 1 };
-            mk(lap[first].round() as i64, first, last, LapKind::Incomplete)
+            let end = if j + 1 < nseg {
+                bounds[j + 1].0
+            } else {
+                t_last
+            };
+            mk(bounds[j].1, bounds[j].0, end, LapKind::Incomplete)
         })
         .collect();
     // Reference length: median of the segments bounded by two crossings, else the longest.
@@ -247,8 +258,12 @@ impl LapSamples {
     /// Cuts `lap` out of the telemetry.
     pub fn extract(tel: &Telemetry, s: &[f64], lap: &LapInfo) -> LapSamples {
         let r = lap.first..=lap.last;
-        let s0 = s[lap.first];
-        let t0 = tel.t[lap.first];
+        let t0 = lap.start_s;
+        let s0 = if t0 == tel.t[lap.first] {
+            s[lap.first]
+        } else {
+            interp::linear(&tel.t, s, &[t0])[0]
+        };
         LapSamples {
             s: s[r.clone()].iter().map(|x| x - s0).collect(),
             t: tel.t[r.clone()].iter().map(|x| x - t0).collect(),

@@ -14,6 +14,7 @@ pub mod inspect;
 pub mod report;
 pub mod session;
 pub mod solve;
+pub mod suggest;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -26,7 +27,8 @@ pub use session::Session;
 pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
 
 use crate::envelope::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::ingest::checks::{self, Consistency};
 use crate::ingest::ChannelMap;
 use crate::lap::{LapInfo, LapTable, TableOptions};
 use crate::outputs::{self, OutputOptions};
@@ -48,6 +50,9 @@ pub struct StudyOptions {
     pub envelope: EnvelopeRequest,
     /// Solve Problems 1 and 3 (false: stop after the envelope).
     pub solve: bool,
+    /// Go on when the data break a convention check (units, signs): the findings are
+    /// then reported as warnings instead of refusing the input.
+    pub accept_warnings: bool,
 }
 
 impl Default for StudyOptions {
@@ -60,6 +65,7 @@ impl Default for StudyOptions {
             table: TableOptions::default(),
             envelope: EnvelopeRequest::default(),
             solve: true,
+            accept_warnings: false,
         }
     }
 }
@@ -126,6 +132,11 @@ pub struct Study {
     pub optimal: Option<Optimal>,
     /// Δv and ΔT of the optima against the measurement.
     pub deltas: Deltas,
+    /// How the signals relate (units and signs check, 1 = consistent).
+    pub consistency: Consistency,
+    /// What the user should know: convention findings accepted with
+    /// `accept_warnings`, lap-timing notes.
+    pub warnings: Vec<String>,
     /// Wall time of each stage [s].
     pub timings: Stopwatch,
 }
@@ -138,6 +149,16 @@ impl Study {
             progress.update("reading", d, t)
         })?;
         progress.finish("reading");
+        let (consistency, findings) = checks::check(&session.telemetry, &opts.map);
+        let mut warnings: Vec<String> = findings.iter().map(|f| f.to_string()).collect();
+        if !warnings.is_empty() && !opts.accept_warnings {
+            return Err(Error::Check(format!(
+                "{}: {} (pass --accept-warnings to go on anyway)",
+                input.path.display(),
+                warnings.join("; ")
+            )));
+        }
+        warnings.extend(session.timing.note.iter().cloned());
         clock.lap("read");
         let (lap, table) = session.table(opts.lap, &opts.vehicle, &opts.table)?;
         clock.lap("lap table");
@@ -167,6 +188,8 @@ impl Study {
             envelope,
             optimal,
             deltas,
+            consistency,
+            warnings,
             timings: clock,
         })
     }

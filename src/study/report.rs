@@ -7,8 +7,9 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use super::Study;
+use crate::ingest::checks::Consistency;
 use crate::ingest::{ReadStats, Resolved};
-use crate::lap::{CurvatureReport, LapInfo};
+use crate::lap::{CurvatureReport, LapInfo, LapTiming};
 
 /// What `ingest` reports about the measured lap.
 #[derive(Debug, Clone, Serialize)]
@@ -29,6 +30,11 @@ pub struct MeasuredReport {
     pub curvature: CurvatureReport,
     pub grip_limited_nodes: usize,
     pub grip_limited_samples: usize,
+    /// The line crossings and their source.
+    pub timing: LapTiming,
+    /// Units and signs check (1 = consistent).
+    pub consistency: Consistency,
+    pub warnings: Vec<String>,
 }
 
 impl MeasuredReport {
@@ -52,6 +58,9 @@ impl MeasuredReport {
             curvature: table.curvature.clone(),
             grip_limited_nodes: table.grip_limited.iter().filter(|g| **g).count(),
             grip_limited_samples: table.gl_samples.len(),
+            timing: session.timing.clone(),
+            consistency: study.consistency.clone(),
+            warnings: study.warnings.clone(),
         }
     }
 }

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::Result;
 use crate::ingest::{self, ChannelMap, Telemetry};
 use crate::lap::segment::{self, LapInfo, LapSamples};
+use crate::lap::timing::{self, LapTiming};
 use crate::lap::{LapTable, TableOptions};
 use crate::vehicle::Vehicle;
 
@@ -17,6 +18,8 @@ pub struct Session {
     pub telemetry: Telemetry,
     /// Cumulative distance per sample [m].
     pub s: Vec<f64>,
+    /// The line crossings and where they came from.
+    pub timing: LapTiming,
     pub laps: Vec<LapInfo>,
 }
 
@@ -31,11 +34,13 @@ impl Session {
     ) -> Result<Session> {
         let telemetry = ingest::read_telemetry_bytes(path, data, map, progress)?;
         let s = segment::cumulative_distance(&telemetry);
-        let laps = segment::segment(&telemetry, &s);
+        let timing = timing::crossings(&telemetry, map.start_line.as_ref());
+        let laps = segment::segment(&telemetry, &s, &timing);
         Ok(Session {
             path: path.to_path_buf(),
             telemetry,
             s,
+            timing,
             laps,
         })
     }
