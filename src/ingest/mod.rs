@@ -6,6 +6,7 @@
 pub mod align;
 pub mod map;
 pub mod reader;
+pub mod units;
 
 use std::collections::BTreeMap;
 use std::path::Path;
