@@ -10,6 +10,7 @@ pub mod error;
 pub mod grip;
 pub mod ingest;
 pub mod lap;
+pub mod logger;
 pub mod ocp;
 pub mod output;
 pub mod outputs;

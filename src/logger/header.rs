@@ -1,0 +1,217 @@
+//! Helpers shared by the logger readers and the writer: the log start time from a
+//! header's date and time strings, JSON field keys from channel names (no dots, so they
+//! work as dotted map paths), rate groups and their topic names.
+
+use std::collections::{BTreeMap, HashSet};
+
+/// Days since 1970-01-01 of a proleptic Gregorian date (Howard Hinnant's algorithm).
+fn days_from_civil(y: i64, m: i64, d: i64) -> i64 {
+    let y = if m <= 2 { y - 1 } else { y };
+    let era = (if y >= 0 { y } else { y - 399 }) / 400;
+    let yoe = y - era * 400;
+    let mp = (m + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + d - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    era * 146_097 + doe - 719_468
+}
+
+const MONTHS: [&str; 12] = [
+    "jan", "feb", "mar", "apr", "may", "jun", "jul", "aug", "sep", "oct", "nov", "dec",
+];
+
+/// (year, month, day) of the date forms loggers write: `23/11/2005` (day first),
+/// `2005-11-23`, `Saturday, May 4, 2019`, `May 4, 2019`, `4 May 2019`.
+pub(crate) fn parse_date(s: &str) -> Option<(i64, i64, i64)> {
+    let s = s.trim();
+    let nums: Vec<&str> = s.split(['/', '-', '.']).map(str::trim).collect();
+    if nums.len() == 3 && nums.iter().all(|p| p.parse::<i64>().is_ok()) {
+        let v: Vec<i64> = nums.iter().map(|p| p.parse().unwrap_or(0)).collect();
+        let (y, m, d) = if nums[0].len() == 4 {
+            (v[0], v[1], v[2])
+        } else {
+            let y = if v[2] < 100 { 2000 + v[2] } else { v[2] };
+            (y, v[1], v[0])
+        };
+        return ((1..=12).contains(&m) && (1..=31).contains(&d)).then_some((y, m, d));
+    }
+    // Words: find a month name, a day (1..31) and a year (> 31).
+    let words: Vec<String> = s
+        .split(|c: char| c == ',' || c.is_whitespace())
+        .filter(|w| !w.is_empty())
+        .map(|w| w.to_lowercase())
+        .collect();
+    let month = words.iter().find_map(|w| {
+        MONTHS
+            .iter()
+            .position(|m| w.starts_with(m))
+            .map(|i| i as i64 + 1)
+    })?;
+    let numbers: Vec<i64> = words.iter().filter_map(|w| w.parse().ok()).collect();
+    let day = *numbers.iter().find(|n| (1..=31).contains(*n))?;
+    let year = *numbers.iter().find(|n| **n > 31)?;
+    Some((year, month, day))
+}
+
+/// Seconds since midnight of `09:53:00`, `09:53`, `10:15:02.5 AM`, `10:15 PM`.
+pub(crate) fn parse_time(s: &str) -> Option<f64> {
+    let s = s.trim().to_lowercase();
+    let (clock, pm) = if let Some(c) = s.strip_suffix("pm") {
+        (c.trim(), Some(true))
+    } else if let Some(c) = s.strip_suffix("am") {
+        (c.trim(), Some(false))
+    } else {
+        (s.as_str(), None)
+    };
+    let parts: Vec<&str> = clock.split(':').collect();
+    if parts.len() < 2 || parts.len() > 3 {
+        return None;
+    }
+    let mut h: f64 = parts[0].trim().parse().ok()?;
+    let m: f64 = parts[1].trim().parse().ok()?;
+    let sec: f64 = parts.get(2).map_or(Some(0.0), |p| p.trim().parse().ok())?;
+    match pm {
+        Some(true) if h < 12.0 => h += 12.0,
+        Some(false) if h == 12.0 => h = 0.0,
+        _ => {}
+    }
+    (h < 24.0 && m < 60.0 && sec < 61.0).then_some(h * 3600.0 + m * 60.0 + sec)
+}
+
+/// The log start in ns since the Unix epoch from a header's date and time (the logger's
+/// local time, taken as UTC: loggers do not record a time zone), or `None`.
+pub(crate) fn start_ns(date: &str, time: &str) -> Option<u64> {
+    let (y, m, d) = parse_date(date)?;
+    let secs = days_from_civil(y, m, d) as f64 * 86_400.0 + parse_time(time).unwrap_or(0.0);
+    (secs >= 0.0).then(|| (secs * 1e9).round() as u64)
+}
+
+/// A JSON field key for a channel name: letters, digits and `_` only (spaces and
+/// punctuation become one `_`), never starting with a digit, unique among `taken`.
+pub(crate) fn field_key(name: &str, taken: &mut HashSet<String>) -> String {
+    let mut key = String::with_capacity(name.len());
+    for c in name.chars() {
+        if c.is_ascii_alphanumeric() {
+            key.push(c);
+        } else if c == '%' {
+            key.push_str("pct");
+        } else if !key.ends_with('_') && !key.is_empty() {
+            key.push('_');
+        }
+    }
+    let mut key = key.trim_end_matches('_').to_string();
+    if key.is_empty() {
+        key = "channel".into();
+    }
+    if key.starts_with(|c: char| c.is_ascii_digit()) {
+        key.insert(0, '_');
+    }
+    let mut unique = key.clone();
+    let mut n = 2;
+    while !taken.insert(unique.clone()) {
+        unique = format!("{key}_{n}");
+        n += 1;
+    }
+    unique
+}
+
+/// A rate as written in topic names: `20`, `0.5`, `12.5`.
+pub(crate) fn rate_text(rate_hz: f64) -> String {
+    let r = (rate_hz * 1000.0).round() / 1000.0;
+    let s = format!("{r:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// Channel indices grouped by rate (rates equal within 1e-6 relative), fastest first,
+/// with each group's rate.
+pub(crate) fn group_by_rate(rates: &[f64]) -> (Vec<Vec<usize>>, Vec<f64>) {
+    let mut uniq: Vec<f64> = Vec::new();
+    for &r in rates {
+        if !uniq
+            .iter()
+            .any(|u| (u - r).abs() <= 1e-6 * u.abs().max(r.abs()))
+        {
+            uniq.push(r);
+        }
+    }
+    uniq.sort_by(|a, b| b.total_cmp(a));
+    let groups = uniq
+        .iter()
+        .map(|u| {
+            (0..rates.len())
+                .filter(|&i| (rates[i] - u).abs() <= 1e-6 * u.abs().max(rates[i].abs()))
+                .collect()
+        })
+        .collect();
+    (groups, uniq)
+}
+
+/// A metadata record from key/value pairs, keeping only non-empty values.
+pub(crate) fn record(pairs: &[(&str, String)]) -> BTreeMap<String, String> {
+    pairs
+        .iter()
+        .filter(|(_, v)| !v.trim().is_empty())
+        .map(|(k, v)| (k.to_string(), v.trim().to_string()))
+        .collect()
+}
+
+/// A time of day or lap time as loggers print it (`1:14.123`, `74.123`, `1:02:03.5`)
+/// in seconds; a decimal comma is accepted.
+pub(crate) fn parse_clock(s: &str) -> Option<f64> {
+    let s = s.trim().trim_matches('"').replace(',', ".");
+    if s.is_empty() {
+        return None;
+    }
+    let mut total = 0.0;
+    for part in s.split(':') {
+        let v: f64 = part.trim().parse().ok()?;
+        total = total * 60.0 + v;
+    }
+    total.is_finite().then_some(total)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_logger_dates_and_times() {
+        assert_eq!(parse_date("23/11/2005"), Some((2005, 11, 23)));
+        assert_eq!(parse_date("2019-05-04"), Some((2019, 5, 4)));
+        assert_eq!(parse_date("Saturday, May 4, 2019"), Some((2019, 5, 4)));
+        assert_eq!(parse_time("10:15 PM"), Some(22.0 * 3600.0 + 900.0));
+        assert_eq!(parse_time("12:00:30 am"), Some(30.0));
+        // 2005-11-23T09:53:00Z
+        assert_eq!(
+            start_ns("23/11/2005", "09:53:00"),
+            Some(1_132_739_580_000_000_000)
+        );
+        assert_eq!(start_ns("no date", "09:53:00"), None);
+        assert_eq!(parse_clock("1:14.123"), Some(74.123));
+        assert!((parse_clock("1:02:03,5").unwrap() - 3723.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn field_keys_are_dotless_and_unique() {
+        let mut taken = HashSet::new();
+        assert_eq!(
+            field_key("G Force Lat - Front", &mut taken),
+            "G_Force_Lat_Front"
+        );
+        assert_eq!(field_key("Fuel Used (Raw)", &mut taken), "Fuel_Used_Raw");
+        assert_eq!(field_key("Throttle-pct", &mut taken), "Throttle_pct");
+        assert_eq!(field_key("Brake %", &mut taken), "Brake_pct");
+        assert_eq!(field_key("GPS.Speed", &mut taken), "GPS_Speed");
+        assert_eq!(field_key("GPS Speed", &mut taken), "GPS_Speed_2");
+        assert_eq!(field_key("3D Speed", &mut taken), "_3D_Speed");
+        assert_eq!(field_key("...", &mut taken), "channel");
+    }
+
+    #[test]
+    fn groups_rates_fastest_first() {
+        let (g, r) = group_by_rate(&[20.0, 100.0, 20.0, 1.0]);
+        assert_eq!(r, vec![100.0, 20.0, 1.0]);
+        assert_eq!(g, vec![vec![1], vec![0, 2], vec![3]]);
+        assert_eq!(rate_text(20.0), "20");
+        assert_eq!(rate_text(0.5), "0.5");
+    }
+}
