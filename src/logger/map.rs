@@ -176,11 +176,22 @@ fn same_name(a: &str, b: &str) -> bool {
     n(a) == n(b)
 }
 
+/// What a converted logger file holds.
+struct Scan {
+    logged: Vec<Logged>,
+    format: Option<LogFormat>,
+    xy: bool,
+    laps: bool,
+}
+
+/// Channel id → (topic, (schema name, schema data)).
+type Channels = BTreeMap<u16, (String, Option<(String, Vec<u8>)>)>;
+
 /// The logged channels (topic, field, name, unit) of a converted logger file, its
 /// format, and whether it has `/logger/xy` and `/logger/laps`; `None` when the MCAP was
 /// not written by `lapmcap convert`.
-fn scan(path: &Path, data: &[u8]) -> Result<Option<(Vec<Logged>, Option<LogFormat>, bool, bool)>> {
-    let mut chans: BTreeMap<u16, (String, Option<(String, Vec<u8>)>)> = BTreeMap::new();
+fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
+    let mut chans: Channels = BTreeMap::new();
     let mut format = None;
     match mcap::Summary::read(data) {
         Ok(Some(summary)) => {
@@ -259,7 +270,12 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<(Vec<Logged>, Option<LogForma
             });
         }
     }
-    Ok(is_logger.then_some((logged, format, xy, laps)))
+    Ok(is_logger.then_some(Scan {
+        logged,
+        format,
+        xy,
+        laps,
+    }))
 }
 
 /// The largest value of a field on a topic (for normalising brake pressure).
@@ -279,7 +295,13 @@ fn field_max(path: &Path, data: &[u8], topic: &str, field: &str) -> Result<Optio
 /// The built-in channel map of a converted logger MCAP, or `None` when the file was not
 /// written by `lapmcap convert` (then the canonical map or a user map applies).
 pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
-    let Some((logged, format, xy, laps)) = scan(path, data)? else {
+    let Some(Scan {
+        logged,
+        format,
+        xy,
+        laps,
+    }) = scan(path, data)?
+    else {
         return Ok(None);
     };
     let mut signals = BTreeMap::new();

@@ -242,6 +242,16 @@ fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
 /// Converts a logger file into an MCAP file at `output`, atomically (a temporary file
 /// renamed into place when complete; the input is only read).
 pub fn convert_file(input: &Path, output: &Path, opts: &ConvertOptions) -> Result<ConvertReport> {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same(input, output) {
+        return Err(Error::Usage(format!(
+            "{}: the output would overwrite the input",
+            output.display()
+        )));
+    }
     let (header, mut samples) = open(input)?;
     crate::output::write_atomic(output, |file| {
         let w = std::io::BufWriter::with_capacity(1 << 16, file);

@@ -380,7 +380,7 @@ mod tests {
             } else {
                 rlt
             };
-            let rlt = if t >= 76.0 && t < 77.0 { 66.0 } else { rlt };
+            let rlt = if (76.0..77.0).contains(&t) { 66.0 } else { rlt };
             timer.observe(0, t, &[Some(rlt), Some(lt)]);
         }
         let (c, _) = timer.finish();
