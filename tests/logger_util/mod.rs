@@ -1,0 +1,323 @@
+//! Helpers of tests/logger.rs: reading a field back from a converted MCAP, and CSV
+//! logger exports built by the tests from the published layouts (origin: generated
+//! here, no third-party data, no licence terms). A car laps a 1302.65 m stadium circuit
+//! (200 m straight, 80 m-radius left-hand semicircle, 400 m straight, semicircle, 200 m)
+//! anticlockwise, at a speed that varies along the lap; the true line-crossing times come
+//! from a 1 ms integration, and each file samples it at the rate its test asks.
+#![allow(dead_code)]
+
+use std::f64::consts::PI;
+use std::fmt::Write;
+use std::path::Path;
+
+use lapmcap::ingest::map::lookup;
+use lapmcap::ingest::reader;
+use lapmcap::logger::{self, ConvertOptions};
+use lapmcap::Error;
+
+/// (log_time ns, value) of a field on a topic.
+pub fn series(data: &[u8], topic: &str, field: &str) -> Vec<(u64, f64)> {
+    let mut out = Vec::new();
+    reader::read_topics(Path::new("x.mcap"), data, &[topic], &|_, _| {}, |m| {
+        let v: serde_json::Value = serde_json::from_slice(m.data).unwrap();
+        if let Some(x) = lookup(&v, field) {
+            out.push((m.log_time, x));
+        }
+        Ok(())
+    })
+    .unwrap();
+    out.sort_by_key(|p| p.0);
+    out
+}
+
+/// Trapezoidal ∫v dt [m] of a speed series in km/h between two times [s since t0].
+pub fn distance(v: &[(u64, f64)], t0: u64, a: f64, b: f64) -> f64 {
+    let t = |p: &(u64, f64)| (p.0 - t0) as f64 * 1e-9;
+    let at = |x: f64| {
+        let i = v.partition_point(|p| t(p) <= x).clamp(1, v.len() - 1);
+        let (p, q) = (&v[i - 1], &v[i]);
+        p.1 + (q.1 - p.1) * (x - t(p)) / (t(q) - t(p))
+    };
+    let mut s = 0.0;
+    let mut prev = (a, at(a));
+    for p in v.iter().filter(|p| t(p) > a && t(p) < b) {
+        s += 0.5 * (prev.1 + p.1) * (t(p) - prev.0);
+        prev = (t(p), p.1);
+    }
+    s += 0.5 * (prev.1 + at(b)) * (b - prev.0);
+    s / 3.6
+}
+
+/// The error of converting `text` written to a file: (field, message).
+pub fn refusal(dir: &Path, name: &str, text: &str) -> (String, String) {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    match logger::convert_to_bytes(&p, &ConvertOptions::default()) {
+        Err(Error::Input { field, msg, .. }) => (field, msg),
+        Err(e) => panic!("{name}: unexpected error kind: {e}"),
+        Ok(_) => panic!("{name}: converted a malformed export"),
+    }
+}
+
+pub const R: f64 = 80.0;
+pub const LAP_M: f64 = 200.0 + PI * R + 400.0 + PI * R + 200.0;
+pub const LAT0: f64 = 45.0;
+pub const LON0: f64 = 7.0;
+
+/// Metres per radian of latitude and of longitude at LAT0 on the WGS84 ellipsoid.
+fn radii() -> (f64, f64) {
+    let (a, e2) = (6_378_137.0, 6.694_379_990_14e-3);
+    let s2 = 1.0 - e2 * LAT0.to_radians().sin().powi(2);
+    (
+        a * (1.0 - e2) / s2.powf(1.5),
+        a / s2.sqrt() * LAT0.to_radians().cos(),
+    )
+}
+
+/// Position (east, north) [m] and heading curvature at distance s along the lap; the
+/// start–finish line is at (0, 0), crossed eastwards.
+pub fn track(s: f64) -> (f64, f64, f64) {
+    let s = s.rem_euclid(LAP_M);
+    let a = 200.0;
+    let b = a + PI * R;
+    let c = b + 400.0;
+    let d = c + PI * R;
+    if s < a {
+        (s, 0.0, 0.0)
+    } else if s < b {
+        let th = (s - a) / R;
+        (200.0 + R * th.sin(), R - R * th.cos(), 1.0 / R)
+    } else if s < c {
+        (200.0 - (s - b), 2.0 * R, 0.0)
+    } else if s < d {
+        let th = (s - c) / R;
+        (-200.0 - R * th.sin(), R + R * th.cos(), 1.0 / R)
+    } else {
+        (-200.0 + (s - d), 0.0, 0.0)
+    }
+}
+
+/// Speed [m/s] at distance s.
+pub fn speed(s: f64) -> f64 {
+    38.0 + 8.0 * (2.0 * PI * s / LAP_M).cos()
+}
+
+/// One sample of the simulated drive.
+pub struct Row {
+    pub t: f64,
+    pub s: f64,
+    pub v: f64,
+    pub lat: f64,
+    pub lon: f64,
+    pub a_lat_g: f64,
+    pub a_long_g: f64,
+    pub yaw_dps: f64,
+}
+
+/// A drive from `s0` (negative: before the line) for `duration` s, sampled at `rate` Hz,
+/// and the true crossing times of the line.
+pub fn drive(s0: f64, duration: f64, rate: f64) -> (Vec<Row>, Vec<f64>) {
+    let h = 1e-3;
+    let mut s = s0;
+    let mut t = 0.0;
+    let mut rows = Vec::new();
+    let mut crossings = Vec::new();
+    let mut next_sample = 0usize;
+    while t <= duration + 1e-9 {
+        if (next_sample as f64 / rate - t).abs() < h / 2.0 {
+            let (x, y, k) = track(s);
+            let v = speed(s);
+            let dv_ds = -8.0 * 2.0 * PI / LAP_M * (2.0 * PI * s / LAP_M).sin();
+            let (m_lat, m_lon) = radii();
+            let lat = LAT0 + (y / m_lat).to_degrees();
+            let lon = LON0 + (x / m_lon).to_degrees();
+            rows.push(Row {
+                t,
+                s,
+                v,
+                lat,
+                lon,
+                a_lat_g: v * v * k / 9.80665,
+                a_long_g: v * dv_ds / 9.80665,
+                yaw_dps: (v * k).to_degrees(),
+            });
+            next_sample += 1;
+        }
+        // RK2 step of ds/dt = v(s); a crossing of a multiple of the lap length is
+        // interpolated inside the step.
+        let v1 = speed(s);
+        let v2 = speed(s + 0.5 * h * v1);
+        let s_new = s + h * v2;
+        let lap_old = (s / LAP_M).floor();
+        let lap_new = (s_new / LAP_M).floor();
+        if lap_new > lap_old {
+            let line = lap_new * LAP_M;
+            crossings.push(t + h * (line - s) / (s_new - s));
+        }
+        s = s_new;
+        t += h;
+    }
+    (rows, crossings)
+}
+
+/// `M:SS.mmm`.
+pub fn clock(t: f64) -> String {
+    let ms = (t * 1000.0).round() as i64;
+    format!("{}:{:02}.{:03}", ms / 60_000, (ms / 1000) % 60, ms % 1000)
+}
+
+/// An AiM Race Studio CSV export of the drive; `markers` adds the Beacon Markers and
+/// Segment Times rows (markers = the crossings, rounded to ms, then the session end).
+pub fn aim_csv(rows: &[Row], crossings: &[f64], markers: bool) -> String {
+    let end = rows.last().map_or(0.0, |r| r.t);
+    let mut m: Vec<f64> = crossings
+        .iter()
+        .map(|c| (c * 1000.0).round() / 1000.0)
+        .collect();
+    m.push(end);
+    let mut out = String::new();
+    let q = |cells: &[String]| {
+        cells
+            .iter()
+            .map(|c| format!("\"{c}\""))
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    for (k, v) in [
+        ("Format", "AiM CSV File"),
+        ("Session", "lapmcap test"),
+        ("Vehicle", "Test car"),
+        ("Racer", "A. Tester"),
+        ("Championship", ""),
+        ("Comment", "constructed by tests/logger.rs"),
+        ("Date", "Saturday, May 4, 2019"),
+        ("Time", "10:15 AM"),
+        ("Sample Rate", "20"),
+    ] {
+        writeln!(out, "{}", q(&[k.to_string(), v.to_string()])).unwrap();
+    }
+    writeln!(out, "{}", q(&["Duration".into(), format!("{end:.3}")])).unwrap();
+    writeln!(out, "{}", q(&["Segment".into(), "Session".into()])).unwrap();
+    if markers {
+        let mut cells = vec!["Beacon Markers".to_string()];
+        cells.extend(m.iter().map(|x| format!("{x:.3}")));
+        writeln!(out, "{}", q(&cells)).unwrap();
+        let mut cells = vec!["Segment Times".to_string()];
+        let mut prev = 0.0;
+        for x in &m {
+            cells.push(clock(x - prev));
+            prev = *x;
+        }
+        writeln!(out, "{}", q(&cells)).unwrap();
+    }
+    writeln!(out).unwrap();
+    let names = [
+        "Time",
+        "GPS Speed",
+        "GPS Latitude",
+        "GPS Longitude",
+        "LateralAcc",
+        "InlineAcc",
+        "Throttle-pct",
+        "BRK",
+        "YawRate",
+        "Distance on GPS Speed",
+    ];
+    let units = [
+        "sec", "km/h", "deg", "deg", "g", "g", "%", "bar", "deg/s", "m",
+    ];
+    writeln!(out, "{}", q(&names.map(String::from))).unwrap();
+    writeln!(out, "{}", q(&units.map(String::from))).unwrap();
+    writeln!(out).unwrap();
+    for r in rows {
+        let throttle = if r.a_long_g > 0.0 { 99.5 } else { 20.0 };
+        let brake = if r.a_long_g < 0.0 {
+            -r.a_long_g * 40.0
+        } else {
+            0.0
+        };
+        writeln!(
+            out,
+            "\"{:.3}\",\"{:.2}\",\"{:.8}\",\"{:.8}\",\"{:.3}\",\"{:.3}\",\"{:.1}\",\"{:.2}\",\"{:.2}\",\"{:.1}\"",
+            r.t, r.v * 3.6, r.lat, r.lon, r.a_lat_g, r.a_long_g, throttle, brake, r.yaw_dps, r.s - rows[0].s
+        )
+        .unwrap();
+    }
+    out
+}
+
+/// A MoTeC i2 CSV export (second key/value pairs in columns 5–6, the beacon markers
+/// space-separated in one cell) of the drive's speed and lateral acceleration.
+pub fn motec_csv(rows: &[Row], crossings: &[f64]) -> String {
+    let mut out = String::new();
+    let m: Vec<String> = crossings.iter().map(|c| format!("{c:.3}")).collect();
+    for line in [
+        "\"Format\",\"MoTeC CSV File\",\"\",\"\",\"Workbook\",\"Default\"".to_string(),
+        "\"Venue\",\"Stadium\",\"\",\"\",\"Worksheet\",\"Driver\"".to_string(),
+        "\"Vehicle\",\"11A\",\"\",\"\",\"Vehicle Desc\",\"\"".to_string(),
+        "\"Driver\",\"A. Tester\",\"\",\"\",\"Engine ID\",\"\"".to_string(),
+        "\"Device\",\"ADL\"".to_string(),
+        "\"Comment\",\"\",\"\",\"\",\"Session\",\"2\"".to_string(),
+        "\"Log Date\",\"23/11/2005\",\"\",\"\",\"Origin Time\",\"0.000\",\"s\"".to_string(),
+        "\"Log Time\",\"09:53:00\",\"\",\"\",\"Start Time\",\"0.000\",\"s\"".to_string(),
+        "\"Sample Rate\",\"20.000\",\"Hz\",\"\",\"End Time\",\"\",\"s\"".to_string(),
+        "\"Duration\",\"\",\"s\",\"\",\"Start Distance\",\"0\",\"m\"".to_string(),
+        "\"Range\",\"entire outing\",\"\",\"\",\"End Distance\",\"\",\"m\"".to_string(),
+        format!("\"Beacon Markers\",\"{}\"", m.join(" ")),
+        String::new(),
+        String::new(),
+        "\"Time\",\"Ground Speed\",\"G Force Lat\"".to_string(),
+        "\"s\",\"km/h\",\"G\"".to_string(),
+        String::new(),
+        String::new(),
+    ] {
+        writeln!(out, "{line}").unwrap();
+    }
+    for r in rows {
+        writeln!(
+            out,
+            "\"{:.3}\",\"{:.1}\",\"{:.2}\"",
+            r.t,
+            r.v * 3.6,
+            r.a_lat_g
+        )
+        .unwrap();
+    }
+    out
+}
+
+/// A RaceCapture log of the drive (rows every 20 ms): AccelX at 50 Hz; Utc, Latitude,
+/// Longitude, Speed and LapCount at 10 Hz (every 5th row, blank between); Battery at 1 Hz.
+pub fn racecapture_csv(rows: &[Row], crossings: &[f64]) -> String {
+    let mut out = String::from(concat!(
+        "\"Interval\"|\"ms\"|0|0|50,\"Utc\"|\"ms\"|0|0|10,\"Latitude\"|\"Degrees\"|-180.0|180.0|10,",
+        "\"Longitude\"|\"Degrees\"|-180.0|180.0|10,\"Speed\"|\"mph\"|0.0|150.0|10,",
+        "\"AccelX\"|\"G\"|-3.0|3.0|50,\"Battery\"|\"Volts\"|0.0|20.0|1,\"LapCount\"|\"\"|0|0|10\n"
+    ));
+    for (k, r) in rows.iter().enumerate() {
+        let ms = 1000 + k as u64 * 20;
+        let mut cells = vec![ms.to_string()];
+        if k % 5 == 0 {
+            cells.push((1_557_000_000_000 + ms).to_string());
+            cells.push(format!("{:.8}", r.lat));
+            cells.push(format!("{:.8}", r.lon));
+            cells.push(format!("{:.2}", r.v / 0.44704));
+        } else {
+            cells.extend([String::new(), String::new(), String::new(), String::new()]);
+        }
+        cells.push(format!("{:.3}", r.a_long_g));
+        cells.push(if k % 50 == 0 {
+            format!("{:.2}", 13.8 - k as f64 * 1e-4)
+        } else {
+            String::new()
+        });
+        cells.push(if k % 5 == 0 {
+            crossings.iter().filter(|&&c| c <= r.t).count().to_string()
+        } else {
+            String::new()
+        });
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
