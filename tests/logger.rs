@@ -387,6 +387,17 @@ fn aim_csv_beacon_markers_and_gps_give_the_segment_times() {
             "gps lap {k}: {lap} vs segment time {seg}"
         );
     }
+    // Without markers and without a line there is no timing: no /logger/laps at all, and
+    // the built-in map still reads the file.
+    let (none, n) = logger::convert_to_bytes_with_report(&p2, &ConvertOptions::default()).unwrap();
+    assert!(n.crossings.is_empty());
+    let bm = logger::builtin_map(&p2, &none).unwrap().unwrap();
+    assert!(bm.missing.iter().any(|m| m.0 == Signal::Lap));
+    let tel =
+        lapmcap::ingest::read_telemetry_bytes(&p2, &none, bm.require(&p2).unwrap(), &|_, _| {})
+            .unwrap();
+    assert_eq!(tel.t.len(), rows.len());
+    assert!(series(&none, "/logger/laps", "lap").is_empty());
     // Built-in map: AiM names and units; x/y from the projection closes the lap.
     let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
     let ch = |s: Signal| {

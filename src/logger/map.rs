@@ -193,8 +193,14 @@ type Channels = BTreeMap<u16, (String, Option<(String, Vec<u8>)>)>;
 fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
     let mut chans: Channels = BTreeMap::new();
     let mut format = None;
+    // Messages per channel; `None` when the summary has no statistics.
+    let mut counts: Option<BTreeMap<u16, u64>> = Some(BTreeMap::new());
     match mcap::Summary::read(data) {
         Ok(Some(summary)) => {
+            counts = summary
+                .stats
+                .as_ref()
+                .map(|s| s.channel_message_counts.clone());
             for c in summary.channels.values() {
                 chans.insert(
                     c.id,
@@ -227,6 +233,9 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                     path: path.to_path_buf(),
                     source: e,
                 })?;
+                if let Some(c) = counts.as_mut() {
+                    *c.entry(m.channel.id).or_default() += 1;
+                }
                 chans.entry(m.channel.id).or_insert_with(|| {
                     (
                         m.channel.topic.clone(),
@@ -241,9 +250,13 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
     }
     let mut logged = Vec::new();
     let (mut xy, mut laps, mut is_logger) = (false, false, false);
-    for (topic, schema) in chans.values() {
-        xy |= topic == XY_TOPIC;
-        laps |= topic == LAPS_TOPIC;
+    for (id, (topic, schema)) in &chans {
+        // A derived topic counts only when it has messages (no GPS fix, no crossing).
+        let used = counts
+            .as_ref()
+            .is_none_or(|c| c.get(id).copied().unwrap_or(0) > 0);
+        xy |= topic == XY_TOPIC && used;
+        laps |= topic == LAPS_TOPIC && used;
         let Some((name, bytes)) = schema else {
             continue;
         };
@@ -342,7 +355,12 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         }
         let (names, quantity) = candidates(s);
         if names.is_empty() {
-            missing.push((s, "no such channel in logger files".to_string()));
+            let why = match s {
+                Signal::X | Signal::Y => "no GPS latitude/longitude fixes (no /logger/xy)",
+                Signal::Lap => "no line crossings (no messages on /logger/laps)",
+                _ => "loggers record no such channel",
+            };
+            missing.push((s, why.to_string()));
             continue;
         }
         let mut chosen = None;

@@ -156,7 +156,11 @@ impl RcSamples {
 
 impl Samples for RcSamples {
     fn next_sample(&mut self, out: &mut Vec<Option<f64>>) -> Result<Option<(usize, f64)>> {
-        while self.queue.is_empty() {
+        loop {
+            if let Some((g, t, v)) = self.queue.pop_front() {
+                *out = v;
+                return Ok(Some((g, t)));
+            }
             let next = match self.ahead.pop_front() {
                 Some(r) => Some(r),
                 None => self.row()?,
@@ -171,9 +175,6 @@ impl Samples for RcSamples {
                 }
             }
         }
-        let (g, t, v) = self.queue.pop_front().expect("queue is non-empty");
-        *out = v;
-        Ok(Some((g, t)))
     }
 }
 

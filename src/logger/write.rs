@@ -182,16 +182,6 @@ pub(super) fn convert<W: Write + Seek>(
         chan_ids.push(writer.add_channel(sid, &topic, "json", &md).map_err(merr)?);
         topics.push((topic, rate));
     }
-    let laps_sid = writer
-        .add_schema(
-            LAPS_SCHEMA,
-            "jsonschema",
-            laps_schema().to_string().as_bytes(),
-        )
-        .map_err(merr)?;
-    let laps_ch = writer
-        .add_channel(laps_sid, LAPS_TOPIC, "json", &BTreeMap::new())
-        .map_err(merr)?;
     let gps = gps_channels(&h);
     let xy_ch = match gps {
         Some((g, la, lo)) => {
@@ -313,6 +303,22 @@ pub(super) fn convert<W: Write + Seek>(
         });
     }
     lap_msgs.extend(crossings.iter().cloned());
+    // The crossings topic exists only when there are crossings (an empty topic would be
+    // mapped and then found empty).
+    let laps_ch = if lap_msgs.is_empty() {
+        0
+    } else {
+        let laps_sid = writer
+            .add_schema(
+                LAPS_SCHEMA,
+                "jsonschema",
+                laps_schema().to_string().as_bytes(),
+            )
+            .map_err(merr)?;
+        writer
+            .add_channel(laps_sid, LAPS_TOPIC, "json", &BTreeMap::new())
+            .map_err(merr)?
+    };
     for (k, c) in lap_msgs.iter().enumerate() {
         let body = json!({"lap": c.lap, "source": c.source.tag(), "logged_lap_time_s": c.logged_lap_time_s});
         let header = mcap::records::MessageHeader {
