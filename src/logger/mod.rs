@@ -100,8 +100,7 @@ pub struct ConvertOptions {
     /// zstd level of the chunks.
     pub zstd_level: u32,
     /// The start–finish line for GPS lap timing, used when the file has no logger timing
-    /// (beacon markers, running lap time). Without it GPS timing takes the position at
-    /// the logger's first beacon, if any.
+    /// (beacon markers, Running Lap Time). Without it there is no GPS timing.
     pub finish_line: Option<GeoPoint>,
 }
 
