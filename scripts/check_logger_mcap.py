@@ -5,15 +5,20 @@ reader (pinned in scripts/requirements-outputs.txt). Used by tests/logger.rs.
 For every channel of the .ld: the converted file must hold one field whose JSON Schema
 `title` is the channel's name and `unit` its unit, on a topic of the channel's rate, with
 exactly the .ld's samples (same f64 values, same count) at log times start + k/rate (to the 1 ns of the MCAP clock).
+Protobuf-encoded conversions are decoded with mcap-protobuf-support (pinned beside it);
+their channel names and units come from the fields' leading comments (`Name [unit]`).
 
 Usage: check_logger_mcap.py FILE.ld FILE.mcap -> JSON summary on stdout; exit 1 on a
 mismatch (the summary lists them).
 """
 
 import json
+import re
 import sys
 
+from google.protobuf import descriptor_pb2
 from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 sys.path.insert(0, __file__.rsplit("/", 1)[0])
 import ref_ld  # noqa: E402
@@ -29,15 +34,31 @@ def main(ld_path, mcap_path):
     with open(mcap_path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
+        decoders = {}
         for ch in summary.channels.values():
             sc = summary.schemas[ch.schema_id]
+            topics[ch.id] = ch.topic
+            if sc.encoding == "protobuf":
+                fd = descriptor_pb2.FileDescriptorSet.FromString(sc.data).file[0]
+                notes = {tuple(loc.path): loc.leading_comments for loc in fd.source_code_info.location}
+                fs = {}
+                for i, fld in enumerate(fd.message_type[0].field):
+                    first = notes.get((4, 0, 2, i), "").strip().split("\n")[0]
+                    m = re.match(r"^(.*) \[(.*)\]$", first)
+                    fs[fld.name] = (m.group(1), m.group(2)) if m else (first, None)
+                fields[ch.id] = fs
+                decoders[ch.id] = DecoderFactory().decoder_for("protobuf", sc)
+                continue
             props = json.loads(sc.data)["properties"]
             fields[ch.id] = {k: (v.get("title"), v.get("unit")) for k, v in props.items()}
-            topics[ch.id] = ch.topic
         for rec in reader.iter_metadata():
             metadata[rec.name] = dict(rec.metadata)
         for _schema, channel, message in reader.iter_messages(log_time_order=True):
-            data = json.loads(message.data)
+            if channel.id in decoders:
+                msg = decoders[channel.id](message.data)
+                data = {f.name: v for f, v in msg.ListFields()}
+            else:
+                data = json.loads(message.data)
             if channel.topic == "/logger/laps":
                 laps.append({"log_time": message.log_time, **data})
                 continue

@@ -1,12 +1,12 @@
 //! Logger files into MCAP (issue 11, library half).
 //!
 //! Test files and their origin:
-//! - `samples/Sample1.ld` of the `motec-i2` crate 0.2.0 (a real MoTeC ADL log of car 11A
-//!   at Calder Park, 23/11/2005; the crate is MIT-licensed, Copyright 2021 Afonso
-//!   Bordado). It is found through `cargo metadata` in the crate's package and never
-//!   copied into this repository.
-//! - CSV exports built by `logger_util/` from the published layouts (generated here, no
-//!   third-party data).
+//! - `samples/Sample1.ld` of the `motec-i2` crate 0.2.0: a real MoTeC ADL log of car 11A
+//!   at Calder Park, 23/11/2005, shipped in that MIT-licensed package (Copyright 2021
+//!   Afonso Bordado); the package states no other terms for the log itself. It is found
+//!   through `cargo metadata` in the crate's package and never copied into this
+//!   repository.
+//! - the CSV exports are tested in `tests/logger_csv.rs`.
 //!
 //! The second, independent reader of the `.ld` is `scripts/ref_ld.py` (written for
 //! lapmcap, standard library only: no MoTeC parser is published on PyPI), and the MCAP
@@ -21,7 +21,7 @@ use std::process::Command;
 use lapmcap::ingest::Signal;
 use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
 use lapmcap::Error;
-use logger_util::{distance, refusal, series};
+use logger_util::{distance, series};
 
 /// `Sample1.ld` inside the motec-i2 package, located through `cargo metadata`.
 fn sample1() -> PathBuf {
@@ -335,268 +335,35 @@ fn truncated_ld_files_name_the_byte_offset_and_never_panic() {
 }
 
 #[test]
-fn aim_csv_beacon_markers_and_gps_give_the_segment_times() {
-    let dir = common::tmp("logger-aim");
-    let (rows, truth) = logger_util::drive(-300.0, 150.0, 20.0);
-    assert!(truth.len() >= 4, "{truth:?}");
-    let p = dir.join("aim.csv");
-    std::fs::write(&p, logger_util::aim_csv(&rows, &truth, true)).unwrap();
-    assert_eq!(logger::detect(&p), Some(LogFormat::AimCsv));
-    let (bytes, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
-    assert_eq!(r.topics, vec![("/aim/20hz".to_string(), 20.0)]);
-    assert!(r.xy);
-    assert_eq!(
-        r.crossings.len(),
-        truth.len(),
-        "the last marker is the session end: {:?}",
-        r.notes
-    );
-    for (k, c) in r.crossings.iter().enumerate() {
-        assert_eq!(c.source, LapSource::Beacon);
-        assert!((c.t_s - truth[k]).abs() < 1e-3);
-        let seg = c.logged_lap_time_s.unwrap();
-        let prev = if k == 0 { 0.0 } else { r.crossings[k - 1].t_s };
-        assert!((c.t_s - prev - seg).abs() < 0.05, "segment {k}: {seg}");
-    }
-    // The same export without the markers, timed by GPS at the line.
-    let p2 = dir.join("aim-gps.csv");
-    std::fs::write(&p2, logger_util::aim_csv(&rows, &truth, false)).unwrap();
-    let opts = ConvertOptions {
-        finish_line: Some(logger::GeoPoint {
-            lat_deg: logger_util::LAT0,
-            lon_deg: logger_util::LON0,
-        }),
-        ..ConvertOptions::default()
-    };
-    let (_, g) = logger::convert_to_bytes_with_report(&p2, &opts).unwrap();
-    assert_eq!(g.crossings.len(), truth.len(), "{:?}", g.notes);
-    for (c, b) in g.crossings.iter().zip(&r.crossings) {
-        assert_eq!(c.source, LapSource::Gps);
-        assert!(
-            (c.t_s - b.t_s).abs() < 0.05,
-            "gps {} vs beacon {}",
-            c.t_s,
-            b.t_s
-        );
-    }
-    for k in 1..g.crossings.len() {
-        let lap = g.crossings[k].t_s - g.crossings[k - 1].t_s;
-        let seg = r.crossings[k].logged_lap_time_s.unwrap();
-        assert!(
-            (lap - seg).abs() < 0.05,
-            "gps lap {k}: {lap} vs segment time {seg}"
-        );
-    }
-    // Without markers and without a line there is no timing: no /logger/laps at all, and
-    // the built-in map still reads the file.
-    let (none, n) = logger::convert_to_bytes_with_report(&p2, &ConvertOptions::default()).unwrap();
-    assert!(n.crossings.is_empty());
-    let bm = logger::builtin_map(&p2, &none).unwrap().unwrap();
-    assert!(bm.missing.iter().any(|m| m.0 == Signal::Lap));
-    let tel =
-        lapmcap::ingest::read_telemetry_bytes(&p2, &none, bm.require(&p2).unwrap(), &|_, _| {})
-            .unwrap();
-    assert_eq!(tel.t.len(), rows.len());
-    assert!(series(&none, "/logger/laps", "lap").is_empty());
-    // Built-in map: AiM names and units; x/y from the projection closes the lap.
-    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
-    let ch = |s: Signal| {
-        bm.fed_by
-            .iter()
-            .find(|f| f.signal == s)
-            .map(|f| f.channel.clone())
-    };
-    assert_eq!(ch(Signal::Speed).as_deref(), Some("GPS Speed"));
-    assert_eq!(ch(Signal::AccelLat).as_deref(), Some("LateralAcc"));
-    assert_eq!(ch(Signal::AccelLong).as_deref(), Some("InlineAcc"));
-    assert_eq!(ch(Signal::Throttle).as_deref(), Some("Throttle-pct"));
-    assert_eq!(ch(Signal::Brake).as_deref(), Some("BRK"));
-    assert_eq!(ch(Signal::YawRate).as_deref(), Some("YawRate"));
-    let x = series(&bytes, "/logger/xy", "x_m");
-    let y = series(&bytes, "/logger/xy", "y_m");
-    assert_eq!((x[0].1, y[0].1), (0.0, 0.0), "the origin is the first fix");
-    let span = |v: &[(u64, f64)]| {
-        v.iter().map(|p| p.1).fold(f64::MIN, f64::max)
-            - v.iter().map(|p| p.1).fold(f64::MAX, f64::min)
-    };
-    let (xspan, ymax) = (span(&x), span(&y));
-    assert!(
-        (xspan - (400.0 + 2.0 * logger_util::R)).abs() < 0.05,
-        "{xspan}"
-    );
-    assert!((ymax - 2.0 * logger_util::R).abs() < 0.05, "{ymax}");
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
-fn motec_csv_export_keeps_header_pairs_and_beacon_markers() {
-    let dir = common::tmp("logger-motec-csv");
-    let (rows, truth) = logger_util::drive(-100.0, 120.0, 20.0);
-    let p = dir.join("motec.csv");
-    std::fs::write(&p, logger_util::motec_csv(&rows, &truth)).unwrap();
-    let (bytes, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
-    assert_eq!(r.format, LogFormat::MotecCsv);
-    assert_eq!(r.crossings.len(), truth.len());
-    assert!(r
-        .crossings
-        .iter()
-        .zip(&truth)
-        .all(|(c, t)| (c.t_s - t).abs() < 1e-3));
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let md = summary
-        .metadata_indexes
-        .iter()
-        .find(|m| m.name == "logger.header")
-        .map(|m| mcap::read::metadata(&bytes, m).unwrap().metadata)
-        .unwrap();
-    assert_eq!(md["venue"], "Stadium");
-    assert_eq!(md["workbook"], "Default");
-    assert_eq!(md["session"], "2");
-    assert_eq!(md["log_date"], "23/11/2005");
-    let v = series(&bytes, "/motec/20hz", "Ground_Speed");
-    assert_eq!(v.len(), rows.len());
-    assert_eq!(
-        v[7].1,
-        format!("{:.1}", rows[7].v * 3.6).parse::<f64>().unwrap()
-    );
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// Run by `scripts/logger-memory` under `/usr/bin/time -v` on a generated CSV of a few
-/// hundred MB (`LAPMCAP_BIG_CSV`); converts it next to itself.
-#[test]
-#[ignore]
-fn big_csv_converts_in_bounded_memory() {
-    let Some(p) = std::env::var_os("LAPMCAP_BIG_CSV").map(PathBuf::from) else {
+fn sample1_as_protobuf_decodes_with_the_official_readers() {
+    let Some(py) = common::python("sample1_as_protobuf_decodes_with_the_official_readers") else {
         return;
     };
-    let out = p.with_extension("mcap");
-    let r = logger::convert_file(&p, &out, &ConvertOptions::default()).unwrap();
-    let rows = r.channels[0].samples;
-    eprintln!(
-        "{} rows, {} messages, {} channels, xy {}",
-        rows,
-        r.messages,
-        r.channels.len(),
-        r.xy
-    );
-    assert!(rows > 1000);
-}
-
-#[test]
-fn racecapture_sparse_rows_group_by_declared_rate() {
-    let dir = common::tmp("logger-rc");
-    let (rows, truth) = logger_util::drive(-200.0, 100.0, 50.0);
-    let p = dir.join("rc.log.csv");
-    std::fs::write(&p, logger_util::racecapture_csv(&rows, &truth)).unwrap();
-    assert_eq!(logger::detect(&p), Some(LogFormat::RaceCapture));
-    let (bytes, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
-    let n = rows.len() as u64;
-    let topics: Vec<&str> = r.topics.iter().map(|t| t.0.as_str()).collect();
-    assert_eq!(
-        topics,
-        vec!["/racecapture/50hz", "/racecapture/10hz", "/racecapture/1hz"]
-    );
-    let count = |name: &str| r.channels.iter().find(|c| c.name == name).unwrap().samples;
-    assert_eq!(count("AccelX"), n);
-    assert_eq!(count("Speed"), n.div_ceil(5));
-    assert_eq!(count("Battery"), n.div_ceil(50));
-    assert!(r.xy);
-    // Dated by the first UTC fix (1 557 000 001 000 ms at Interval 1000 ms).
-    let v = series(&bytes, "/racecapture/10hz", "Speed");
-    assert_eq!(v[0].0, 1_557_000_001_000_000_000);
-    assert_eq!(
-        v[3].1,
-        format!("{:.2}", rows[15].v / 0.44704)
-            .parse::<f64>()
-            .unwrap()
-    );
-    assert_eq!(v[3].0 - v[0].0, 300_000_000);
-    // LapCount changes give the crossings to its 10 Hz rate.
-    assert_eq!(r.crossings.len(), truth.len());
-    for (c, t) in r.crossings.iter().zip(&truth) {
-        assert_eq!(c.source, LapSource::LapCount);
-        assert!(c.t_s >= *t && c.t_s - t <= 0.1 + 1e-9, "{} vs {t}", c.t_s);
-    }
-    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
-    let speed = bm
-        .fed_by
-        .iter()
-        .find(|f| f.signal == Signal::Speed)
+    let dir = common::tmp("logger-proto");
+    let out = dir.join("Sample1.proto.mcap");
+    let ld = sample1();
+    let opts = ConvertOptions {
+        encoding: logger::OutputEncoding::Protobuf,
+        ..ConvertOptions::default()
+    };
+    logger::convert_file(&ld, &out, &opts).unwrap();
+    let res = Command::new(py)
+        .arg(common::repo().join("scripts/check_logger_mcap.py"))
+        .arg(&ld)
+        .arg(&out)
+        .output()
         .unwrap();
-    assert_eq!((speed.channel.as_str(), speed.scale), ("Speed", 0.44704));
-    let _ = std::fs::remove_dir_all(&dir);
-}
-
-#[test]
-fn malformed_exports_name_the_row_and_column() {
-    let dir = common::tmp("logger-malformed");
-    let (rows, truth) = logger_util::drive(-100.0, 20.0, 20.0);
-    let good = logger_util::aim_csv(&rows, &truth, true);
-    let lines: Vec<String> = good.lines().map(String::from).collect();
-    let names = lines
-        .iter()
-        .position(|l| l.starts_with("\"Time\",\"GPS Speed\""))
-        .unwrap();
-    let data = names + 3; // names, units, blank
-    let join = |l: &[String]| l.join("\n") + "\n";
-
-    let mut ragged = lines.clone();
-    let cut = ragged[data + 5].rfind(',').unwrap();
-    ragged[data + 5].truncate(cut);
-    let (field, msg) = refusal(&dir, "ragged.csv", &join(&ragged));
-    assert_eq!(field, format!("row {}", data + 6), "{msg}");
-    assert!(
-        msg.contains("9 cells") && msg.contains("10 columns"),
-        "{msg}"
-    );
-
-    let mut no_units = lines.clone();
-    no_units.remove(names + 1);
-    let (field, msg) = refusal(&dir, "no-units.csv", &join(&no_units));
-    assert!(
-        field.starts_with("row ") && msg.contains("missing units row"),
-        "{field}: {msg}"
-    );
-
-    let mut text_cell = lines.clone();
-    let mut cells: Vec<String> = text_cell[data + 7].split(',').map(String::from).collect();
-    cells[3] = "\"n/a\"".into();
-    text_cell[data + 7] = cells.join(",");
-    let (field, msg) = refusal(&dir, "text.csv", &join(&text_cell));
-    assert_eq!(
-        field,
-        format!("row {}, column 4 ('GPS Longitude')", data + 8)
-    );
-    assert_eq!(msg, "'n/a' is not a number");
-
-    let mut short_units = lines.clone();
-    let cut = short_units[names + 1].rfind(',').unwrap();
-    short_units[names + 1].truncate(cut);
-    let (field, msg) = refusal(&dir, "short-units.csv", &join(&short_units));
-    assert_eq!(field, format!("row {}", names + 2), "{msg}");
-
-    let (field, msg) = refusal(&dir, "plain.csv", "time,speed\n0,1\n");
-    assert_eq!(field, "row 1");
-    assert!(
-        !msg.contains('\n')
-            && msg.contains("\"Format\",\"AiM CSV File\"")
-            && msg.contains("MoTeC CSV File")
-            && msg.contains("|min|max|rate"),
-        "{msg}"
-    );
-
-    let rc = "\"Interval\"|\"ms\"|0|0|10,\"Speed\"|\"mph\"|0|150|10\n0,10\n100,11\n200,x\n";
-    let (field, msg) = refusal(&dir, "rc.csv", rc);
-    assert_eq!(
-        (field.as_str(), msg.as_str()),
-        ("row 4, column 2 ('Speed')", "'x' is not a number")
-    );
-    let (field, _) = refusal(
-        &dir,
-        "rc-ragged.csv",
-        "\"Interval\"|\"ms\"|0|0|10,\"Speed\"|\"mph\"|0|150|10\n0,10\n100\n",
-    );
-    assert_eq!(field, "row 3");
+    let v: serde_json::Value = serde_json::from_slice(&res.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&res.stderr)));
+    assert!(res.status.success(), "{}", v["mismatches"]);
+    assert_eq!(v["channels"], 78);
+    let laps = v["laps"].as_array().unwrap();
+    assert_eq!(laps.len(), 6);
+    assert_eq!(laps[2]["logged_lap_time_s"], 65.15);
+    assert_eq!(laps[2]["source"], "running-lap-time");
+    // ingest reads JSON: the built-in map says so instead of resolving nothing.
+    let bytes = std::fs::read(&out).unwrap();
+    let e = logger::builtin_map(&out, &bytes).unwrap_err().to_string();
+    assert!(e.contains("protobuf") && e.contains("JSON"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

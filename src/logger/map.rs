@@ -184,8 +184,8 @@ struct Scan {
     laps: bool,
 }
 
-/// Channel id → (topic, (schema name, schema data)).
-type Channels = BTreeMap<u16, (String, Option<(String, Vec<u8>)>)>;
+/// Channel id → (topic, (schema name, schema encoding, schema data)).
+type Channels = BTreeMap<u16, (String, Option<(String, String, Vec<u8>)>)>;
 
 /// The logged channels (topic, field, name, unit) of a converted logger file, its
 /// format, and whether it has `/logger/xy` and `/logger/laps`; `None` when the MCAP was
@@ -206,7 +206,9 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                     c.id,
                     (
                         c.topic.clone(),
-                        c.schema.as_ref().map(|s| (s.name.clone(), s.data.to_vec())),
+                        c.schema
+                            .as_ref()
+                            .map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec())),
                     ),
                 );
             }
@@ -242,7 +244,7 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                         m.channel
                             .schema
                             .as_ref()
-                            .map(|s| (s.name.clone(), s.data.to_vec())),
+                            .map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec())),
                     )
                 });
             }
@@ -257,13 +259,20 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
             .is_none_or(|c| c.get(id).copied().unwrap_or(0) > 0);
         xy |= topic == XY_TOPIC && used;
         laps |= topic == LAPS_TOPIC && used;
-        let Some((name, bytes)) = schema else {
+        let Some((name, encoding, bytes)) = schema else {
             continue;
         };
         if !name.starts_with("lapmcap.logger.") {
             continue;
         }
         is_logger = true;
+        if encoding != "jsonschema" {
+            return Err(Error::input(
+                path,
+                topic,
+                format!("the logger topics are {encoding}-encoded and ingest reads JSON: convert with the JSON encoding (the default)"),
+            ));
+        }
         let Ok(v) = serde_json::from_slice::<serde_json::Value>(bytes) else {
             continue;
         };

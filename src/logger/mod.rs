@@ -4,16 +4,19 @@
 //! channel's name and unit; the header becomes MCAP metadata; the logger's own lap timing
 //! becomes `/logger/laps`; GPS positions are projected to `/logger/xy`. The conversion
 //! streams: samples go through the `mcap` crate's chunked writer as they are read.
+//! Protobuf (proto2 descriptors built at run time) is an option beside JSON.
 //! [`builtin_map`] then reads such a file with no user map.
 //!
 //! Layout: `ld.rs` (MoTeC `.ld`), `csvlog.rs` (AiM and MoTeC CSV), `racecapture.rs`,
-//! `timing.rs` (line crossings), `write.rs` (the MCAP writer), `map.rs` (built-in maps),
+//! `timing.rs` (line crossings), `write.rs` (the MCAP writer), `proto.rs` (its protobuf
+//! encoding), `map.rs` (built-in maps),
 //! `header.rs` (dates, channel keys, header metadata helpers).
 
 mod csvlog;
 mod header;
 mod ld;
 pub mod map;
+mod proto;
 mod racecapture;
 pub mod timing;
 mod write;
@@ -92,9 +95,23 @@ pub struct GeoPoint {
     pub lon_deg: f64,
 }
 
+/// How the converted channels are encoded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OutputEncoding {
+    /// JSON messages with JSON Schemas (what `ingest` reads).
+    #[default]
+    Json,
+    /// Protobuf messages, each topic's type as a proto2 FileDescriptorSet in its schema
+    /// record (for viewers; `ingest` reads JSON only).
+    Protobuf,
+}
+
 /// How to convert.
 #[derive(Debug, Clone)]
 pub struct ConvertOptions {
+    /// The message encoding.
+    pub encoding: OutputEncoding,
     /// Uncompressed bytes buffered per MCAP chunk (the memory bound of the conversion).
     pub chunk_size: u64,
     /// zstd level of the chunks.
@@ -107,6 +124,7 @@ pub struct ConvertOptions {
 impl Default for ConvertOptions {
     fn default() -> Self {
         ConvertOptions {
+            encoding: OutputEncoding::Json,
             chunk_size: 4 << 20,
             zstd_level: 3,
             finish_line: None,

@@ -12,10 +12,11 @@ use std::path::Path;
 use serde_json::{json, Value};
 
 use super::header::{field_key, rate_text};
+use super::proto::{self, ProtoField};
 use super::timing::{Crossing, LapSource, Timer};
 use super::{
-    ChannelReport, ConvertOptions, ConvertReport, GeoPoint, LogHeader, Samples, LAPS_SCHEMA,
-    LAPS_TOPIC, XY_SCHEMA, XY_TOPIC,
+    ChannelReport, ConvertOptions, ConvertReport, GeoPoint, LogHeader, OutputEncoding, Samples,
+    LAPS_SCHEMA, LAPS_TOPIC, XY_SCHEMA, XY_TOPIC,
 };
 use crate::error::{Error, Result};
 
@@ -165,21 +166,59 @@ pub(super) fn convert<W: Write + Seek>(
         .map(|c| field_key(&c.name, &mut taken))
         .collect();
     let prefix = h.format.topic_prefix();
+    let proto_out = opts.encoding == OutputEncoding::Protobuf;
+    let (schema_enc, msg_enc) = if proto_out {
+        ("protobuf", "protobuf")
+    } else {
+        ("jsonschema", "json")
+    };
     let mut topics = Vec::new();
     let mut chan_ids = Vec::new();
     for (g, &rate) in h.group_rates.iter().enumerate() {
         let r = rate_text(rate);
-        let name = format!("lapmcap.logger.{prefix}.{r}hz");
         let topic = format!("/{prefix}/{r}hz");
-        let schema = serde_json::to_vec(&group_schema(&name, &h, g, &keys))
-            .map_err(|e| Error::output(out, e.to_string()))?;
+        let (name, schema) = if proto_out {
+            let package = format!("lapmcap.logger.{prefix}");
+            let message = proto::rate_message(&r);
+            let fields: Vec<ProtoField> = h.groups[g]
+                .iter()
+                .map(|&c| {
+                    let ch = &h.channels[c];
+                    proto::double(
+                        &keys[c],
+                        format!(
+                            "{} [{}]\nlogged at {} Hz; {}",
+                            ch.name,
+                            ch.unit,
+                            rate_text(ch.rate_hz),
+                            ch.note
+                        ),
+                    )
+                })
+                .collect();
+            let doc = format!(
+                "Every channel of the {} logged at {r} Hz, values as logged",
+                h.format.name()
+            );
+            let set = proto::descriptor_set(&package, &message, &doc, &fields);
+            (format!("{package}.{message}"), set)
+        } else {
+            let name = format!("lapmcap.logger.{prefix}.{r}hz");
+            let schema = serde_json::to_vec(&group_schema(&name, &h, g, &keys))
+                .map_err(|e| Error::output(out, e.to_string()))?;
+            (name, schema)
+        };
         let sid = writer
-            .add_schema(&name, "jsonschema", &schema)
+            .add_schema(&name, schema_enc, &schema)
             .map_err(merr)?;
         let mut md = BTreeMap::new();
         md.insert("rate_hz".to_string(), r.clone());
         md.insert("logger".to_string(), h.format.tag().to_string());
-        chan_ids.push(writer.add_channel(sid, &topic, "json", &md).map_err(merr)?);
+        chan_ids.push(
+            writer
+                .add_channel(sid, &topic, msg_enc, &md)
+                .map_err(merr)?,
+        );
         topics.push((topic, rate));
     }
     let gps = gps_channels(&h);
@@ -189,12 +228,20 @@ pub(super) fn convert<W: Write + Seek>(
                 &h.channels[h.groups[g][la]].name,
                 &h.channels[h.groups[g][lo]].name,
             );
-            let sid = writer
-                .add_schema(
-                    XY_SCHEMA,
-                    "jsonschema",
-                    xy_schema(lat, lon).to_string().as_bytes(),
+            let schema = if proto_out {
+                let doc = format!("Derived by lapmcap, not logged: '{lat}' and '{lon}' projected to local east/north of the first fix");
+                let f = |n: &str, c: &str| proto::double(n, format!("{c} [m]"));
+                proto::descriptor_set(
+                    "lapmcap.logger",
+                    "LocalXY",
+                    &doc,
+                    &[f("x_m", "x (east)"), f("y_m", "y (north)")],
                 )
+            } else {
+                xy_schema(lat, lon).to_string().into_bytes()
+            };
+            let sid = writer
+                .add_schema(XY_SCHEMA, schema_enc, &schema)
                 .map_err(merr)?;
             let mut md = BTreeMap::new();
             md.insert(
@@ -203,7 +250,7 @@ pub(super) fn convert<W: Write + Seek>(
             );
             Some(
                 writer
-                    .add_channel(sid, XY_TOPIC, "json", &md)
+                    .add_channel(sid, XY_TOPIC, msg_enc, &md)
                     .map_err(merr)?,
             )
         }
@@ -222,23 +269,31 @@ pub(super) fn convert<W: Write + Seek>(
     let ns = |t: f64| h.start_ns.saturating_add((t * 1e9).round().max(0.0) as u64);
     while let Some((g, t)) = samples.next_sample(&mut vals)? {
         buf.clear();
-        buf.push(b'{');
+        if !proto_out {
+            buf.push(b'{');
+        }
         let mut any = false;
         for (i, v) in vals.iter().enumerate() {
             if let Some(v) = v {
                 let c = h.groups[g][i];
-                if any {
-                    buf.push(b',');
+                if proto_out {
+                    proto::put_double(&mut buf, i as u32 + 1, *v);
+                } else {
+                    if any {
+                        buf.push(b',');
+                    }
+                    buf.push(b'"');
+                    buf.extend_from_slice(keys[c].as_bytes());
+                    buf.extend_from_slice(b"\":");
+                    push_number(&mut buf, *v);
                 }
-                buf.push(b'"');
-                buf.extend_from_slice(keys[c].as_bytes());
-                buf.extend_from_slice(b"\":");
-                push_number(&mut buf, *v);
                 counts[c] += 1;
                 any = true;
             }
         }
-        buf.push(b'}');
+        if !proto_out {
+            buf.push(b'}');
+        }
         if !any {
             continue;
         }
@@ -271,11 +326,16 @@ pub(super) fn convert<W: Write + Seek>(
                         });
                         let (x, y) = proj.xy(p);
                         buf.clear();
-                        buf.extend_from_slice(b"{\"x_m\":");
-                        push_number(&mut buf, x);
-                        buf.extend_from_slice(b",\"y_m\":");
-                        push_number(&mut buf, y);
-                        buf.push(b'}');
+                        if proto_out {
+                            proto::put_double(&mut buf, 1, x);
+                            proto::put_double(&mut buf, 2, y);
+                        } else {
+                            buf.extend_from_slice(b"{\"x_m\":");
+                            push_number(&mut buf, x);
+                            buf.extend_from_slice(b",\"y_m\":");
+                            push_number(&mut buf, y);
+                            buf.push(b'}');
+                        }
                         xy_seq += 1;
                         let header = mcap::records::MessageHeader {
                             channel_id: xy_ch,
@@ -308,19 +368,42 @@ pub(super) fn convert<W: Write + Seek>(
     let laps_ch = if lap_msgs.is_empty() {
         0
     } else {
-        let laps_sid = writer
-            .add_schema(
-                LAPS_SCHEMA,
-                "jsonschema",
-                laps_schema().to_string().as_bytes(),
+        let schema = if proto_out {
+            let fields = [
+                ProtoField { name: "lap".into(), ty: proto::Type::Int64, comment: "lap []\nnumber of the lap that starts here (0 = out-lap)".into() },
+                ProtoField { name: "source".into(), ty: proto::Type::String, comment: "source []\nbeacon, running-lap-time, gps, lap-count or log-start".into() },
+                proto::double("logged_lap_time_s", "logged_lap_time_s [s]\nthe logger's own time of the lap that ends here; absent when it does not say".into()),
+            ];
+            proto::descriptor_set(
+                "lapmcap.logger",
+                "LapCrossing",
+                "Line crossings from the logger's own timing",
+                &fields,
             )
+        } else {
+            laps_schema().to_string().into_bytes()
+        };
+        let laps_sid = writer
+            .add_schema(LAPS_SCHEMA, schema_enc, &schema)
             .map_err(merr)?;
         writer
-            .add_channel(laps_sid, LAPS_TOPIC, "json", &BTreeMap::new())
+            .add_channel(laps_sid, LAPS_TOPIC, msg_enc, &BTreeMap::new())
             .map_err(merr)?
     };
     for (k, c) in lap_msgs.iter().enumerate() {
-        let body = json!({"lap": c.lap, "source": c.source.tag(), "logged_lap_time_s": c.logged_lap_time_s});
+        let body = if proto_out {
+            let mut b = Vec::new();
+            proto::put_int64(&mut b, 1, c.lap);
+            proto::put_string(&mut b, 2, c.source.tag());
+            if let Some(l) = c.logged_lap_time_s {
+                proto::put_double(&mut b, 3, l);
+            }
+            b
+        } else {
+            json!({"lap": c.lap, "source": c.source.tag(), "logged_lap_time_s": c.logged_lap_time_s})
+                .to_string()
+                .into_bytes()
+        };
         let header = mcap::records::MessageHeader {
             channel_id: laps_ch,
             sequence: k as u32 + 1,
@@ -328,7 +411,7 @@ pub(super) fn convert<W: Write + Seek>(
             publish_time: ns(c.t_s),
         };
         writer
-            .write_to_known_channel(&header, body.to_string().as_bytes())
+            .write_to_known_channel(&header, &body)
             .map_err(merr)?;
         messages += 1;
     }
