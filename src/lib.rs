@@ -6,7 +6,8 @@
 //! The stages in pipeline order: [`ingest`] (MCAP + channel map → telemetry), [`lap`]
 //! (laps, the distance grid, curvature, grip-limited set), [`envelope`] (the g-g
 //! envelope and its fit), [`ocp`] (Problems 1 and 3), [`study`] (all of them as one
-//! call), [`outputs`] (MCAP, Rerun, summary). Beside them: [`sim`] (the lap simulator),
+//! call), [`outputs`] (MCAP, Rerun, summary). Beside them: [`logger`] (logger files into
+//! MCAP), [`sim`] (the lap simulator),
 //! [`vehicle`], [`numeric`] (shared numerics), [`csvio`] (small CSV tables), [`schema`].
 
 pub mod csvio;
@@ -14,6 +15,7 @@ pub mod envelope;
 pub mod error;
 pub mod ingest;
 pub mod lap;
+pub mod logger;
 pub mod numeric;
 pub mod ocp;
 pub mod outputs;
