@@ -37,10 +37,10 @@ fn vehicle(a: &VehicleArg) -> Result<Vehicle> {
     }
 }
 
-fn map(a: &MapArg) -> Result<(ChannelMap, String)> {
+fn map(a: &MapArg) -> Result<Option<(ChannelMap, String)>> {
     match &a.map {
-        Some(p) => Ok((ChannelMap::from_file(p)?, p.display().to_string())),
-        None => Ok((ChannelMap::canonical(), "canonical".to_string())),
+        Some(p) => Ok(Some((ChannelMap::from_file(p)?, p.display().to_string()))),
+        None => Ok(None),
     }
 }
 
@@ -106,10 +106,8 @@ impl Progress for Bar {
 }
 
 fn ingest(a: IngestArgs) -> Result<u8> {
-    let (channel_map, map_name) = map(&a.map)?;
     let opts = StudyOptions {
-        map: channel_map,
-        map_name,
+        map: map(&a.map)?,
         vehicle: vehicle(&a.vehicle)?,
         lap: a.lap,
         table: table_options(&a.grid, &a.lap_args),
@@ -137,8 +135,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
 }
 
 fn inspect(a: InspectArgs) -> Result<u8> {
-    let (channel_map, map_name) = map(&a.map)?;
-    let r = study::inspect(&a.input, &channel_map, &map_name)?;
+    let r = study::inspect(&a.input, map(&a.map)?.as_ref())?;
     if a.json {
         render::emit(&render::to_json(&r)?);
     } else {

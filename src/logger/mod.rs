@@ -28,6 +28,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+pub use crate::outputs::OutputEncoding;
 pub use map::{builtin_map, BuiltinMap, FedBy};
 pub use timing::{Crossing, LapSource};
 
@@ -95,22 +96,11 @@ pub struct GeoPoint {
     pub lon_deg: f64,
 }
 
-/// How the converted channels are encoded.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OutputEncoding {
-    /// JSON messages with JSON Schemas (what `ingest` reads).
-    #[default]
-    Json,
-    /// Protobuf messages, each topic's type as a proto2 FileDescriptorSet in its schema
-    /// record (for viewers; `ingest` reads JSON only).
-    Protobuf,
-}
-
 /// How to convert.
 #[derive(Debug, Clone)]
 pub struct ConvertOptions {
-    /// The message encoding.
+    /// The message encoding: JSON (with JSON Schemas, the default) or protobuf (each
+    /// topic's type as a proto2 FileDescriptorSet in its schema record).
     pub encoding: OutputEncoding,
     /// Uncompressed bytes buffered per MCAP chunk (the memory bound of the conversion).
     pub chunk_size: u64,

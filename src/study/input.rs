@@ -1,30 +1,78 @@
-//! The input of a study: the bytes of one file, mapped read-only (an MCAP file). The
+//! The input of a study: the bytes of one file — an MCAP file mapped read-only, or a
+//! logger file (MoTeC `.ld`, AiM / MoTeC / RaceCapture CSV) converted to MCAP in memory —
+//! and the channel map that reads it: the user's, else the built-in map of a logger
+//! file (or of an MCAP written by `lapmcap convert`), else the canonical layout. The
 //! analysis and the faithful copy into `<stem>.lapmcap.mcap` read the very same bytes.
 //! The input is never modified.
 
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
+
 use crate::error::Result;
-use crate::ingest::reader;
+use crate::ingest::{reader, ChannelMap};
+use crate::logger::{self, BuiltinMap, ConvertOptions, LogFormat};
+
+/// The bytes of an input.
+enum Bytes {
+    Mapped(memmap2::Mmap),
+    Converted(Vec<u8>),
+}
+
+/// Which channel map reads an input, and why.
+#[derive(Debug, Clone)]
+pub struct MapChoice {
+    pub map: ChannelMap,
+    /// "canonical", the map file, or "built-in <logger> map".
+    pub name: String,
+    /// The built-in map's report (which channel fed each signal), for a logger file.
+    pub builtin: Option<BuiltinMap>,
+}
+
+/// What a logger input was converted from.
+#[derive(Debug, Clone, Serialize)]
+pub struct Converted {
+    pub format: LogFormat,
+    /// Notes of the conversion (assumptions, dropped samples).
+    pub notes: Vec<String>,
+}
 
 /// One input file and its bytes.
 pub struct Input {
     pub path: PathBuf,
-    data: memmap2::Mmap,
+    bytes: Bytes,
+    /// Set when the file was a logger file converted in memory.
+    pub converted: Option<Converted>,
 }
 
 impl Input {
-    /// Maps `path` read-only.
+    /// Opens `path`: maps an MCAP file read-only, converts a logger file in memory.
     pub fn open(path: &Path) -> Result<Input> {
+        if let Some(format) = logger::detect(path) {
+            let (data, report) =
+                logger::convert_to_bytes_with_report(path, &ConvertOptions::default())?;
+            return Ok(Input {
+                path: path.to_path_buf(),
+                bytes: Bytes::Converted(data),
+                converted: Some(Converted {
+                    format,
+                    notes: report.notes,
+                }),
+            });
+        }
         Ok(Input {
             path: path.to_path_buf(),
-            data: reader::map_file(path)?,
+            bytes: Bytes::Mapped(reader::map_file(path)?),
+            converted: None,
         })
     }
 
-    /// The file's bytes.
+    /// The file's bytes (MCAP).
     pub fn bytes(&self) -> &[u8] {
-        &self.data
+        match &self.bytes {
+            Bytes::Mapped(m) => m,
+            Bytes::Converted(v) => v,
+        }
     }
 
     /// The file name without its extension (the stem of every output).
@@ -33,5 +81,34 @@ impl Input {
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default()
+    }
+
+    /// The map that reads this input: `given` (a map and its name), else the built-in map
+    /// of a logger file, else the canonical layout.
+    pub fn map(&self, given: Option<&(ChannelMap, String)>) -> Result<MapChoice> {
+        if let Some((map, name)) = given {
+            return Ok(MapChoice {
+                map: map.clone(),
+                name: name.clone(),
+                builtin: None,
+            });
+        }
+        if let Some(b) = logger::builtin_map(&self.path, self.bytes())? {
+            let map = b.require(&self.path)?.clone();
+            let name = format!(
+                "built-in {} map",
+                b.format.map_or("logger", LogFormat::name)
+            );
+            return Ok(MapChoice {
+                map,
+                name,
+                builtin: Some(b),
+            });
+        }
+        Ok(MapChoice {
+            map: ChannelMap::canonical(),
+            name: "canonical".to_string(),
+            builtin: None,
+        })
     }
 }

@@ -8,11 +8,12 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::suggest::{suggest, suggested_map, Suggestion};
-use super::Session;
+use super::{Converted, Input, Session};
 use crate::error::{Error, Result};
 use crate::ingest::checks::{self, Consistency, Finding};
 use crate::ingest::{reader, ChannelMap, ReadStats, Resolved};
 use crate::lap::{LapInfo, LapTiming};
+use crate::logger::BuiltinMap;
 
 /// The inspection of one file.
 #[derive(Debug, Clone, Serialize)]
@@ -21,6 +22,10 @@ pub struct InspectReport {
     pub channels: Vec<reader::ChannelInfo>,
     /// The channel map's name.
     pub map: String,
+    /// What the input was converted from, when it was a logger file.
+    pub converted: Option<Converted>,
+    /// Which logged channel fed each signal, when a built-in logger map was used.
+    pub builtin_map: Option<BuiltinMap>,
     /// What the map resolved, when it found telemetry.
     pub telemetry: Option<InspectTelemetry>,
     /// Why the map found no telemetry.
@@ -44,12 +49,34 @@ pub struct InspectTelemetry {
     pub findings: Vec<Finding>,
 }
 
-/// Inspects `path` through `map` (named `map_name` in the report). A file without
-/// telemetry is reported, not an error; a file that is not a readable MCAP is.
-pub fn inspect(path: &Path, map: &ChannelMap, map_name: &str) -> Result<InspectReport> {
-    let data = reader::map_file(path)?;
-    let channels = reader::scan_channels(path, &data)?;
-    let (telemetry, telemetry_error) = match Session::from_bytes(path, &data, map, &|_, _| {}) {
+/// Inspects `path` through the user's `map` (and its name), or the map the input calls
+/// for (see [`Input::map`]). A file without telemetry is reported, not an error; a file
+/// that is not a readable MCAP (or logger file) is.
+pub fn inspect(path: &Path, given: Option<&(ChannelMap, String)>) -> Result<InspectReport> {
+    let input = Input::open(path)?;
+    let data = input.bytes();
+    let channels = reader::scan_channels(path, data)?;
+    let (map, map_name, builtin) = match input.map(given) {
+        Ok(c) => (c.map, c.name, c.builtin),
+        // A built-in map that lacks a required signal still gets a report.
+        Err(e @ Error::NoTelemetry { .. }) => {
+            let suggestions = suggest(path, data)?;
+            return Ok(InspectReport {
+                input: path.to_path_buf(),
+                channels,
+                map: "built-in logger map".to_string(),
+                converted: input.converted.clone(),
+                builtin_map: crate::logger::builtin_map(path, data)?,
+                telemetry: None,
+                telemetry_error: Some(e.to_string()),
+                suggested_map: suggested_map(&suggestions),
+                suggestions,
+            });
+        }
+        Err(e) => return Err(e),
+    };
+    let map = &map;
+    let (telemetry, telemetry_error) = match Session::from_bytes(path, data, map, &|_, _| {}) {
         Ok(s) => {
             let (consistency, findings) = checks::check(&s.telemetry, map);
             (
@@ -68,11 +95,13 @@ pub fn inspect(path: &Path, map: &ChannelMap, map_name: &str) -> Result<InspectR
         Err(e @ (Error::NoTelemetry { .. } | Error::Input { .. })) => (None, Some(e.to_string())),
         Err(e) => return Err(e),
     };
-    let suggestions = suggest(path, &data)?;
+    let suggestions = suggest(path, data)?;
     Ok(InspectReport {
         input: path.to_path_buf(),
         channels,
-        map: map_name.to_string(),
+        map: map_name,
+        converted: input.converted.clone(),
+        builtin_map: builtin,
         telemetry,
         telemetry_error,
         suggested_map: suggested_map(&suggestions),

@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 pub use delta::{Delta, Deltas};
-pub use input::Input;
+pub use input::{Converted, Input, MapChoice};
 pub use inspect::{inspect, InspectReport};
 pub use report::MeasuredReport;
 pub use session::Session;
@@ -31,16 +31,16 @@ use crate::error::{Error, Result};
 use crate::ingest::checks::{self, Consistency};
 use crate::ingest::ChannelMap;
 use crate::lap::{LapInfo, LapTable, TableOptions};
+use crate::logger::BuiltinMap;
 use crate::outputs::{self, OutputOptions};
 use crate::vehicle::Vehicle;
 
 /// Everything a study needs besides its input.
 #[derive(Debug, Clone)]
 pub struct StudyOptions {
-    /// How signals are found in the input.
-    pub map: ChannelMap,
-    /// The map's name in reports ("canonical" or its file).
-    pub map_name: String,
+    /// The user's channel map and its name (the file); `None`: the built-in map of a
+    /// logger file, else the canonical layout.
+    pub map: Option<(ChannelMap, String)>,
     pub vehicle: Vehicle,
     /// The lap to study by number; `None`: the fastest complete lap.
     pub lap: Option<i64>,
@@ -58,8 +58,7 @@ pub struct StudyOptions {
 impl Default for StudyOptions {
     fn default() -> Self {
         StudyOptions {
-            map: ChannelMap::canonical(),
-            map_name: "canonical".to_string(),
+            map: None,
             vehicle: Vehicle::f1_hybrid(),
             lap: None,
             table: TableOptions::default(),
@@ -117,8 +116,12 @@ impl Stopwatch {
 pub struct Study {
     /// The input file.
     pub input: PathBuf,
-    /// The channel map's name ("canonical" or its file).
+    /// The channel map's name ("canonical", its file, or the built-in logger map).
     pub map_name: String,
+    /// Which logged channel fed each signal, when a built-in logger map was used.
+    pub builtin_map: Option<BuiltinMap>,
+    /// What the input was converted from, when it was a logger file.
+    pub converted: Option<Converted>,
     pub vehicle: Vehicle,
     /// The session the lap was cut from.
     pub session: Session,
@@ -145,11 +148,12 @@ impl Study {
     /// Runs the study of `input`.
     pub fn run(input: &Input, opts: &StudyOptions, progress: &dyn Progress) -> Result<Study> {
         let mut clock = Stopwatch::default();
-        let session = Session::from_bytes(&input.path, input.bytes(), &opts.map, &|d, t| {
+        let choice = input.map(opts.map.as_ref())?;
+        let session = Session::from_bytes(&input.path, input.bytes(), &choice.map, &|d, t| {
             progress.update("reading", d, t)
         })?;
         progress.finish("reading");
-        let (consistency, findings) = checks::check(&session.telemetry, &opts.map);
+        let (consistency, findings) = checks::check(&session.telemetry, &choice.map);
         let mut warnings: Vec<String> = findings.iter().map(|f| f.to_string()).collect();
         if !warnings.is_empty() && !opts.accept_warnings {
             return Err(Error::Check(format!(
@@ -180,7 +184,9 @@ impl Study {
         );
         Ok(Study {
             input: input.path.clone(),
-            map_name: opts.map_name.clone(),
+            map_name: choice.name,
+            builtin_map: choice.builtin,
+            converted: input.converted.clone(),
             vehicle: opts.vehicle.clone(),
             session,
             lap,
