@@ -52,6 +52,34 @@ pub enum Powertrain {
     F1Hybrid(F1Hybrid),
 }
 
+/// Which power-unit model a [`Powertrain`] is, serialised as its TOML `kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PowertrainKind {
+    #[serde(rename = "simple")]
+    Simple,
+    #[serde(rename = "f1-hybrid")]
+    F1Hybrid,
+}
+
+impl std::fmt::Display for PowertrainKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            PowertrainKind::Simple => "simple",
+            PowertrainKind::F1Hybrid => "f1-hybrid",
+        })
+    }
+}
+
+impl Powertrain {
+    /// The model's kind.
+    pub fn kind(&self) -> PowertrainKind {
+        match self {
+            Powertrain::Simple { .. } => PowertrainKind::Simple,
+            Powertrain::F1Hybrid(_) => PowertrainKind::F1Hybrid,
+        }
+    }
+}
+
 /// Parameters of the hybrid F1 power unit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
