@@ -4,17 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
+pub use super::ProblemKind;
 use super::{solve, Problem, SolveOptions};
 use crate::error::{Error, Result};
 use crate::track::{grid, GridProfile};
 use crate::vehicle::Vehicle;
-
-/// `--problem p1|p3`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ProblemKind {
-    P1,
-    P3,
-}
 
 /// Arguments of `lapmcap solve`.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,14 +1,27 @@
 //! Problems 1 and 3 of the paper as second-order cone programs solved with Clarabel:
 //! minimum lap time on a closed-lap grid with the g-g envelope (Problem 1) or a v_max
-//! profile (Problem 3), with the simple or the hybrid F1 power unit. The first stage
-//! minimises the lap time; when its solution wastes surplus energy (slack loss cones,
-//! braking while driving, unneeded fuel) a lexicographic second stage minimises the
-//! waste at that lap time (DESIGN.md). Results carry every relaxation's gap and the
-//! lap-time sensitivities to the energy targets and to grip.
+//! profile (Problem 3), with the simple or the hybrid F1 power unit.
+//!
+//! Tight by construction, in one solve (DESIGN.md, "Tightness"): the objective is
+//! mean(λ̂) + ε·W, W the wasted energy in MJ (fuel, friction brakes, the three losses),
+//! so that the solver itself drives every loss cone to equality and the power split is
+//! physical. ε ([`WASTE_WEIGHT`]) moves the lap time by ΔT ≤ ε·(S/V0)·(W* − W_ε)
+//! (W* the wasted energy of the lexicographic optimum, W_ε that of the solution): with
+//! ε = 1e-5/MJ, 1e-7 of a 90 s lap allows 7.6 kJ of trade between lap time and waste,
+//! and the measured shifts are far below that (README, tests). Only when a loss cone is
+//! still slack after it does a lexicographic fallback stage keep every constraint, add
+//! T ≤ T_ε·(1 + 1e-8) and minimise W; which path each solve took, and what triggered a
+//! fallback, is reported. Results carry every relaxation's gap, the lap total of loss
+//! cone slack energy, and the lap-time sensitivities to the energy targets and to grip.
+//!
+//! Layout: `model/` (one file per constraint family, by paper equation), `assembly.rs`
+//! (the generic sparse/cone builder), `solve.rs` (Clarabel and its settings ladder),
+//! `result.rs` (SI solution and gaps), `sensitivity.rs` (duals), `io.rs` (file edges).
 
-mod build;
+mod assembly;
 pub mod io;
 mod lin;
+mod model;
 mod result;
 mod scaling;
 mod sensitivity;
@@ -16,16 +29,49 @@ mod solve;
 
 use std::time::Instant;
 
-pub use io::{read_curvature_csv, run_solve_command, ProblemKind, SolveCommand};
-pub use result::{RelaxationGaps, Sensitivity, Solution, SolverSummary, StageReport};
+pub use io::{read_curvature_csv, run_solve_command, SolveCommand};
+pub use result::{
+    RelaxationGaps, Sensitivity, Solution, SolverSummary, StageReport, LOSS_GAP_TOL, PATH_FALLBACK,
+    PATH_ONE_SOLVE, SLACK_ENERGY_TOL_J,
+};
 
 use crate::envelope::Envelope;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::track::GridProfile;
-use crate::vehicle::{Powertrain, Vehicle};
-use build::{Model, Objective};
+use crate::vehicle::Vehicle;
+use model::{Model, Objective};
 use result::NodeValues;
 use solve::{RunOptions, Solved, Verdict};
+
+/// Which problem (`--problem p1|p3`), without its data.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProblemKind {
+    P1,
+    P3,
+}
+
+impl std::fmt::Display for ProblemKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ProblemKind::P1 => "p1",
+            ProblemKind::P3 => "p3",
+        })
+    }
+}
+
+impl std::str::FromStr for ProblemKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<ProblemKind> {
+        match s {
+            "p1" => Ok(ProblemKind::P1),
+            "p3" => Ok(ProblemKind::P3),
+            other => Err(Error::Usage(format!(
+                "unknown problem '{other}' (expected p1 or p3)"
+            ))),
+        }
+    }
+}
 
 /// Which problem to solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,6 +83,19 @@ pub enum Problem {
     P3,
 }
 
+impl Problem {
+    /// The problem's kind.
+    pub fn kind(&self) -> ProblemKind {
+        match self {
+            Problem::P1(_) => ProblemKind::P1,
+            Problem::P3 => ProblemKind::P3,
+        }
+    }
+}
+
+/// Weight ε of the wasted energy W [MJ] in the objective mean(λ̂) + ε·W.
+pub const WASTE_WEIGHT: f64 = 1e-5;
+
 /// Options of [`solve`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolveOptions {
@@ -44,8 +103,15 @@ pub struct SolveOptions {
     pub kappa: f64,
     /// Optional per-node grip profile, multiplied by `kappa` (length N).
     pub kappa_profile: Option<Vec<f64>>,
-    /// Run the lexicographic second stage when the first one wastes energy.
+    /// ε of the objective mean(λ̂) + ε·W [per MJ]; 0 minimises the lap time alone
+    /// (the loss cones may then stay slack: with `lexicographic`, the fallback runs).
+    pub waste_weight: f64,
+    /// Run the lexicographic fallback stage when a loss cone is still slack after the
+    /// one solve; without it such a solve is a solver failure.
     pub lexicographic: bool,
+    /// Try a first rung with Clarabel's iterative refinement off, accepted only when
+    /// it reports Solved, its objectives agree and every relaxation is tight.
+    pub fast_first: bool,
     /// Clarabel iteration limit per attempt.
     pub max_iter: u32,
     /// Print Clarabel's iteration log.
@@ -57,7 +123,9 @@ impl Default for SolveOptions {
         SolveOptions {
             kappa: 1.0,
             kappa_profile: None,
+            waste_weight: WASTE_WEIGHT,
             lexicographic: true,
+            fast_first: true,
             max_iter: 200,
             verbose: false,
         }
@@ -67,7 +135,7 @@ impl Default for SolveOptions {
 /// Largest gap of relaxations (5) and (13) a valid solution may show.
 pub const TIGHTNESS_TOL: f64 = 1e-6;
 
-/// Stage 2 keeps T ≤ T*·(1 + this).
+/// The fallback stage keeps T ≤ T_ε·(1 + this), then a tenth of it.
 const LAP_TIME_SLACK: f64 = 1e-8;
 
 /// Problem 3's v_max profile from a measured lap (paper Section IV-D): the measured
@@ -86,10 +154,17 @@ pub fn vmax_from_measured(v_measured: &[f64], grip_limited: &[bool]) -> Vec<f64>
         .collect()
 }
 
-/// Solves Problem 1 or 3 on `profile` for `vehicle`. Errors: [`crate::Error::Usage`]
-/// for inconsistent inputs, [`crate::Error::Infeasible`] naming the constraint family
-/// the certificate rests on, [`crate::Error::Solver`] when no attempt reaches a valid
-/// (tight) optimum.
+/// Why (5) or (13) is not tight.
+fn fault_5_13(g: &RelaxationGaps) -> Option<String> {
+    let worst = g.lethargy.max(g.kinetic_energy);
+    (worst > TIGHTNESS_TOL)
+        .then(|| format!("relaxation (5)/(13) gap {worst:.2e} > {TIGHTNESS_TOL:.0e}"))
+}
+
+/// Solves Problem 1 or 3 on `profile` for `vehicle`. Errors: [`Error::Model`] for
+/// inconsistent model data, [`Error::Infeasible`] naming the constraint family the
+/// certificate rests on, [`Error::Solver`] when no attempt reaches a valid (tight)
+/// optimum.
 pub fn solve(
     profile: &GridProfile,
     vehicle: &Vehicle,
@@ -97,102 +172,131 @@ pub fn solve(
     opts: &SolveOptions,
 ) -> Result<Solution> {
     let n = profile.n();
+    let eps = opts.waste_weight;
+    if !(eps.is_finite() && eps >= 0.0) {
+        return Err(Error::model(
+            "waste weight",
+            format!("must be finite and >= 0, got {eps}"),
+        ));
+    }
     let kappa: Vec<f64> = match &opts.kappa_profile {
         Some(p) => p.iter().map(|k| k * opts.kappa).collect(),
         None => vec![opts.kappa; n],
     };
     let t_build = Instant::now();
     let model = Model::new(profile, vehicle, &problem, &kappa)?;
-    let prog1 = model.build(Objective::LapTime);
+    let built1 = model.build(Objective::LapTime { waste_weight: eps });
     let build1 = t_build.elapsed().as_secs_f64();
     let run_opts = RunOptions {
         max_iter: opts.max_iter,
         verbose: opts.verbose,
         tol_gap: 1e-8,
         refine_tol: (3e-9, 3e-10),
+        fast_first: opts.fast_first,
     };
-    let tight = |g: &RelaxationGaps| -> Option<String> {
-        let worst = g.lethargy.max(g.kinetic_energy);
-        (worst > TIGHTNESS_TOL)
-            .then(|| format!("relaxation (5)/(13) gap {worst:.2e} > {TIGHTNESS_TOL:.0e}"))
-    };
-    let valid = |x: &[f64]| match tight(&result::evaluate(&model, x).gaps) {
-        None => Verdict::Accept,
-        Some(why) => Verdict::Reject(why),
-    };
-    // Stage 2 also wants every loss cone tight; an attempt that is not is kept as a
-    // fallback while the other settings are tried.
-    let valid2 = |x: &[f64]| {
-        let g = result::evaluate(&model, x).gaps;
-        match tight(&g) {
-            Some(why) => Verdict::Reject(why),
-            None if g.max_loss() > TIGHTNESS_TOL => Verdict::Soft(
-                format!("loss cone gap {:.2e} > {TIGHTNESS_TOL:.0e}", g.max_loss()),
-                g.max_loss(),
-            ),
-            None => Verdict::Accept,
+    // The fast rung must meet the strict rule (every loss-cone gap ≤ 1e-6 of its
+    // rating): the 1 kJ allowance is for the accuracy limit of the refined rungs.
+    let check1 = |x: &[f64], fast: bool| {
+        let nv = result::evaluate(&model, x);
+        let loss = nv.gaps.max_loss();
+        match (fault_5_13(&nv.gaps), result::loss_cone_fault(&nv)) {
+            (Some(why), _) => Verdict::Reject(why),
+            (None, Some(why)) => Verdict::Loose(why),
+            (None, None) if fast && loss > LOSS_GAP_TOL => Verdict::Reject(format!(
+                "loss cone gap {loss:.2e} > {LOSS_GAP_TOL:.0e} of its rating"
+            )),
+            (None, None) => Verdict::Accept,
         }
     };
-    let s1 = solve::run(&prog1, run_opts, solve::LADDER_LEN, valid)?;
+    let s1 = solve::run(&built1.prog, run_opts, solve::LADDER_LEN, check1)?;
     let nv1 = result::evaluate(&model, &s1.x);
-    let sens = sensitivity::from_duals(&model, &prog1, &s1, opts.kappa);
+    let sens = sensitivity::from_duals(&model, &built1, &s1, &nv1, opts.kappa, eps);
     let lap_time = lap_time_of(&model, &nv1);
-    let mut stages = vec![stage_report(1, "lap time", &s1, build1, lap_time, &nv1)];
-    let mut warnings = Vec::new();
-    let triggers = result::second_stage_triggers(&model, &nv1);
-    let mut reported: (NodeValues, String) = (nv1, format!("{:?}", s1.status));
+    let objective1 = if eps > 0.0 {
+        format!("lap time + {eps:.0e} x wasted energy [MJ]")
+    } else {
+        "lap time".to_string()
+    };
+    let mut stages = vec![stage_report(
+        1,
+        &objective1,
+        eps,
+        &s1,
+        build1,
+        lap_time,
+        &nv1,
+    )];
     let mut iterations = s1.iterations;
     let mut solve_time = s1.total_time_s;
     let mut build_time = build1;
-    if !triggers.is_empty() && opts.lexicographic {
-        // The waste objective sums fuel (tens of MJ) with per-node losses of a few joules:
-        // Clarabel's default gap tolerance (1e-8) would leave loss cones slack by ~1e-5 of
-        // their rating, so stage 2 asks for 1e-9 (1e-10 stalls on harder circuits). (5) and (13) must hold as in stage 1;
-        // if no setting makes every loss cone tight, the tightest attempt is reported with
-        // a warning (the slack is then a fraction of a watt on the small MGU-H rating).
-        // Its refinement stops at the stage-1 tolerances too (−25 % of its time); every
-        // gap is still checked against 1e-6 and the last rung keeps Clarabel's defaults.
+    let mut triggers = Vec::new();
+    let mut path = PATH_ONE_SOLVE;
+    let mut reported: (NodeValues, String) = (nv1, format!("{:?}", s1.status));
+    if let Some(why) = result::loss_cone_fault(&reported.0) {
+        if !opts.lexicographic {
+            return Err(Error::Solver(format!(
+                "{why} after the one solve, and the lexicographic fallback is off"
+            )));
+        }
+        triggers.push(why);
+        path = PATH_FALLBACK;
+        // The waste objective sums fuel (tens of MJ) with per-node losses of a few
+        // joules: Clarabel's default gap tolerance (1e-8) would leave loss cones slack
+        // by ~1e-5 of their rating, so the fallback asks for 1e-9. (5) and (13) must
+        // hold as in stage 1.
         let strict = RunOptions {
             tol_gap: 1e-9,
+            fast_first: false,
             ..run_opts
         };
+        let check2 = |x: &[f64], _fast: bool| {
+            let nv = result::evaluate(&model, x);
+            match (fault_5_13(&nv.gaps), result::loss_cone_fault(&nv)) {
+                (Some(why), _) => Verdict::Reject(why),
+                (None, Some(why)) => Verdict::Soft(why, nv.slack_j),
+                (None, None) => Verdict::Accept,
+            }
+        };
+        let lap_obj = model.lap_objective(&s1.x);
         let mut failures = Vec::new();
-        // Stage 2 may spend the lap-time slack on λ > 1/v where that lowers losses; if
-        // that opens (5) beyond the tolerance, the slack is cut tenfold.
+        let mut tight = false;
+        // The fallback may spend the lap-time slack on λ > 1/v where that lowers
+        // losses; if that opens (5) beyond the tolerance, the slack is cut tenfold.
         for slack in [LAP_TIME_SLACK, LAP_TIME_SLACK / 10.0] {
             let t = Instant::now();
-            let prog2 = model.build(Objective::Waste {
-                lap_objective_max: s1.objective * (1.0 + slack),
+            let built2 = model.build(Objective::Waste {
+                lap_objective_max: lap_obj * (1.0 + slack),
             });
             let build2 = t.elapsed().as_secs_f64();
             build_time += build2;
-            match solve::run(&prog2, strict, solve::LADDER_LEN, valid2) {
+            match solve::run(&built2.prog, strict, solve::LADDER_LEN, check2) {
                 Ok(s2) => {
                     let nv2 = result::evaluate(&model, &s2.x);
                     let lt2 = lap_time_of(&model, &nv2);
-                    let mut rep = stage_report(2, "wasted energy", &s2, build2, lt2, &nv2);
-                    rep.objective = format!("wasted energy, lap time <= T*(1 + {slack:.0e})");
+                    let label = format!("wasted energy, lap time <= T_1*(1 + {slack:.0e})");
+                    let mut rep = stage_report(2, &label, 0.0, &s2, build2, lt2, &nv2);
                     rep.attempts.splice(0..0, failures.drain(..));
                     stages.push(rep);
                     iterations += s2.iterations;
                     solve_time += s2.total_time_s;
-                    if nv2.gaps.max_loss() > TIGHTNESS_TOL {
-                        warnings.push(format!(
-                            "second stage left a loss cone slack by {:.2e} of its rating",
-                            nv2.gaps.max_loss()
-                        ));
+                    match result::loss_cone_fault(&nv2) {
+                        None => {
+                            reported = (nv2, format!("{:?}", s2.status));
+                            tight = true;
+                            break;
+                        }
+                        Some(why) => failures.push(format!("lap-time slack {slack:.0e}: {why}")),
                     }
-                    reported = (nv2, format!("{:?}", s2.status));
-                    break;
                 }
                 Err(e) => failures.push(format!("lap-time slack {slack:.0e}: {e}")),
             }
         }
-        if !failures.is_empty() {
-            warnings.push(format!(
-                "second stage failed, first-stage power split reported: {}",
-                failures.join("; ")
-            ));
+        if !tight {
+            return Err(Error::Solver(format!(
+                "relaxations not tight after the lexicographic fallback ({}); first stage: {}",
+                failures.join("; "),
+                triggers.join("; ")
+            )));
         }
     }
     let (nv, status) = reported;
@@ -209,17 +313,14 @@ pub fn solve(
     let ap_max = ap_product
         .as_ref()
         .map(|v| v.iter().fold(0.0f64, |a, b| a.max(b.abs())));
-    let (problem_name, envelope) = match problem {
-        Problem::P1(env) => ("p1", Some(env)),
-        Problem::P3 => ("p3", None),
+    let envelope = match problem {
+        Problem::P1(env) => Some(env),
+        Problem::P3 => None,
     };
     Ok(Solution {
-        problem: problem_name.into(),
+        problem: problem.kind(),
         vehicle: vehicle.name.clone(),
-        powertrain: match vehicle.powertrain {
-            Powertrain::Simple { .. } => "simple".into(),
-            Powertrain::F1Hybrid(_) => "f1-hybrid".into(),
-        },
+        powertrain: vehicle.powertrain.kind(),
         lap_time_s: lap_time,
         envelope,
         kappa: opts.kappa,
@@ -229,6 +330,8 @@ pub fn solve(
             solve_time_s: solve_time,
             build_time_s: build_time,
             max_relaxation_gap: gaps.max(),
+            relaxation_slack_j: nv.slack_j,
+            path: path.to_string(),
         },
         stages,
         second_stage_trigger: triggers,
@@ -237,11 +340,11 @@ pub fn solve(
         n_nodes: n,
         ds_m: profile.ds,
         lap_length_m: profile.lap_length(),
-        n_variables: prog1.q.len(),
-        n_constraints: prog1.b.len(),
+        n_variables: built1.prog.q.len(),
+        n_constraints: built1.prog.b.len(),
         grip_limited_count: gl_count,
         ap_product_max_mps4: ap_max,
-        warnings,
+        warnings: Vec::new(),
         s_m: profile.s_m.clone(),
         v_mps: nv.v,
         e_kin_m2ps2: nv.e,
@@ -271,6 +374,7 @@ fn lap_time_of(model: &Model, nv: &NodeValues) -> f64 {
 fn stage_report(
     stage: u8,
     objective: &str,
+    waste_weight: f64,
     s: &Solved,
     build: f64,
     lap_time: f64,
@@ -279,12 +383,14 @@ fn stage_report(
     StageReport {
         stage,
         objective: objective.into(),
+        waste_weight,
         status: format!("{:?}", s.status),
         iterations: s.iterations,
         build_time_s: build,
         solve_time_s: s.solve_time_s,
         lap_time_s: lap_time,
         wasted_energy_j: nv.wasted_j,
+        relaxation_slack_j: nv.slack_j,
         gaps: nv.gaps.clone(),
         kkt_dim: s.kkt[0],
         kkt_nnz: s.kkt[1],
@@ -306,5 +412,22 @@ mod tests {
         assert!(vm[1].is_infinite());
         assert_eq!(vm[2], 70.0);
         assert!(vm[3].is_infinite());
+    }
+
+    #[test]
+    fn kinds_serialise_to_the_contract_strings() {
+        assert_eq!(serde_json::to_string(&ProblemKind::P1).unwrap(), "\"p1\"");
+        assert_eq!(
+            serde_json::to_string(&Problem::P3.kind()).unwrap(),
+            "\"p3\""
+        );
+        assert_eq!("p3".parse::<ProblemKind>().unwrap(), ProblemKind::P3);
+        assert_eq!(ProblemKind::P1.to_string(), "p1");
+        assert!("p2".parse::<ProblemKind>().is_err());
+        let f1 = Vehicle::f1_hybrid().powertrain.kind();
+        assert_eq!(serde_json::to_string(&f1).unwrap(), "\"f1-hybrid\"");
+        let gt = Vehicle::simple_gt().powertrain.kind();
+        assert_eq!(serde_json::to_string(&gt).unwrap(), "\"simple\"");
+        assert_eq!(gt.to_string(), "simple");
     }
 }

@@ -5,9 +5,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::build::{Model, Pu};
+use super::model::Model;
 use super::scaling::{A0, J0, V0};
+use super::ProblemKind;
 use crate::envelope::Envelope;
+use crate::vehicle::PowertrainKind;
 
 /// A node is grip-limited when an envelope cone (Problem 1) or the v_max bound
 /// (Problem 3) has a relative slack below this.
@@ -68,16 +70,31 @@ pub struct SolverSummary {
     pub solve_time_s: f64,
     /// Assembly time of all stages [s].
     pub build_time_s: f64,
-    /// Largest relaxation gap of the reported solution.
+    /// Largest relaxation gap of the reported solution (of (5), (13) and the loss cones,
+    /// each per node, DESIGN.md "Tightness").
     pub max_relaxation_gap: f64,
+    /// Lap total of the loss cones' slack energy Σ Δs·(slack of each loss cone) [J] of
+    /// the reported solution (0 for the simple power unit).
+    pub relaxation_slack_j: f64,
+    /// How the reported solution was reached: [`PATH_ONE_SOLVE`] or [`PATH_FALLBACK`].
+    pub path: String,
 }
+
+/// [`SolverSummary::path`]: one solve of lap time + ε·wasted energy was tight.
+pub const PATH_ONE_SOLVE: &str = "one solve";
+/// [`SolverSummary::path`]: a loss cone was still slack after the one solve, and the
+/// lexicographic fallback stage (minimum wasted energy at that lap time) ran.
+pub const PATH_FALLBACK: &str = "one solve + lexicographic fallback";
 
 /// One stage of the lexicographic solve.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageReport {
-    /// 1 = minimum lap time, 2 = minimum wasted energy at that lap time.
+    /// 1 = minimum lap time + ε·wasted energy, 2 = the fallback: minimum wasted energy
+    /// at that lap time.
     pub stage: u8,
     pub objective: String,
+    /// ε of stage 1's objective mean(λ̂) + ε·W [per MJ] (0 in stage 2).
+    pub waste_weight: f64,
     pub status: String,
     pub iterations: u32,
     pub build_time_s: f64,
@@ -86,6 +103,8 @@ pub struct StageReport {
     pub lap_time_s: f64,
     /// Σ Δs·[F_f + F_brk + losses] (hybrid) or Σ Δs·F_brk (simple) [J].
     pub wasted_energy_j: f64,
+    /// Σ Δs·(slack of each loss cone) [J].
+    pub relaxation_slack_j: f64,
     pub gaps: RelaxationGaps,
     /// KKT system: dimension, nonzeros, nonzeros of the LDLᵀ factor.
     pub kkt_dim: usize,
@@ -98,11 +117,11 @@ pub struct StageReport {
 /// The solution of Problem 1 or 3.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Solution {
-    /// "p1" or "p3".
-    pub problem: String,
+    /// Serialised "p1" or "p3".
+    pub problem: ProblemKind,
     pub vehicle: String,
-    /// "simple" or "f1-hybrid".
-    pub powertrain: String,
+    /// Serialised "simple" or "f1-hybrid".
+    pub powertrain: PowertrainKind,
     /// Σ Δs_eff·λ_k [s].
     pub lap_time_s: f64,
     /// The envelope of Problem 1 (before κ).
@@ -111,7 +130,8 @@ pub struct Solution {
     pub kappa: f64,
     pub solver: SolverSummary,
     pub stages: Vec<StageReport>,
-    /// Why the second stage ran (empty: it did not).
+    /// Why the lexicographic fallback stage ran (empty: it did not): which loss cone
+    /// was still slack after the one solve, and by how much.
     pub second_stage_trigger: Vec<String>,
     /// Gaps of the reported solution.
     pub gaps: RelaxationGaps,
@@ -175,6 +195,8 @@ pub(crate) struct NodeValues {
     pub ef_j: Option<Vec<f64>>,
     pub gaps: RelaxationGaps,
     pub wasted_j: f64,
+    /// Σ Δs·(slack of each loss cone) [J].
+    pub slack_j: f64,
 }
 
 fn soc_rel_slack(t: f64, x1: f64, x2: f64) -> f64 {
@@ -189,10 +211,10 @@ pub(crate) fn evaluate(model: &Model, x: &[f64]) -> NodeValues {
     let mut out = NodeValues::default();
     let mut gaps = RelaxationGaps::default();
     let mut loss = [0.0f64; 3];
-    let hybrid = matches!(model.pu, Pu::Hybrid(_));
+    let hybrid = model.hybrid();
     let (mut a_pos, mut a_neg) = (Vec::new(), Vec::new());
     let (mut mk, mut mh, mut fw, mut bw) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut wasted = 0.0;
+    let (mut wasted, mut slack) = (0.0, 0.0);
     for k in 0..n {
         let lam = model.lam(k).eval(x);
         let v = model.v(k).eval(x);
@@ -209,12 +231,11 @@ pub(crate) fn evaluate(model: &Model, x: &[f64]) -> NodeValues {
         let ap = model.ap(k).eval(x);
         out.a_p.push(ap * A0);
         let mut gl = false;
-        if let (Some((env, _)), Some(amax), Some(apos)) =
-            (&model.envelope, model.amax(k), model.apos(k))
-        {
-            let t = amax.eval(x);
-            let p = apos.eval(x);
+        if let Some(envd) = &model.envelope {
+            let t = envd.amax(model, k).eval(x);
+            let p = envd.apos(model, k).eval(x);
             let m = ap - p;
+            let env = &envd.env;
             let s_pos = soc_rel_slack(env.r_pos * t, p, env.r_pos * alat);
             let s_neg = soc_rel_slack(env.r_neg * t, m, env.r_neg * alat);
             gl = s_pos.min(s_neg) < GRIP_LIMITED_TOL;
@@ -231,25 +252,24 @@ pub(crate) fn evaluate(model: &Model, x: &[f64]) -> NodeValues {
         out.brake_force.push(fbrk * u.f0);
         out.brake_w.push(fbrk / lam * p0);
         wasted += model.waste(k).eval(x) * u.f0 * model.ds;
-        if let Pu::Hybrid(h) = &model.pu {
-            let fe = model.fe(k).eval(x);
-            let fk = model.fk(k).eval(x);
-            let fh = model.fh(k).eval(x);
-            let ff = model.ff(k).eval(x);
-            let fi = model.fi(k).eval(x);
-            let fb = model.fb(k).eval(x);
-            let fkdc = model.fkdc(k).eval(x);
-            let fhdc = model.fhdc(k).eval(x);
+        if let Some(h) = &hybrid {
+            let fe = h.fe(k).eval(x);
+            let fk = h.fk(k).eval(x);
+            let fh = h.fh(k).eval(x);
+            let ff = h.ff(k).eval(x);
+            let fi = h.fi(k).eval(x);
             out.engine_w.push(fe / lam * p0);
             mk.push(fk / lam * p0);
             mh.push(fh / lam * p0);
             fw.push(ff / lam * p0);
             bw.push(fi / lam * p0);
-            let g =
-                |py: f64, px: f64, alpha: f64, rating: f64| (py - alpha * px * px) * p0 / rating;
-            loss[0] = loss[0].max(g((fkdc - fk) / lam, fk / lam, h.alpha_k, h.rating_w[0]).abs());
-            loss[1] = loss[1].max(g((fhdc - fh) / lam, fh / lam, h.alpha_h, h.rating_w[1]).abs());
-            loss[2] = loss[2].max(g((fi - fb) / lam, fb / lam, h.alpha_b, h.rating_w[2]).abs());
+            // Per node, (P_y − α·P_x² − P_x)/P_rated = slack/λ in P0 units.
+            let sl = h.loss_slacks(k, x);
+            let rating = h.u.rating_w;
+            for ((worst, s), r) in loss.iter_mut().zip(sl).zip(rating) {
+                *worst = worst.max((s / lam * p0 / r).abs());
+                slack += s.max(0.0) * u.f0 * model.ds;
+            }
         } else {
             out.engine_w.push(fu / lam * p0);
         }
@@ -258,7 +278,7 @@ pub(crate) fn evaluate(model: &Model, x: &[f64]) -> NodeValues {
         out.a_pos = Some(a_pos);
         out.a_neg = Some(a_neg);
     }
-    if hybrid {
+    if let Some(h) = &hybrid {
         gaps.mguk_loss = Some(loss[0]);
         gaps.mguh_loss = Some(loss[1]);
         gaps.battery_loss = Some(loss[2]);
@@ -266,41 +286,30 @@ pub(crate) fn evaluate(model: &Model, x: &[f64]) -> NodeValues {
         out.mguh_w = Some(mh);
         out.fuel_w = Some(fw);
         out.battery_w = Some(bw);
-        out.eb_j = Some((0..=n).map(|j| model.eb(j).eval(x) * J0).collect());
-        out.ef_j = Some((0..=n).map(|j| model.ef(j).eval(x) * J0).collect());
+        out.eb_j = Some((0..=n).map(|j| h.eb(j).eval(x) * J0).collect());
+        out.ef_j = Some((0..=n).map(|j| h.ef(j).eval(x) * J0).collect());
     }
     out.gaps = gaps;
     out.wasted_j = wasted;
+    out.slack_j = slack;
     out
 }
 
-/// Why a first-stage solution needs the lexicographic second stage (empty: it does not).
-pub(crate) fn second_stage_triggers(model: &Model, nv: &NodeValues) -> Vec<String> {
-    let mut why = Vec::new();
-    // Force threshold: 1e-5 of the force unit m·10 m/s².
-    let tol_f = 1e-5 * model.units.f0;
+/// Largest loss-cone gap, relative to the component's rating, of a tight solution.
+pub const LOSS_GAP_TOL: f64 = 1e-6;
+/// Largest lap total of loss-cone slack energy of a tight solution, where the per-node
+/// gaps exceed [`LOSS_GAP_TOL`] (the solver's accuracy on a fine grid) [J].
+pub const SLACK_ENERGY_TOL_J: f64 = 1e3;
+
+/// Why the loss cones of a solution are not tight by DESIGN.md's rule (every gap ≤
+/// [`LOSS_GAP_TOL`] of its rating, or a lap total of slack energy ≤
+/// [`SLACK_ENERGY_TOL_J`]); `None` when they are.
+pub(crate) fn loss_cone_fault(nv: &NodeValues) -> Option<String> {
     let loss = nv.gaps.max_loss();
-    if loss > 1e-6 {
-        why.push(format!("slack loss cones (largest gap {loss:.2e})"));
-    }
-    let both = (0..model.lay.n)
-        .filter(|&k| nv.brake_force[k] > tol_f && model.c_s * nv.pu_force[k] > tol_f)
-        .count();
-    if both > 0 {
-        why.push(format!(
-            "friction braking while the power unit drives at {both} nodes"
-        ));
-    }
-    if let (Pu::Hybrid(h), Some(ef)) = (&model.pu, &nv.ef_j) {
-        let used = ef[model.lay.n];
-        let target = h.ef_target * J0;
-        if used < target * (1.0 - 1e-6) {
-            why.push(format!(
-                "fuel budget not binding ({:.3} MJ of {:.3} MJ): surplus fuel may be burnt for nothing",
-                used / J0,
-                target / J0
-            ));
-        }
-    }
-    why
+    (loss > LOSS_GAP_TOL && nv.slack_j > SLACK_ENERGY_TOL_J).then(|| {
+        format!(
+            "loss cone slack: largest gap {loss:.2e} of its rating (> {LOSS_GAP_TOL:.0e}) and {:.0} J of slack energy over the lap (> {SLACK_ENERGY_TOL_J:.0} J)",
+            nv.slack_j
+        )
+    })
 }

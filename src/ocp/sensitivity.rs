@@ -1,27 +1,46 @@
-//! Lap-time sensitivities from the duals of the first (lap-time) stage, by the envelope
-//! theorem on the Lagrangian L = qᵀx − zᵀ(b − A·x) of the scaled program
-//! (objective mean(λ̂) = T·V0/S):
-//! - a target row with right-hand side b: dobj/db = −z;
+//! Lap-time sensitivities from the duals of the first stage, by the envelope theorem on
+//! the Lagrangian L = qᵀx − zᵀ(b − A·x) of the scaled program, whose objective is
+//! mean(λ̂) + ε·W (mean(λ̂) = T·V0/S, W the wasted energy in MJ):
+//! - a target row with right-hand side b: d(objective)/db = −z;
 //! - grip κ multiplies every envelope cone head t (= r·κ·(2c1·E + c2·v + c3)), so
-//!   dobj/dκ = −Σ z_t·∂s_t/∂κ = −Σ z_t·s_t/κ over the cone heads.
+//!   d(objective)/dκ = −Σ z_t·∂s_t/∂κ = −Σ z_t·s_t/κ over the cone heads.
 //!
-//! Then dT/dθ = (S/V0)·dobj/dθ.
+//! Then dT/dθ = (S/V0)·(d(objective)/dθ − ε·dW/dθ). W holds the fuel burnt, E_f,N,
+//! which equals the fuel target where that binds: dW/db_fuel = 1 + (the change of the
+//! brake and loss energies), and the 1 is taken out exactly; the rest (ε times the
+//! change of the other wasted energies per MJ) is left in, about 1e-3 s/MJ at most with
+//! ε = 1e-5 on a 5 km lap. The battery target and κ are left as the duals give them.
 
-use super::build::{Model, Program};
-use super::result::Sensitivity;
-use super::scaling::V0;
+use super::model::{Built, Model};
+use super::result::{NodeValues, Sensitivity};
+use super::scaling::{J0, V0};
 use super::solve::Solved;
 
-/// Sensitivities of the lap time at the stage-1 optimum `sol` of `prog`.
-pub(crate) fn from_duals(model: &Model, prog: &Program, sol: &Solved, kappa: f64) -> Sensitivity {
+/// Sensitivities of the lap time at the stage-1 optimum `sol` of `built`, whose
+/// objective had waste weight `eps`; `nv` is that optimum evaluated.
+pub(crate) fn from_duals(
+    model: &Model,
+    built: &Built,
+    sol: &Solved,
+    nv: &NodeValues,
+    kappa: f64,
+    eps: f64,
+) -> Sensitivity {
     let to_t = model.lap_length / V0;
+    let keys = &built.keys;
     // Fuel row: Ê_f,N − target/J0 ≤ 0, b = target [MJ].
-    let fuel = prog.keys.fuel_target.map(|r| -sol.z[r] * to_t);
+    let binding = match (model.hybrid(), &nv.ef_j) {
+        (Some(h), Some(ef)) => ef[model.lay.n] >= h.u.ef_target * J0 * (1.0 - 1e-6),
+        _ => false,
+    };
+    let fuel = keys.fuel_target.map(|r| {
+        let z = sol.z[r] + if binding { eps } else { 0.0 };
+        -z * to_t
+    });
     // Battery row: (E_b,init + ΔE_b)/J0 − Ê_b,N ≤ 0, b = −(init + Δ) [MJ].
-    let batt = prog.keys.batt_target.map(|r| sol.z[r] * to_t);
-    let kap = (!prog.keys.envelope_heads.is_empty()).then(|| {
-        let s: f64 = prog
-            .keys
+    let batt = keys.batt_target.map(|r| sol.z[r] * to_t);
+    let kap = (!keys.envelope_heads.is_empty()).then(|| {
+        let s: f64 = keys
             .envelope_heads
             .iter()
             .map(|&r| sol.z[r] * sol.s[r])

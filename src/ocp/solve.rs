@@ -1,7 +1,8 @@
 //! Running Clarabel on an assembled program: a ladder of solver settings tried in turn
-//! until the result passes the caller's validity check (the tightness of relaxations
-//! (5) and (13), DESIGN.md), and the reading of an infeasibility certificate into the
-//! constraint family it rests on.
+//! until the result passes the caller's validity check (the tightness of relaxations,
+//! DESIGN.md), first a fast rung with iterative refinement off when asked, one
+//! persistent solver per equilibration setting, and the reading of an infeasibility
+//! certificate into the constraint family it rests on.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -9,7 +10,8 @@ use std::time::Instant;
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
 
-use super::build::{Family, Program};
+use super::assembly::Program;
+use super::model::Family;
 use crate::error::{Error, Result};
 
 /// A solver run that reached a valid optimum.
@@ -24,7 +26,6 @@ pub(crate) struct Solved {
     pub solve_time_s: f64,
     /// Wall-clock time of all attempts [s].
     pub total_time_s: f64,
-    pub objective: f64,
     /// Dimension of the KKT system, its nonzeros and those of its LDLᵀ factor.
     pub kkt: [usize; 3],
     /// One line per attempt: settings and outcome.
@@ -36,45 +37,60 @@ struct Rung {
     label: &'static str,
     /// Clarabel's Ruiz equilibration: off first, since the model is already posed in
     /// O(1) units (DESIGN.md, "Scaling") and equilibrating on top costs iterations.
+    /// Rungs with the same equilibration share one solver (its ordering and symbolic
+    /// factorisation), their settings changed with `update_settings`.
     equilibrate: bool,
     max_step_fraction: f64,
     static_reg: f64,
-    refine_iter: u32,
+    /// None: iterative refinement off (the fast rung).
+    refine_iter: Option<u32>,
 }
 
-/// Number of rungs of the settings ladder.
+/// Number of rungs of the settings ladder after the optional fast rung.
 pub(crate) const LADDER_LEN: usize = 4;
 
-const LADDER: [Rung; LADDER_LEN] = [
-    // Clarabel's default iterative refinement (up to 10 steps): a single step saves
-    // ~20 % of the time but stalls the strict second stage on some circuits.
+/// The fast first rung: iterative refinement off. Its result is accepted only when
+/// Clarabel reports Solved, its primal and dual objectives agree within
+/// [`FAST_OBJ_TOL`] and the caller's full check (every relaxation tight) holds.
+static FAST: Rung = Rung {
+    label: "no equilibration, refinement off",
+    equilibrate: false,
+    max_step_fraction: 0.99,
+    static_reg: 1e-8,
+    refine_iter: None,
+};
+
+/// Relative primal–dual objective gap the fast rung must reach.
+const FAST_OBJ_TOL: f64 = 1e-9;
+
+static LADDER: [Rung; LADDER_LEN] = [
     Rung {
         label: "scaled model, no equilibration",
         equilibrate: false,
         max_step_fraction: 0.99,
         static_reg: 1e-8,
-        refine_iter: 10,
+        refine_iter: Some(10),
     },
     Rung {
         label: "no equilibration, max_step_fraction=0.95",
         equilibrate: false,
         max_step_fraction: 0.95,
         static_reg: 1e-8,
-        refine_iter: 10,
+        refine_iter: Some(10),
     },
     Rung {
         label: "equilibration, max_step_fraction=0.95",
         equilibrate: true,
         max_step_fraction: 0.95,
         static_reg: 1e-8,
-        refine_iter: 10,
+        refine_iter: Some(10),
     },
     Rung {
         label: "equilibration, max_step_fraction=0.85, static_reg=1e-9, refine=30",
         equilibrate: true,
         max_step_fraction: 0.85,
         static_reg: 1e-9,
-        refine_iter: 30,
+        refine_iter: Some(30),
     },
 ];
 
@@ -88,9 +104,10 @@ pub(crate) struct RunOptions {
     /// Iterative refinement tolerances (relative, absolute) of every rung but the last
     /// (which keeps Clarabel's defaults, 1e-13 and 1e-12). Stage 1 uses 3e-9 and 3e-10:
     /// about −25 % solve time at Δs = 5 and 2 m, same iterations, lap time within
-    /// 5e-8 relative. Stage 2 keeps the defaults: it is what stalled when refinement was
-    /// capped at one step.
+    /// 5e-8 relative.
     pub refine_tol: (f64, f64),
+    /// Try the fast rung (refinement off) first.
+    pub fast_first: bool,
 }
 
 /// Clarabel's default iterative refinement tolerances (relative, absolute).
@@ -103,18 +120,45 @@ pub(crate) enum Verdict {
     /// Invalid (e.g. relaxation (5) or (13) not tight): never returned.
     Reject(String),
     /// Usable but not as tight as wished; the attempt with the lowest score is returned
-    /// if no attempt is accepted.
+    /// if no attempt is accepted (on the fast rung: a rejection).
     Soft(String, f64),
+    /// Valid for this run, though the caller will act on what it says (a loss cone
+    /// still slack: the lexicographic fallback follows); on the fast rung a rejection,
+    /// since refinement may tighten it.
+    Loose(String),
 }
 
-/// Solves `prog`, trying the first `rungs` settings of the ladder until `check(x)`
-/// (None = valid) passes. A certificate of primal infeasibility ends the ladder with
-/// [`Error::Infeasible`].
+fn settings(rung: &Rung, opts: &RunOptions, last: bool) -> DefaultSettings<f64> {
+    let (reltol, abstol) = if last {
+        REFINE_TOL_DEFAULT
+    } else {
+        opts.refine_tol
+    };
+    DefaultSettings::<f64> {
+        max_iter: opts.max_iter,
+        verbose: opts.verbose,
+        max_step_fraction: rung.max_step_fraction,
+        static_regularization_constant: rung.static_reg,
+        iterative_refinement_enable: rung.refine_iter.is_some(),
+        iterative_refinement_max_iter: rung.refine_iter.unwrap_or(10),
+        iterative_refinement_reltol: reltol,
+        iterative_refinement_abstol: abstol,
+        equilibrate_enable: rung.equilibrate,
+        tol_gap_abs: opts.tol_gap,
+        tol_gap_rel: opts.tol_gap,
+        ..DefaultSettings::default()
+    }
+}
+
+/// Solves `prog`, trying the fast rung (if asked) and then the first `rungs` settings
+/// of the ladder until `check(x, fast)` passes (`fast`: the result is the fast rung's,
+/// to be judged strictly). A certificate of primal infeasibility ends
+/// the ladder with [`Error::Infeasible`].
 pub(crate) fn run(
-    prog: &Program,
+    prog: &Program<Family>,
     opts: RunOptions,
     rungs: usize,
-    check: impl Fn(&[f64]) -> Verdict,
+    check: impl Fn(&[f64], bool) -> Verdict,
 ) -> Result<Solved> {
     let n = prog.q.len();
     let p = CscMatrix::new(n, n, vec![0; n + 1], vec![], vec![]);
@@ -122,40 +166,65 @@ pub(crate) fn run(
     let mut infeasible: Option<Error> = None;
     let mut best_soft: Option<(f64, Solved)> = None;
     let t_all = Instant::now();
-    for (i, rung) in LADDER.iter().take(rungs.max(1)).enumerate() {
-        let (reltol, abstol) = if i + 1 < LADDER_LEN {
-            opts.refine_tol
-        } else {
-            REFINE_TOL_DEFAULT
-        };
-        let settings = DefaultSettings::<f64> {
-            max_iter: opts.max_iter,
-            verbose: opts.verbose,
-            max_step_fraction: rung.max_step_fraction,
-            static_regularization_constant: rung.static_reg,
-            iterative_refinement_max_iter: rung.refine_iter,
-            iterative_refinement_reltol: reltol,
-            iterative_refinement_abstol: abstol,
-            equilibrate_enable: rung.equilibrate,
-            tol_gap_abs: opts.tol_gap,
-            tol_gap_rel: opts.tol_gap,
-            ..DefaultSettings::default()
-        };
+    // (rung, is the fast rung, is the ladder's last rung).
+    let ladder: Vec<(&Rung, bool, bool)> = opts
+        .fast_first
+        .then_some((&FAST, true, false))
+        .into_iter()
+        .chain(
+            LADDER
+                .iter()
+                .enumerate()
+                .take(rungs.max(1))
+                .map(|(i, r)| (r, false, i + 1 == LADDER_LEN)),
+        )
+        .collect();
+    // The solver of the current equilibration setting, reused across its rungs.
+    let mut slot: Option<(bool, DefaultSolver<f64>)> = None;
+    for &(rung, fast, last) in &ladder {
+        let set = settings(rung, &opts, last);
         let t = Instant::now();
-        let mut solver =
-            DefaultSolver::new(&p, &prog.q, &prog.a, &prog.b, &prog.cones, settings)
+        let reuse = match &mut slot {
+            Some((eq, s)) if *eq == rung.equilibrate => s.update_settings(set.clone()).is_ok(),
+            _ => false,
+        };
+        if !reuse {
+            let s = DefaultSolver::new(&p, &prog.q, &prog.a, &prog.b, &prog.cones, set)
                 .map_err(|e| Error::Solver(format!("Clarabel rejected the problem: {e}")))?;
+            slot = Some((rung.equilibrate, s));
+        }
+        let Some((_, solver)) = slot.as_mut() else {
+            continue;
+        };
         solver.solve();
         let elapsed = t.elapsed().as_secs_f64();
         let sol = &solver.solution;
         let status = sol.status;
+        let obj_gap = (sol.obj_val - sol.obj_val_dual).abs() / sol.obj_val.abs().max(1.0);
         let mut line = format!(
-            "{}: {:?} after {} iterations in {:.3} s",
-            rung.label, status, sol.iterations, elapsed
+            "{}{}: {:?} after {} iterations in {:.3} s (objective gap {:.1e})",
+            rung.label,
+            if reuse { " (same solver)" } else { "" },
+            status,
+            sol.iterations,
+            elapsed,
+            obj_gap
         );
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                let verdict = check(&sol.x);
+                let mut verdict = check(&sol.x, fast);
+                if fast {
+                    verdict = match verdict {
+                        _ if status != SolverStatus::Solved => {
+                            Verdict::Reject("fast rung needs Solved".into())
+                        }
+                        _ if obj_gap > FAST_OBJ_TOL => Verdict::Reject(format!(
+                            "fast rung objective gap {obj_gap:.1e} > {FAST_OBJ_TOL:.0e}"
+                        )),
+                        Verdict::Soft(why, _) | Verdict::Loose(why) => Verdict::Reject(why),
+                        v => v,
+                    };
+                }
                 let solved = |attempts: Vec<String>| Solved {
                     x: sol.x.clone(),
                     z: sol.z.clone(),
@@ -164,7 +233,6 @@ pub(crate) fn run(
                     iterations: sol.iterations,
                     solve_time_s: elapsed,
                     total_time_s: t_all.elapsed().as_secs_f64(),
-                    objective: sol.obj_val,
                     kkt: [
                         n + prog.b.len(),
                         solver.info.linsolver.nnzA,
@@ -174,6 +242,11 @@ pub(crate) fn run(
                 };
                 match verdict {
                     Verdict::Accept => {
+                        attempts.push(line);
+                        return Ok(solved(attempts));
+                    }
+                    Verdict::Loose(why) => {
+                        line.push_str(&format!(", accepted: {why}"));
                         attempts.push(line);
                         return Ok(solved(attempts));
                     }
@@ -227,11 +300,11 @@ pub(crate) fn run(
 /// negative: the budgets cannot cover the demands. Each limit or target family is
 /// scored by Σ |z_i·b_i| / |bᵀz| over its rows; the highest is named, the others
 /// within 5 % of it are listed.
-fn diagnose(prog: &Program, z: &[f64]) -> Error {
+fn diagnose(prog: &Program<Family>, z: &[f64]) -> Error {
     let bz: f64 = z.iter().zip(&prog.b).map(|(zi, bi)| zi * bi).sum();
     let mut score: BTreeMap<Family, f64> = BTreeMap::new();
     for (i, zi) in z.iter().enumerate() {
-        let f = prog.family[i];
+        let f = prog.tags[i];
         if f.is_limit() {
             *score.entry(f).or_insert(0.0) += (zi * prog.b[i]).abs() / bz.abs().max(1e-300);
         }
