@@ -89,7 +89,19 @@ fn solve_writes_the_contract_json() {
         .contains("Solved"));
     assert!(j["solver"]["iterations"].as_u64().expect("iterations") > 0);
     assert!(j["solver"]["solve_time_s"].as_f64().expect("solve time") > 0.0);
-    assert!(j["solver"]["max_relaxation_gap"].as_f64().expect("gap") < 1e-6);
+    // DESIGN.md's tightness rule: (5) and (13) within 1e-6, the loss cones within 1e-6
+    // of their rating or at most 1 kJ of slack energy over the lap.
+    let gap = j["solver"]["max_relaxation_gap"].as_f64().expect("gap");
+    let slack = j["solver"]["relaxation_slack_j"]
+        .as_f64()
+        .expect("slack energy");
+    assert!(j["gaps"]["lethargy"].as_f64().expect("(5)") < 1e-6);
+    assert!(j["gaps"]["kinetic_energy"].as_f64().expect("(13)") < 1e-6);
+    assert!(gap < 1e-6 || slack <= 1e3, "gap {gap}, slack {slack} J");
+    assert!(gap < 1e-5 && slack < 100.0, "gap {gap}, slack {slack} J");
+    assert_eq!(j["solver"]["path"], "one solve");
+    assert_eq!(j["powertrain"], "f1-hybrid");
+    assert_eq!(j["problem"], "p1");
     let n = j["s_m"].as_array().expect("s_m").len();
     assert_eq!(j["v_mps"].as_array().expect("v_mps").len(), n);
     assert_eq!(n, 137, "2·(400 m + π·90 m) at 10 m");

@@ -1,5 +1,6 @@
 //! Targets the lap cannot meet end in `Error::Infeasible` naming the constraint family
-//! Clarabel's certificate rests on, never in an "optimal" lap.
+//! Clarabel's certificate rests on, never in an "optimal" lap: on the repository's GP
+//! circuit (10 m grid), and on Silverstone when `../shared` is there.
 
 mod common;
 mod ocp_util;
@@ -29,21 +30,15 @@ fn family_of(veh: &Vehicle, prof: &lapmcap::track::GridProfile) -> (String, Stri
     }
 }
 
-#[test]
-fn impossible_targets_are_named() {
-    let Some(shared) = common::shared("ocp_infeasible") else {
-        return;
-    };
-    let prof = raceline(&shared, "Silverstone", 10.0);
-
+fn impossible_targets_are_named_on(prof: &lapmcap::track::GridProfile) {
     let mut veh = Vehicle::f1_hybrid();
     veh.targets.as_mut().expect("targets").fuel_energy_j = 20e6;
-    let (fam, _) = family_of(&veh, &prof);
+    let (fam, _) = family_of(&veh, prof);
     assert_eq!(fam, "fuel energy target");
 
     let mut veh = Vehicle::f1_hybrid();
     veh.targets.as_mut().expect("targets").batt_delta_j = 3.0e6;
-    let (fam, msg) = family_of(&veh, &prof);
+    let (fam, msg) = family_of(&veh, prof);
     assert!(
         fam == "battery energy target"
             || fam == "MGU-K recover limit"
@@ -57,6 +52,19 @@ fn impossible_targets_are_named() {
         p.mguh_eff = 0.0;
     }
     // Without any recovery the auxiliaries drain the battery: charge-sustaining is impossible.
-    let (fam, _) = family_of(&veh, &prof);
+    let (fam, _) = family_of(&veh, prof);
     assert_eq!(fam, "battery energy target");
+}
+
+#[test]
+fn impossible_targets_are_named_on_the_gp_circuit() {
+    impossible_targets_are_named_on(&gp(10.0));
+}
+
+#[test]
+fn impossible_targets_are_named_at_silverstone() {
+    let Some(shared) = common::shared("ocp_infeasible") else {
+        return;
+    };
+    impossible_targets_are_named_on(&raceline(&shared, "Silverstone", 10.0));
 }

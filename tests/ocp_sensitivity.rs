@@ -1,5 +1,7 @@
 //! The lap-time sensitivities read from the duals (fuel target, battery target, grip κ)
-//! against central finite differences of two extra solves each: within 2 %.
+//! against central finite differences of two extra solves each: within 1 %. On the
+//! repository's GP circuit (10 m grid) with a binding fuel target, and on Silverstone
+//! (5 m) when `../shared` is there.
 
 mod common;
 mod ocp_util;
@@ -12,7 +14,6 @@ use ocp_util::*;
 fn lap(prof: &GridProfile, veh: &Vehicle, kappa: f64) -> (f64, lapmcap::ocp::Sensitivity) {
     let opts = SolveOptions {
         kappa,
-        lexicographic: false,
         ..SolveOptions::default()
     };
     let s = solve(prof, veh, Problem::P1(f1_envelope()), &opts).expect("solve");
@@ -33,21 +34,16 @@ fn check(name: &str, dual: f64, fd: f64) {
         "{name}: dual {dual:+.5}, central FD {fd:+.5}, rel diff {:.2} %",
         100.0 * rel
     );
-    assert!(rel < 0.02, "{name}: dual {dual} vs FD {fd}");
+    assert!(rel < 0.01, "{name}: dual {dual} vs FD {fd}");
 }
 
-#[test]
-fn dual_sensitivities_match_finite_differences() {
-    let Some(shared) = common::shared("ocp_sensitivity") else {
-        return;
-    };
-    let prof = raceline(&shared, "Silverstone", 5.0);
-    let (fuel, batt) = (75e6, 0.0);
-    let (_, sens) = lap(&prof, &with_targets(fuel, batt), 1.0);
+fn sensitivities_match(prof: &GridProfile, fuel: f64) {
+    let batt = 0.0;
+    let (_, sens) = lap(prof, &with_targets(fuel, batt), 1.0);
 
     let h = 0.5e6;
-    let (tp, _) = lap(&prof, &with_targets(fuel + h, batt), 1.0);
-    let (tm, _) = lap(&prof, &with_targets(fuel - h, batt), 1.0);
+    let (tp, _) = lap(prof, &with_targets(fuel + h, batt), 1.0);
+    let (tm, _) = lap(prof, &with_targets(fuel - h, batt), 1.0);
     let fd = (tp - tm) / (2.0 * h / 1e6);
     check(
         "dT/dE_f,target [s/MJ]",
@@ -56,8 +52,8 @@ fn dual_sensitivities_match_finite_differences() {
     );
 
     let h = 0.1e6;
-    let (tp, _) = lap(&prof, &with_targets(fuel, batt + h), 1.0);
-    let (tm, _) = lap(&prof, &with_targets(fuel, batt - h), 1.0);
+    let (tp, _) = lap(prof, &with_targets(fuel, batt + h), 1.0);
+    let (tm, _) = lap(prof, &with_targets(fuel, batt - h), 1.0);
     let fd = (tp - tm) / (2.0 * h / 1e6);
     check(
         "dT/dDeltaE_b,target [s/MJ]",
@@ -67,8 +63,21 @@ fn dual_sensitivities_match_finite_differences() {
 
     let h = 0.005;
     let veh = with_targets(fuel, batt);
-    let (tp, _) = lap(&prof, &veh, 1.0 + h);
-    let (tm, _) = lap(&prof, &veh, 1.0 - h);
+    let (tp, _) = lap(prof, &veh, 1.0 + h);
+    let (tm, _) = lap(prof, &veh, 1.0 - h);
     let fd = (tp - tm) / (2.0 * h);
     check("dT/dkappa [s]", sens.kappa_s.expect("kappa"), fd);
+}
+
+#[test]
+fn gp_dual_sensitivities_match_finite_differences() {
+    sensitivities_match(&gp(10.0), 60e6);
+}
+
+#[test]
+fn silverstone_dual_sensitivities_match_finite_differences() {
+    let Some(shared) = common::shared("ocp_sensitivity") else {
+        return;
+    };
+    sensitivities_match(&raceline(&shared, "Silverstone", 5.0), 75e6);
 }

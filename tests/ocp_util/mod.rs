@@ -1,5 +1,6 @@
-//! Helpers of the OCP integration tests: the test envelope, realistic laps from the
-//! shared racing lines, and running the cvxpy reference `scripts/ref_ocp.py`.
+//! Helpers of the OCP integration tests: the test envelope, the repository's simulated
+//! GP circuit on any grid, realistic laps from the shared racing lines, Problem 3's
+//! "measured" lap, and running the cvxpy reference `scripts/ref_ocp.py`.
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -7,7 +8,10 @@ use std::process::Command;
 
 use lapmcap::envelope::Envelope;
 use lapmcap::ocp::io::write_curvature_csv;
-use lapmcap::track::{profile_from_raceline, GridProfile};
+use lapmcap::ocp::{solve, vmax_from_measured, Problem, SolveOptions};
+use lapmcap::sim::SimTrack;
+use lapmcap::track::{grid, profile_from_raceline, GridProfile};
+use lapmcap::vehicle::Vehicle;
 
 /// A plausible F1 envelope: a_lat,max ≈ 22 m/s² at 25 m/s and ≈ 52 m/s² at 80 m/s,
 /// which puts the F1 hybrid at ≈ 91 s around Silverstone. (The lighter envelope
@@ -31,6 +35,49 @@ pub fn raceline(shared: &Path, name: &str, ds: f64) -> GridProfile {
         .join("data/tracks/racelines")
         .join(format!("{name}.csv"));
     profile_from_raceline(&p, ds, SMOOTHING_M).expect("racing line")
+}
+
+/// The repository's simulated 5.25 km GP circuit (`fixtures/tracks/lapmcap-gp.toml`,
+/// the track of `fixtures/gp.mcap`) on the grid of spacing ≈ `ds`: its exact curvature
+/// and slope, sampled at the nodes, v_max unbounded. Needs no `../shared`.
+pub fn gp(ds: f64) -> GridProfile {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/tracks/lapmcap-gp.toml");
+    let track = SimTrack::load(&path).expect("GP track");
+    let (n, h) = grid(track.length_m, ds);
+    let s_m: Vec<f64> = (0..n).map(|k| k as f64 * h).collect();
+    let slope = s_m
+        .iter()
+        .map(|&s| {
+            let q = s / track.step;
+            let i = q.floor() as usize % track.slope.len();
+            let f = q - q.floor();
+            track.slope[i] * (1.0 - f) + track.slope[(i + 1) % track.slope.len()] * f
+        })
+        .collect();
+    GridProfile {
+        ds: h,
+        gamma: s_m.iter().map(|&s| track.gamma_at(s)).collect(),
+        slope,
+        v_max: vec![f64::INFINITY; n],
+        s_m,
+    }
+}
+
+/// Problem 3's profile from a "measured" lap: the Problem 1 lap at 95 % grip, v_max
+/// set on its grip-limited nodes.
+pub fn measured_p3(prof: &GridProfile, veh: &Vehicle, env: &Envelope) -> GridProfile {
+    let opts = SolveOptions {
+        kappa: 0.95,
+        ..SolveOptions::default()
+    };
+    let m = solve(prof, veh, Problem::P1(*env), &opts).expect("measured lap");
+    let mut p3 = prof.clone();
+    p3.v_max = vmax_from_measured(&m.v_mps, &m.grip_limited);
+    assert!(
+        p3.v_max.iter().any(|v| v.is_finite()),
+        "no grip-limited node to bound"
+    );
+    p3
 }
 
 /// Writes the envelope JSON of the CLI contract.
