@@ -1,12 +1,15 @@
-//! Benchmark of the Problem 1 / 3 SOCP (issue 4): builds the grid profile of a racing
-//! line at each Δs, solves stage 1 (minimum lap time) a few times and prints one JSON
-//! line per Δs with build and solve time, iterations, sizes and lap time. With
+//! Benchmark of the Problem 1 / 3 SOCP (issues 4 and 15): builds the grid profile of a
+//! racing line at each Δs, runs the whole solve (every stage and attempt, the default
+//! options unless a lever is switched off) a few times and prints one JSON line per Δs
+//! with the whole solve's wall time beside stage 1's build and solve time, iterations,
+//! the path taken, sizes and lap time. With
 //! `--write-csv DIR` it also writes each grid profile as a curvature CSV so that
 //! `scripts/bench` can time the cvxpy reference on exactly the same grid (plus the
 //! envelope used, as `envelope.json`).
 //!
 //! Usage: cargo bench --bench ocp -- [--track PATH] [--ds 10,5,2,1] [--problem p1|p3]
 //!        [--vehicle f1-hybrid|simple-gt|PATH] [--repeat 3] [--write-csv DIR]
+//!        [--waste-weight EPS] [--no-fast] [--no-fallback]  (levers, side by side)
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -37,6 +40,7 @@ fn run() -> Result<(), String> {
     let mut vehicle = "f1-hybrid".to_string();
     let mut repeat = 3usize;
     let mut csv_dir: Option<PathBuf> = None;
+    let mut opts = SolveOptions::default();
     let mut env = Envelope {
         c1: 5e-3,
         c2: 0.02,
@@ -75,6 +79,11 @@ fn run() -> Result<(), String> {
                     r_neg: v[4],
                 };
             }
+            "--waste-weight" => {
+                opts.waste_weight = val()?.parse().map_err(|e| format!("--waste-weight: {e}"))?
+            }
+            "--no-fast" => opts.fast_first = false,
+            "--no-fallback" => opts.lexicographic = false,
             "--bench" => {}
             other => return Err(format!("unknown argument {other}")),
         }
@@ -99,10 +108,6 @@ fn run() -> Result<(), String> {
         } else {
             Problem::P1(env)
         };
-        let opts = SolveOptions {
-            lexicographic: false,
-            ..SolveOptions::default()
-        };
         let mut best: Option<(f64, f64, f64, lapmcap::ocp::Solution)> = None;
         for _ in 0..repeat.max(1) {
             let t = Instant::now();
@@ -116,11 +121,28 @@ fn run() -> Result<(), String> {
         let Some((wall, b, sv, s)) = best else {
             continue;
         };
-        println!(
-            "{{\"ds\":{ds},\"n\":{},\"n_var\":{},\"n_con\":{},\"build_s\":{b:.5},\"solve_s\":{sv:.5},\"total_s\":{wall:.5},\"iterations\":{},\"status\":\"{}\",\"lap_time_s\":{:.9},\"max_gap\":{:.3e},\"kkt_dim\":{},\"kkt_nnz\":{},\"ldl_nnz\":{}}}",
-            s.n_nodes, s.n_variables, s.n_constraints, s.stages[0].iterations, s.stages[0].status, s.lap_time_s, s.stages[0].gaps.lethargy.max(s.stages[0].gaps.kinetic_energy),
-            s.stages[0].kkt_dim, s.stages[0].kkt_nnz, s.stages[0].ldl_nnz
-        );
+        let line = serde_json::json!({
+            "ds": ds,
+            "n": s.n_nodes,
+            "n_var": s.n_variables,
+            "n_con": s.n_constraints,
+            "build_s": b,
+            "solve_s": sv,
+            "total_s": wall,
+            "iterations": s.stages[0].iterations,
+            "iterations_total": s.solver.iterations,
+            "stages": s.stages.len(),
+            "path": s.solver.path,
+            "attempts": s.stages.iter().map(|st| st.attempts.len()).sum::<usize>(),
+            "status": s.solver.status,
+            "lap_time_s": s.lap_time_s,
+            "max_gap": s.solver.max_relaxation_gap,
+            "slack_j": s.solver.relaxation_slack_j,
+            "kkt_dim": s.stages[0].kkt_dim,
+            "kkt_nnz": s.stages[0].kkt_nnz,
+            "ldl_nnz": s.stages[0].ldl_nnz,
+        });
+        println!("{line}");
     }
     Ok(())
 }
