@@ -49,9 +49,11 @@ struct Rung {
 /// Number of rungs of the settings ladder after the optional fast rung.
 pub(crate) const LADDER_LEN: usize = 4;
 
-/// The fast first rung: iterative refinement off. Its result is accepted only when
-/// Clarabel reports Solved, its primal and dual objectives agree within
-/// [`FAST_OBJ_TOL`] and the caller's full check (every relaxation tight) holds.
+/// The fast first rung: iterative refinement off. Its result is accepted only when its
+/// primal and dual residuals are below [`FAST_RES_TOL`] (Clarabel's tol_feas), its
+/// primal and dual objectives agree within [`FAST_OBJ_TOL`] (whether Clarabel says
+/// Solved or AlmostSolved: at 1 m the refined rung ends AlmostSolved with the same
+/// 4e-8) and the caller's strict check (every relaxation tight) holds.
 static FAST: Rung = Rung {
     label: "no equilibration, refinement off",
     equilibrate: false,
@@ -60,8 +62,16 @@ static FAST: Rung = Rung {
     refine_iter: None,
 };
 
-/// Relative primal–dual objective gap the fast rung must reach.
-const FAST_OBJ_TOL: f64 = 1e-9;
+/// Primal and dual residuals the fast rung must reach.
+const FAST_RES_TOL: f64 = 1e-8;
+/// Relative primal–dual objective gap the fast rung must reach: 1e-7 of the lap time.
+const FAST_OBJ_TOL: f64 = 1e-7;
+
+/// Relative primal–dual objective gap above which an AlmostSolved result is kept only
+/// as a fallback while the next rungs are tried (the lap times must agree with the
+/// reference to 1e-6; an objective gap of 2.9e-7 moved the lap time by 4e-7 on
+/// Silverstone, 5 m, f1-hybrid, ε = 1e-5).
+const ALMOST_OBJ_TOL: f64 = 1e-6;
 
 static LADDER: [Rung; LADDER_LEN] = [
     Rung {
@@ -202,23 +212,35 @@ pub(crate) fn run(
         let status = sol.status;
         let obj_gap = (sol.obj_val - sol.obj_val_dual).abs() / sol.obj_val.abs().max(1.0);
         let mut line = format!(
-            "{}{}: {:?} after {} iterations in {:.3} s (objective gap {:.1e})",
+            "{}{}: {:?} after {} iterations in {:.3} s (objective gap {:.1e}, residuals {:.1e}/{:.1e})",
             rung.label,
             if reuse { " (same solver)" } else { "" },
             status,
             sol.iterations,
             elapsed,
-            obj_gap
+            obj_gap,
+            sol.r_prim,
+            sol.r_dual
         );
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 let mut verdict = check(&sol.x, fast);
-                if fast {
+                if status == SolverStatus::AlmostSolved && obj_gap > ALMOST_OBJ_TOL {
                     verdict = match verdict {
-                        _ if status != SolverStatus::Solved => {
-                            Verdict::Reject("fast rung needs Solved".into())
-                        }
-                        _ if obj_gap > FAST_OBJ_TOL => Verdict::Reject(format!(
+                        Verdict::Accept | Verdict::Loose(_) => Verdict::Soft(
+                            format!("AlmostSolved with objective gap {obj_gap:.1e} > {ALMOST_OBJ_TOL:.0e}"),
+                            obj_gap,
+                        ),
+                        v => v,
+                    };
+                }
+                if fast {
+                    let res = sol.r_prim.max(sol.r_dual);
+                    verdict = match verdict {
+                        _ if !(res <= FAST_RES_TOL) => Verdict::Reject(format!(
+                            "fast rung residual {res:.1e} > {FAST_RES_TOL:.0e}"
+                        )),
+                        _ if !(obj_gap <= FAST_OBJ_TOL) => Verdict::Reject(format!(
                             "fast rung objective gap {obj_gap:.1e} > {FAST_OBJ_TOL:.0e}"
                         )),
                         Verdict::Soft(why, _) | Verdict::Loose(why) => Verdict::Reject(why),

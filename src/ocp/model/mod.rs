@@ -35,28 +35,49 @@ use crate::error::{Error, Result};
 use crate::track::GridProfile;
 use crate::vehicle::{Powertrain, Vehicle, G};
 
-/// The constraint families, as named in reports and infeasibility diagnoses.
+/// The constraint families, as named in reports and infeasibility diagnoses, each with
+/// the paper equation it encodes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub(crate) enum Family {
+    /// E_f,N ≤ E_f,target (hybrid storage, (41)–(62)).
     FuelTarget,
+    /// E_b,N ≥ E_b,init + ΔE_b,target ((41)–(62)).
     BatteryTarget,
+    /// Σ Δs·F_k⁺ ≤ E_k,deploy,max ((41)–(62)).
     MgukDeploy,
+    /// Σ Δs·F_k⁻ ≤ E_k,recover,max ((41)–(62)).
     MgukRecover,
+    /// E_b,min ≤ E_b,k ≤ E_b,max ((41)–(62)).
     BatteryBounds,
+    /// Problem 3: E_k ≤ v_max,k²/2.
     VMax,
+    /// 0 ≤ F_f ≤ H_lhv·ṁ_f,max·λ ((41)–(62)).
     FuelFlow,
+    /// |F_k| ≤ P_k,max·λ ((41)–(62)).
     MgukPower,
+    /// (40): P_min·λ ≤ F_u ≤ P_max·λ.
     PowerLimit,
+    /// Problem 1's half-ellipse cones, κ of (65).
     Envelope,
+    /// Problem 1: a_p⁺ ≥ 0 ≥ a_p⁻.
     EnvelopeSplit,
+    /// F_brk ≥ 0 with (10).
     Braking,
+    /// F_k⁺, F_k⁻ ≥ 0 ((41)–(62)).
     MgukSplit,
+    /// −η_h·F_f ≤ F_h ≤ 0 ((41)–(62), the wastegate bound).
     MguhWastegate,
+    /// (58), MGU-K: F_kdc ≥ α_k·F_k²/λ + F_k.
     LossMguk,
+    /// (58), MGU-H: F_hdc ≥ α_h·F_h²/λ + F_h.
     LossMguh,
+    /// (58), battery: F_i ≥ α_b·F_b²/λ + F_b.
     LossBattery,
+    /// (5): λ·v ≥ 1.
     Lethargy,
+    /// (13): E ≥ v²/2.
     KineticEnergy,
+    /// The fallback stage's mean(λ̂) ≤ bound.
     LapTime,
 }
 
