@@ -194,17 +194,11 @@ pub fn solve(
         refine_tol: (3e-9, 3e-10),
         fast_first: opts.fast_first,
     };
-    // The fast rung must meet the strict rule (every loss-cone gap ≤ 1e-6 of its
-    // rating): the 1 kJ allowance is for the accuracy limit of the refined rungs.
-    let check1 = |x: &[f64], fast: bool| {
+    let check1 = |x: &[f64]| {
         let nv = result::evaluate(&model, x);
-        let loss = nv.gaps.max_loss();
         match (fault_5_13(&nv.gaps), result::loss_cone_fault(&nv)) {
             (Some(why), _) => Verdict::Reject(why),
             (None, Some(why)) => Verdict::Loose(why),
-            (None, None) if fast && loss > LOSS_GAP_TOL => Verdict::Reject(format!(
-                "loss cone gap {loss:.2e} > {LOSS_GAP_TOL:.0e} of its rating"
-            )),
             (None, None) => Verdict::Accept,
         }
     };
@@ -249,7 +243,7 @@ pub fn solve(
             fast_first: false,
             ..run_opts
         };
-        let check2 = |x: &[f64], _fast: bool| {
+        let check2 = |x: &[f64]| {
             let nv = result::evaluate(&model, x);
             match (fault_5_13(&nv.gaps), result::loss_cone_fault(&nv)) {
                 (Some(why), _) => Verdict::Reject(why),

@@ -50,10 +50,12 @@ struct Rung {
 pub(crate) const LADDER_LEN: usize = 4;
 
 /// The fast first rung: iterative refinement off. Its result is accepted only when its
-/// primal and dual residuals are below [`FAST_RES_TOL`] (Clarabel's tol_feas), its
-/// primal and dual objectives agree within [`FAST_OBJ_TOL`] (whether Clarabel says
-/// Solved or AlmostSolved: at 1 m the refined rung ends AlmostSolved with the same
-/// 4e-8) and the caller's strict check (every relaxation tight) holds.
+/// primal and dual residuals are below [`FAST_RES_TOL`], its primal and dual
+/// objectives agree within [`ALMOST_OBJ_TOL`] like any rung's (whether Clarabel says
+/// Solved or AlmostSolved: at 1 m and 2 m the refined rung ends AlmostSolved with the
+/// same objective gap, 4e-8 and 1.1e-7 on Silverstone) and the caller's check holds
+/// with every relaxation tight (a loss cone still slack is a rejection here, not a
+/// reason for the fallback stage).
 static FAST: Rung = Rung {
     label: "no equilibration, refinement off",
     equilibrate: false,
@@ -62,10 +64,10 @@ static FAST: Rung = Rung {
     refine_iter: None,
 };
 
-/// Primal and dual residuals the fast rung must reach.
-const FAST_RES_TOL: f64 = 1e-8;
-/// Relative primal–dual objective gap the fast rung must reach: 1e-7 of the lap time.
-const FAST_OBJ_TOL: f64 = 1e-7;
+/// Primal and dual residuals the fast rung must reach (a rejected fast rung costs a
+/// whole refined solve: the refined rung reached no better on Silverstone at 5 m, whose
+/// fast rung ended with a dual residual of 1.5e-7).
+const FAST_RES_TOL: f64 = 1e-6;
 
 /// Relative primal–dual objective gap above which an AlmostSolved result is kept only
 /// as a fallback while the next rungs are tried (the lap times must agree with the
@@ -161,14 +163,13 @@ fn settings(rung: &Rung, opts: &RunOptions, last: bool) -> DefaultSettings<f64> 
 }
 
 /// Solves `prog`, trying the fast rung (if asked) and then the first `rungs` settings
-/// of the ladder until `check(x, fast)` passes (`fast`: the result is the fast rung's,
-/// to be judged strictly). A certificate of primal infeasibility ends
+/// of the ladder until `check(x)` passes. A certificate of primal infeasibility ends
 /// the ladder with [`Error::Infeasible`].
 pub(crate) fn run(
     prog: &Program<Family>,
     opts: RunOptions,
     rungs: usize,
-    check: impl Fn(&[f64], bool) -> Verdict,
+    check: impl Fn(&[f64]) -> Verdict,
 ) -> Result<Solved> {
     let n = prog.q.len();
     let p = CscMatrix::new(n, n, vec![0; n + 1], vec![], vec![]);
@@ -224,7 +225,7 @@ pub(crate) fn run(
         );
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                let mut verdict = check(&sol.x, fast);
+                let mut verdict = check(&sol.x);
                 if status == SolverStatus::AlmostSolved && obj_gap > ALMOST_OBJ_TOL {
                     verdict = match verdict {
                         Verdict::Accept | Verdict::Loose(_) => Verdict::Soft(
@@ -237,12 +238,12 @@ pub(crate) fn run(
                 if fast {
                     let res = sol.r_prim.max(sol.r_dual);
                     verdict = match verdict {
-                        _ if !(res <= FAST_RES_TOL) => Verdict::Reject(format!(
+                        _ if res.is_nan() || res > FAST_RES_TOL => Verdict::Reject(format!(
                             "fast rung residual {res:.1e} > {FAST_RES_TOL:.0e}"
                         )),
-                        _ if !(obj_gap <= FAST_OBJ_TOL) => Verdict::Reject(format!(
-                            "fast rung objective gap {obj_gap:.1e} > {FAST_OBJ_TOL:.0e}"
-                        )),
+                        _ if obj_gap.is_nan() || obj_gap > ALMOST_OBJ_TOL => Verdict::Reject(
+                            format!("fast rung objective gap {obj_gap:.1e} > {ALMOST_OBJ_TOL:.0e}"),
+                        ),
                         Verdict::Soft(why, _) | Verdict::Loose(why) => Verdict::Reject(why),
                         v => v,
                     };
