@@ -204,6 +204,8 @@ pub(crate) fn run(
                 .map_err(|e| Error::Solver(format!("Clarabel rejected the problem: {e}")))?;
             slot = Some((rung.equilibrate, s));
         }
+        // Setup (ordering, symbolic factorisation) that a reused solver does not repeat.
+        let setup = t.elapsed().as_secs_f64();
         let Some((_, solver)) = slot.as_mut() else {
             continue;
         };
@@ -215,7 +217,11 @@ pub(crate) fn run(
         let mut line = format!(
             "{}{}: {:?} after {} iterations in {:.3} s (objective gap {:.1e}, residuals {:.1e}/{:.1e})",
             rung.label,
-            if reuse { " (same solver)" } else { "" },
+            if reuse {
+                " (same solver)".to_string()
+            } else {
+                format!(" (setup {setup:.3} s)")
+            },
             status,
             sol.iterations,
             elapsed,
