@@ -144,6 +144,8 @@ pub struct Solution {
     pub grip_limited_count: usize,
     /// max |a_p⁺·a_p⁻| over grip-limited nodes [m²/s⁴] (Problem 1).
     pub ap_product_max_mps4: Option<f64>,
+    /// Warnings of the solve. A solve that cannot meet the tightness rule is an error,
+    /// not a warning, so this is empty; the field stays for the JSON contract.
     pub warnings: Vec<String>,
     /// Node positions s_k [m], k = 0..N-1.
     pub s_m: Vec<f64>,

@@ -7,9 +7,10 @@
 //!
 //! Then dT/dθ = (S/V0)·(d(objective)/dθ − ε·dW/dθ). W holds the fuel burnt, E_f,N,
 //! which equals the fuel target where that binds: dW/db_fuel = 1 + (the change of the
-//! brake and loss energies), and the 1 is taken out exactly; the rest (ε times the
-//! change of the other wasted energies per MJ) is left in, about 1e-3 s/MJ at most with
-//! ε = 1e-5 on a 5 km lap. The battery target and κ are left as the duals give them.
+//! brake and loss energies), and the 1 is taken out exactly; the rest, (S/V0)·ε times
+//! the change of the other wasted energies per MJ, is left in. The battery target and κ
+//! are left as the duals give them (their bias is (S/V0)·ε·dW/dθ likewise). Measured
+//! against central finite differences: within 0.14 % (`tests/ocp_sensitivity.rs`).
 
 use super::model::{Built, Model};
 use super::result::{NodeValues, Sensitivity};
