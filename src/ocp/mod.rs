@@ -10,9 +10,10 @@
 //! ε = 1e-5/MJ, 1e-7 of a 90 s lap allows 7.6 kJ of trade between lap time and waste.
 //! Measured against the plain minimum lap time (`tests/ocp_tightness.rs`, and the
 //! `waste_weight_probe` of `tests/ocp_sweep.rs` on Silverstone at 10/5/2/1 m): shifts
-//! of 1e-10 to 5e-8, and 1.4e-7 where Clarabel ends AlmostSolved at 2 m with the same
-//! objective gap with and without ε; ε = 1e-4 moved the simple car's lap by 1.5e-5
-//! (it then lifts instead of braking). Only when a loss cone is
+//! of 1e-10 to 5e-8, and 1.4e-7 at 2 m, where Clarabel ends AlmostSolved with an
+//! objective gap of 1.1e-7 (its accuracy, not ε: ε = 1e-6 and 1e-4 gave −1.8e-8 and
+//! +1.5e-8 there); ε = 1e-4 moved the simple car's lap by 1.5e-5 (it then lifts
+//! instead of braking). Only when a loss cone is
 //! still slack after it does a lexicographic fallback stage keep every constraint, add
 //! T ≤ T_ε·(1 + 1e-8) and minimise W; which path each solve took, and what triggered a
 //! fallback, is reported. Results carry every relaxation's gap, the lap total of loss
