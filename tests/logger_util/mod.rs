@@ -10,7 +10,7 @@ use std::f64::consts::PI;
 use std::fmt::Write;
 use std::path::Path;
 
-use lapmcap::ingest::map::lookup;
+use lapmcap::ingest::decode::{ChannelSchema, Decoder};
 use lapmcap::ingest::reader;
 use lapmcap::logger::{self, ConvertOptions};
 use lapmcap::Error;
@@ -19,8 +19,12 @@ use lapmcap::Error;
 pub fn series(data: &[u8], topic: &str, field: &str) -> Vec<(u64, f64)> {
     let mut out = Vec::new();
     reader::read_topics(Path::new("x.mcap"), data, &[topic], &|_, _| {}, |m| {
-        let v: serde_json::Value = serde_json::from_slice(m.data).unwrap();
-        if let Some(x) = lookup(&v, field) {
+        let ex = Decoder::new(&ChannelSchema::of(m.channel))
+            .and_then(|d| d.compile(&[field], None))
+            .unwrap();
+        let mut v = [None];
+        ex.extract(m.data, &mut v).unwrap();
+        if let Some(x) = v[0] {
             out.push((m.log_time, x));
         }
         Ok(())
