@@ -10,6 +10,7 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 
 use lapmcap::lap::{CurvatureOptions, CurvatureSource, GripOptions, TableOptions};
+use lapmcap::logger::GeoPoint;
 use lapmcap::ocp::ProblemKind;
 use lapmcap::outputs::OutputEncoding;
 use lapmcap::sim::write::Layout;
@@ -46,6 +47,52 @@ pub enum Command {
     Solve(SolveArgs),
     /// Simulate a session on a track and write it as telemetry MCAP.
     Simulate(SimulateArgs),
+    /// Convert a logger file (MoTeC .ld, AiM / MoTeC / RaceCapture CSV) into MCAP: every
+    /// channel at its own rate, names, units and header metadata kept, the logger's lap
+    /// timing as /logger/laps.
+    Convert(ConvertArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// The logger file.
+    #[arg(value_name = "IN.ld|IN.csv")]
+    pub input: PathBuf,
+    /// Output MCAP file.
+    #[arg(long, short, value_name = "OUT.mcap")]
+    pub output: PathBuf,
+    /// Message encoding of the converted channels.
+    #[arg(long, default_value_t = OutputEncoding::Json,
+          value_parser = choice::<OutputEncoding>(&OutputEncoding::NAMES))]
+    pub encoding: OutputEncoding,
+    /// Start/finish line for GPS lap timing when the file has no timing of its own
+    /// ("LAT,LON" in degrees).
+    #[arg(long, value_name = "LAT,LON", value_parser = parse_geo)]
+    pub finish_line: Option<GeoPoint>,
+    /// Print the conversion report as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_geo(s: &str) -> Result<GeoPoint, String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected LAT,LON, got '{s}'"))?;
+    let lat: f64 = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("latitude '{a}' is not a number"))?;
+    let lon: f64 = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("longitude '{b}' is not a number"))?;
+    if !(lat.abs() <= 90.0 && lon.abs() <= 180.0) {
+        return Err(format!("'{s}' is not a latitude,longitude in degrees"));
+    }
+    Ok(GeoPoint {
+        lat_deg: lat,
+        lon_deg: lon,
+    })
 }
 
 /// `--vehicle`.
@@ -59,7 +106,8 @@ pub struct VehicleArg {
 /// `--map`.
 #[derive(Debug, Args)]
 pub struct MapArg {
-    /// Channel map (TOML) for a non-canonical layout; default: the canonical layout.
+    /// Channel map (TOML) for a non-canonical layout; default: the built-in map of a
+    /// logger file, else the canonical layout.
     #[arg(long, value_name = "MAP.toml")]
     pub map: Option<PathBuf>,
 }
@@ -143,7 +191,7 @@ pub struct FitArgs {
 
 #[derive(Debug, Args)]
 pub struct IngestArgs {
-    /// The logged session (MCAP).
+    /// The logged session (MCAP, or a logger file: MoTeC .ld, AiM / MoTeC / RaceCapture CSV).
     #[arg(value_name = "LAP.mcap")]
     pub input: PathBuf,
     #[command(flatten)]
@@ -189,7 +237,7 @@ pub struct IngestArgs {
 
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// The MCAP file.
+    /// The MCAP file (or a logger file: MoTeC .ld, AiM / MoTeC / RaceCapture CSV).
     #[arg(value_name = "LAP.mcap")]
     pub input: PathBuf,
     #[command(flatten)]

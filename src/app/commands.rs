@@ -7,6 +7,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use lapmcap::envelope::{fit_gl_file, read_envelope_json, EnvelopeRequest};
 use lapmcap::ingest::ChannelMap;
 use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
+use lapmcap::logger::ConvertOptions;
 use lapmcap::outputs::{atomic::write_bytes_atomic, OutputOptions};
 use lapmcap::sim::{self, SimOptions, SimTrack};
 use lapmcap::study::{self, Progress, SolveRequest, StudyOptions};
@@ -14,8 +15,8 @@ use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 
 use crate::cli::{
-    Cli, Command, EnvelopeArgs, FitArgs, GridArg, IngestArgs, InspectArgs, LapArgs, MapArg,
-    SimulateArgs, SolveArgs, VehicleArg,
+    Cli, Command, ConvertArgs, EnvelopeArgs, FitArgs, GridArg, IngestArgs, InspectArgs, LapArgs,
+    MapArg, SimulateArgs, SolveArgs, VehicleArg,
 };
 use crate::render;
 
@@ -27,7 +28,23 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Fit(a) => fit(a),
         Command::Solve(a) => solve(a),
         Command::Simulate(a) => simulate(a),
+        Command::Convert(a) => convert(a),
     }
+}
+
+fn convert(a: ConvertArgs) -> Result<u8> {
+    let opts = ConvertOptions {
+        encoding: a.encoding,
+        finish_line: a.finish_line,
+        ..ConvertOptions::default()
+    };
+    let report = lapmcap::logger::convert_file(&a.input, &a.output, &opts)?;
+    if a.json {
+        render::emit(&render::to_json(&report)?);
+    } else {
+        render::emit(&render::convert_text(&a.input, &a.output, &report));
+    }
+    Ok(0)
 }
 
 fn vehicle(a: &VehicleArg) -> Result<Vehicle> {

@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use lapmcap::envelope::{envelope_json, EnvelopeChoice, FitReport};
 use lapmcap::lap::{LapInfo, LapTiming};
+use lapmcap::logger::{BuiltinMap, ConvertReport, Crossing};
 use lapmcap::sim::write::Layout;
 use lapmcap::sim::{Session, SimTrack};
 use lapmcap::study::{Ingested, InspectReport, MeasuredReport, Optimal};
@@ -262,7 +263,35 @@ pub fn inspect_text(r: &InspectReport) -> String {
             c.rate_hz.map(fmt_rate).unwrap_or_else(|| "-".into())
         );
     }
+    if let Some(c) = &r.converted {
+        let _ = writeln!(
+            o,
+            "logger   {} file, converted in memory: {} channels",
+            c.format.name(),
+            c.channels.len()
+        );
+        let _ = writeln!(
+            o,
+            "  {:<28} {:<10} {:>9}  {}",
+            "channel", "unit", "rate [Hz]", "topic:field"
+        );
+        for ch in &c.channels {
+            let _ = writeln!(
+                o,
+                "  {:<28} {:<10} {:>9}  {}:{}",
+                ch.name,
+                if ch.unit.is_empty() { "-" } else { &ch.unit },
+                fmt_rate(ch.rate_hz),
+                ch.topic,
+                ch.field
+            );
+        }
+        render_crossings(&mut o, &c.crossings);
+    }
     let _ = writeln!(o, "map      {}", r.map);
+    if let Some(b) = &r.builtin_map {
+        render_builtin(&mut o, b);
+    }
     match (&r.telemetry, &r.telemetry_error) {
         (Some(t), _) => {
             let _ = writeln!(o, "signals  (time base: {})", t.time_base);
@@ -341,6 +370,80 @@ pub fn simulate_text(
         );
     }
     o
+}
+
+/// The text of `convert`.
+pub fn convert_text(input: &Path, output: &Path, r: &ConvertReport) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "converted {} ({}) into {}: {} channels in {} topics, {} messages",
+        input.display(),
+        r.format.name(),
+        output.display(),
+        r.channels.len(),
+        r.topics.len(),
+        r.messages
+    );
+    for (topic, rate) in &r.topics {
+        let n = r.channels.iter().filter(|c| &c.topic == topic).count();
+        let _ = writeln!(o, "  {topic:<24} {:>8} Hz  {n} channels", fmt_rate(*rate));
+    }
+    let _ = writeln!(o, "metadata  {}", r.metadata.join(", "));
+    render_crossings(&mut o, &r.crossings);
+    for n in &r.notes {
+        let _ = writeln!(o, "note      {n}");
+    }
+    o
+}
+
+fn render_crossings(o: &mut String, crossings: &[Crossing]) {
+    if crossings.is_empty() {
+        let _ = writeln!(o, "laps      no lap timing in the file");
+        return;
+    }
+    let _ = writeln!(
+        o,
+        "laps      {} crossings of the line (logger timing)",
+        crossings.len()
+    );
+    for c in crossings {
+        let source = serde_json::to_value(c.source)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        let _ = writeln!(
+            o,
+            "  lap {:>3} starts at {:>9.3} s ({source}){}",
+            c.lap,
+            c.t_s,
+            c.logged_lap_time_s
+                .map(|t| format!(", logger's time of the lap before: {t:.3} s"))
+                .unwrap_or_default()
+        );
+    }
+}
+
+fn render_builtin(o: &mut String, b: &BuiltinMap) {
+    for f in &b.fed_by {
+        let _ = writeln!(
+            o,
+            "  {:<11} ← {:<24} [{}] {}:{}{}",
+            f.signal.key(),
+            f.channel,
+            if f.unit.is_empty() { "-" } else { &f.unit },
+            f.topic,
+            f.field,
+            if f.note.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", f.note)
+            }
+        );
+    }
+    for (s, why) in &b.missing {
+        let _ = writeln!(o, "  {:<11} not found: {why}", s.key());
+    }
 }
 
 /// The human-readable summary of a fit.

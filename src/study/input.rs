@@ -33,6 +33,10 @@ pub struct MapChoice {
 #[derive(Debug, Clone, Serialize)]
 pub struct Converted {
     pub format: LogFormat,
+    /// Every channel of the log: its name, unit and rate, and where it went.
+    pub channels: Vec<logger::ChannelReport>,
+    /// The logger's own line crossings and where they came from.
+    pub crossings: Vec<logger::Crossing>,
     /// Notes of the conversion (assumptions, dropped samples).
     pub notes: Vec<String>,
 }
@@ -56,6 +60,8 @@ impl Input {
                 bytes: Bytes::Converted(data),
                 converted: Some(Converted {
                     format,
+                    channels: report.channels,
+                    crossings: report.crossings,
                     notes: report.notes,
                 }),
             });
