@@ -4,7 +4,7 @@
 //! shows the entity groups and both timelines, and the recording read back with the Python
 //! SDK (scripts/rrd_dump.py) holds the numbers of the measured table and of the solutions.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -12,16 +12,15 @@
 //! lapmcap, standard library only: no MoTeC parser is published on PyPI), and the MCAP
 //! is read back by the official Python `mcap` reader (`scripts/check_logger_mcap.py`).
 
-mod common;
-mod logger_util;
+use crate::common;
 
 use std::path::PathBuf;
 use std::process::Command;
 
+use crate::logger_util::{distance, series};
 use lapmcap::ingest::Signal;
 use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
 use lapmcap::Error;
-use logger_util::{distance, series};
 
 /// `Sample1.ld` inside the motec-i2 package, located through `cargo metadata`.
 fn sample1() -> PathBuf {

@@ -6,15 +6,14 @@
 //! one-solve and fallback paths are printed. `LAPMCAP_SWEEP=pairs` or `=all` runs one
 //! half only.
 
-mod common;
-mod ocp_util;
+use crate::common;
 
 use std::time::Instant;
 
+use crate::ocp_util::*;
 use lapmcap::lap::GridProfile;
 use lapmcap::ocp::{solve, Problem, SolveOptions, PATH_ONE_SOLVE};
 use lapmcap::vehicle::Vehicle;
-use ocp_util::*;
 
 #[derive(Default)]
 struct Tally {

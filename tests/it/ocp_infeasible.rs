@@ -2,13 +2,12 @@
 //! Clarabel's certificate rests on, never in an "optimal" lap: on the repository's GP
 //! circuit (10 m grid), and on Silverstone when `../shared` is there.
 
-mod common;
-mod ocp_util;
+use crate::common;
 
+use crate::ocp_util::*;
 use lapmcap::ocp::{solve, Problem, SolveOptions};
 use lapmcap::vehicle::Vehicle;
 use lapmcap::Error;
-use ocp_util::*;
 
 fn family_of(veh: &Vehicle, prof: &lapmcap::lap::GridProfile) -> (String, String) {
     match solve(

@@ -5,7 +5,7 @@
 //! always fails; hostile lengths fail at once at their offset; the MCAP conformance
 //! files scan with a decoder (or a clear unknown-encoding error) for every channel.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 

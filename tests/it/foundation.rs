@@ -3,7 +3,7 @@
 //! twin read through a channel map, the MCAP conformance files, table export through
 //! polars' readers, fixture determinism and the CLI's exit codes.
 
-mod common;
+use crate::common;
 
 use std::path::Path;
 use std::process::Command;

@@ -4,13 +4,12 @@
 //! power limit bind). Acceptance: within 0.1 %. On the repository's GP circuit, and on
 //! Silverstone and Spa when `../shared` is there.
 
-mod common;
-mod ocp_util;
+use crate::common;
 
+use crate::ocp_util::*;
 use lapmcap::ocp::{solve, Problem, SolveOptions};
 use lapmcap::sim::qss::{forward_backward, Ends, QssInput};
 use lapmcap::vehicle::{Powertrain, Vehicle};
-use ocp_util::*;
 
 fn matches_qss(track: &str, prof: &lapmcap::lap::GridProfile) {
     let veh = Vehicle::simple_gt();

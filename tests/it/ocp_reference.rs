@@ -5,15 +5,14 @@
 //! relaxation tight. Problem 3's v_max profile is that of a "measured" lap: the
 //! Problem 1 lap at 95 % grip, its grip-limited nodes bounded.
 
-mod common;
-mod ocp_util;
+use crate::common;
 
 use std::path::Path;
 
+use crate::ocp_util::*;
 use lapmcap::lap::GridProfile;
 use lapmcap::ocp::{solve, Problem, Solution, SolveOptions};
 use lapmcap::vehicle::Vehicle;
-use ocp_util::*;
 
 /// Largest relative lap-time difference to cvxpy + ECOS over P1/P3 × both cars.
 fn compare(py: &Path, dir: &Path, track: &str, prof: &GridProfile, ds: f64) -> f64 {

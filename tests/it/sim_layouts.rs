@@ -5,7 +5,7 @@
 //! Python readers (mcap-ros2-support, mcap-protobuf-support) decode every message of
 //! the files lapmcap writes, with the values lapmcap's decoders read.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -4,14 +4,14 @@
 //! header's segment times, sparse rows stay at their declared rates, malformed exports
 //! are refused naming the row and column, and a large export converts in bounded memory.
 
-mod common;
-mod logger_util;
+use crate::common;
+use crate::logger_util;
 
 use std::path::PathBuf;
 
+use crate::logger_util::{refusal, series};
 use lapmcap::ingest::Signal;
 use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
-use logger_util::{refusal, series};
 
 #[test]
 fn aim_csv_beacon_markers_and_gps_give_the_segment_times() {

@@ -7,7 +7,7 @@
 //! still scan; lapmcap's own `simulate --layout ros2|protobuf` files decode with the
 //! official Python readers.
 
-mod common;
+use crate::common;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

@@ -5,7 +5,7 @@
 //! leaves either the old outputs or complete new ones (MCAP, .rrd, summary), never a
 //! partial file.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -7,12 +7,9 @@
 //! the waste the plain solve leaves: surplus fuel is not burnt, no more energy is wasted
 //! than at the plain optimum, and the simple car never brakes while it drives. Also a_p⁺·a_p⁻ ≈ 0 on grip-limited nodes (Fig. 12).
 
-mod common;
-mod ocp_util;
-
+use crate::ocp_util::*;
 use lapmcap::ocp::{solve, Problem, SolveOptions, PATH_ONE_SOLVE};
 use lapmcap::vehicle::Vehicle;
-use ocp_util::*;
 
 fn car(fuel_mj: f64) -> Vehicle {
     let mut veh = Vehicle::f1_hybrid();

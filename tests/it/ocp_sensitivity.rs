@@ -3,13 +3,12 @@
 //! repository's GP circuit (10 m grid) with a binding fuel target, and on Silverstone
 //! (5 m) when `../shared` is there.
 
-mod common;
-mod ocp_util;
+use crate::common;
 
+use crate::ocp_util::*;
 use lapmcap::lap::GridProfile;
 use lapmcap::ocp::{solve, Problem, SolveOptions};
 use lapmcap::vehicle::Vehicle;
-use ocp_util::*;
 
 fn lap(prof: &GridProfile, veh: &Vehicle, kappa: f64) -> (f64, lapmcap::ocp::Sensitivity) {
     let opts = SolveOptions {

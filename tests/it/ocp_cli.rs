@@ -2,8 +2,8 @@
 //! v_max column, and the exit codes 2 (bad input, naming file/row/column) and 3
 //! (infeasible, naming the constraint family).
 
-mod common;
-mod ocp_util;
+use crate::common;
+use crate::ocp_util;
 
 use std::path::Path;
 use std::process::{Command, Output};

@@ -3,7 +3,7 @@
 //! independent scipy reference (`scripts/ref_fit.py`), κ recovery, fit evidence tables
 //! and the `lapmcap fit` command.
 
-mod common;
+use crate::common;
 
 use std::process::Command;
 

@@ -1,0 +1,25 @@
+//! lapmcap's integration tests, one test binary (one link of the heavy dependencies
+//! instead of one per file). Each module is one area of the pipeline; `common` finds
+//! `../shared` and the reference Python (a test that cannot find them records a skip),
+//! `ocp_util` and `logger_util` hold the solver and logger helpers.
+
+mod common;
+mod logger_util;
+mod ocp_util;
+
+mod decode;
+mod decode_robust;
+mod envelope_fit;
+mod foundation;
+mod logger;
+mod logger_csv;
+mod ocp_cli;
+mod ocp_infeasible;
+mod ocp_qss;
+mod ocp_reference;
+mod ocp_sensitivity;
+mod ocp_sweep;
+mod ocp_tightness;
+mod outputs_mcap;
+mod outputs_rrd;
+mod sim_layouts;
