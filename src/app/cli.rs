@@ -112,6 +112,41 @@ pub struct MapArg {
     pub map: Option<PathBuf>,
 }
 
+/// `--max-record-size`: the limit on one MCAP record and one chunk's decompressed size.
+#[derive(Debug, Args)]
+pub struct LimitArg {
+    /// Largest MCAP record (message, schema, metadata) and decompressed chunk to read, in
+    /// bytes or with a K/M/G suffix (binary); larger ones are refused before anything is
+    /// allocated.
+    #[arg(long, value_name = "BYTES", value_parser = parse_size,
+          default_value_t = lapmcap::ingest::records::DEFAULT_MAX_RECORD_SIZE)]
+    pub max_record_size: u64,
+}
+
+/// "268435456", "256M", "1G", "64K" (binary multiples).
+fn parse_size(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, mul) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => {
+            let mul: u64 = match c.to_ascii_uppercase() {
+                'K' => 1 << 10,
+                'M' => 1 << 20,
+                'G' => 1 << 30,
+                _ => return Err(format!("'{s}': the suffix is K, M or G")),
+            };
+            (&t[..i], mul)
+        }
+        _ => (t, 1),
+    };
+    let n: u64 = num
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a size in bytes (e.g. 268435456, 256M, 1G)"))?;
+    n.checked_mul(mul)
+        .filter(|&b| b >= 1024)
+        .ok_or_else(|| format!("'{s}': the limit must be at least 1K and fit in 64 bits"))
+}
+
 /// `--ds`.
 #[derive(Debug, Args)]
 pub struct GridArg {
@@ -227,6 +262,8 @@ pub struct IngestArgs {
     /// Write the fit evidence tables (g-g per velocity class, limits against v) as CSV here.
     #[arg(long, value_name = "DIR")]
     pub export_evidence: Option<PathBuf>,
+    #[command(flatten)]
+    pub limit: LimitArg,
     /// Print the report as JSON on stdout (no progress display).
     #[arg(long)]
     pub json: bool,
@@ -242,6 +279,8 @@ pub struct InspectArgs {
     pub input: PathBuf,
     #[command(flatten)]
     pub map: MapArg,
+    #[command(flatten)]
+    pub limit: LimitArg,
     /// Print JSON on stdout.
     #[arg(long)]
     pub json: bool,

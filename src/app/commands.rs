@@ -123,6 +123,7 @@ impl Progress for Bar {
 }
 
 fn ingest(a: IngestArgs) -> Result<u8> {
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
     let opts = StudyOptions {
         map: map(&a.map)?,
         vehicle: vehicle(&a.vehicle)?,
@@ -152,6 +153,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
 }
 
 fn inspect(a: InspectArgs) -> Result<u8> {
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
     let r = study::inspect(&a.input, map(&a.map)?.as_ref())?;
     if a.json {
         render::emit(&render::to_json(&r)?);

@@ -9,6 +9,7 @@ pub mod checks;
 pub mod decode;
 pub mod map;
 pub mod reader;
+pub mod records;
 pub mod units;
 
 use std::collections::{BTreeMap, HashMap};

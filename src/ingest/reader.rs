@@ -1,7 +1,7 @@
-//! Memory-mapped MCAP reading with the `mcap` crate. Uses the summary's chunk indexes,
-//! when the file has them, to decompress only the chunks that hold wanted channels, and
-//! falls back to a linear read of the whole file otherwise. Also the channel scan behind
-//! `lapmcap inspect`.
+//! Memory-mapped MCAP reading. Uses the summary's chunk indexes, when the file has them,
+//! to decompress only the chunks that hold wanted channels, and falls back to a linear
+//! read of the whole file otherwise; both through the bounded record walk of
+//! [`super::records`]. Also the channel scan behind `lapmcap inspect`.
 
 use std::collections::{BTreeMap, HashSet};
 use std::path::Path;
@@ -9,6 +9,7 @@ use std::path::Path;
 use memmap2::Mmap;
 use serde::Serialize;
 
+use super::records::{self, Flow};
 use crate::error::{Error, Result};
 
 /// A read-only memory map of an input file. The input is never modified.
@@ -30,31 +31,11 @@ pub struct ReadStats {
 }
 
 /// One message handed to a visitor, with its channel (topic, encoding, schema).
-pub struct Msg<'a> {
-    pub channel: &'a mcap::Channel<'a>,
-    pub log_time: u64,
-    pub data: &'a [u8],
-}
-
-impl<'a> Msg<'a> {
-    fn of(m: &'a mcap::Message<'_>) -> Msg<'a> {
-        Msg {
-            channel: &m.channel,
-            log_time: m.log_time,
-            data: &m.data,
-        }
-    }
-}
-
-fn mcap_err(path: &Path, e: mcap::McapError) -> Error {
-    Error::Mcap {
-        path: path.to_path_buf(),
-        source: e,
-    }
-}
+pub use super::records::Message as Msg;
 
 /// Visits every message on the given topics. `progress(done, total)` is called as the
-/// read advances (bytes or chunks).
+/// read advances (bytes or chunks). Memory and time are bounded by
+/// [`records::max_record_size`] (see [`records`]).
 pub fn read_topics(
     path: &Path,
     data: &[u8],
@@ -97,33 +78,31 @@ pub fn read_topics(
                     continue;
                 }
                 stats.chunks_read += 1;
-                let it = summary
-                    .stream_chunk(data, ci)
-                    .map_err(|e| mcap_err(path, e))?;
-                for m in it {
-                    let m = m.map_err(|e| mcap_err(path, e))?;
+                records::chunk_messages(path, data, &summary, ci, &mut |m| {
                     stats.messages_seen += 1;
                     if ids.contains(&m.channel.id) {
-                        visit(Msg::of(&m))?;
+                        visit(m)?;
                     }
-                }
+                    Ok(Flow::Continue)
+                })?;
                 progress(i as u64 + 1, total);
             }
             return Ok(stats);
         }
     }
     let total = data.len() as u64;
-    let stream = mcap::MessageStream::new(data).map_err(|e| mcap_err(path, e))?;
-    for (i, m) in stream.enumerate() {
-        let m = m.map_err(|e| mcap_err(path, e))?;
+    let mut i = 0u64;
+    records::messages(path, data, |m| {
         stats.messages_seen += 1;
         if wanted.contains(m.channel.topic.as_str()) {
-            visit(Msg::of(&m))?;
+            visit(m)?;
         }
         if i % 4096 == 0 {
-            progress((i as u64).min(total), total);
+            progress(i.min(total), total);
         }
-    }
+        i += 1;
+        Ok(Flow::Continue)
+    })?;
     Ok(stats)
 }
 
@@ -163,10 +142,8 @@ pub fn scan_channels(path: &Path, data: &[u8]) -> Result<Vec<ChannelInfo>> {
             add_channel(&mut chans, c);
         }
     }
-    let stream = mcap::MessageStream::new(data).map_err(|e| mcap_err(path, e))?;
-    for m in stream {
-        let m = m.map_err(|e| mcap_err(path, e))?;
-        add_channel(&mut chans, &m.channel);
+    records::messages(path, data, |m| {
+        add_channel(&mut chans, m.channel);
         if let Some(ci) = chans.get_mut(&m.channel.id) {
             ci.message_count += 1;
             ci.first_log_time_ns = Some(
@@ -178,7 +155,8 @@ pub fn scan_channels(path: &Path, data: &[u8]) -> Result<Vec<ChannelInfo>> {
                     .map_or(m.log_time, |t| t.max(m.log_time)),
             );
         }
-    }
+        Ok(Flow::Continue)
+    })?;
     for ci in chans.values_mut() {
         if let (Some(a), Some(b)) = (ci.first_log_time_ns, ci.last_log_time_ns) {
             if b > a && ci.message_count > 1 {

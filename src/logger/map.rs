@@ -227,15 +227,7 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
             }
         }
         _ => {
-            let stream = mcap::MessageStream::new(data).map_err(|e| Error::Mcap {
-                path: path.to_path_buf(),
-                source: e,
-            })?;
-            for m in stream {
-                let m = m.map_err(|e| Error::Mcap {
-                    path: path.to_path_buf(),
-                    source: e,
-                })?;
+            crate::ingest::records::messages(path, data, |m| {
                 if let Some(c) = counts.as_mut() {
                     *c.entry(m.channel.id).or_default() += 1;
                 }
@@ -248,7 +240,8 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                             .map(|s| (s.name.clone(), s.encoding.clone(), s.data.to_vec())),
                     )
                 });
-            }
+                Ok(crate::ingest::records::Flow::Continue)
+            })?;
         }
     }
     let mut logged = Vec::new();

@@ -13,6 +13,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+use crate::ingest::records::{self, Flow};
 use crate::ocp::Solution;
 use crate::study::{Deltas, Study};
 
@@ -207,6 +208,15 @@ pub fn summary_msg(study: &Study) -> pb::Summary {
     }
 }
 
+/// An error of the MCAP writer on `out`: an OS error keeps its own wording (a full disk
+/// says so), anything else is an encoding failure of the output.
+fn write_err(out: &Path, e: mcap::McapError) -> Error {
+    match e {
+        mcap::McapError::Io(e) => Error::io(out, e),
+        e => Error::output(out, e.to_string()),
+    }
+}
+
 struct OwnChannels {
     encoding: OutputEncoding,
     ids: BTreeMap<&'static str, u16>,
@@ -230,23 +240,16 @@ pub fn write_lapmcap(
 ) -> Result<McapWriteStats> {
     let input = study.input.as_path();
     let derived = &study.deltas;
-    let in_err = |e: mcap::McapError| Error::Mcap {
-        path: input.to_path_buf(),
-        source: e,
-    };
     crate::outputs::atomic::write_atomic(out, |file| {
-        let out_err = |e: mcap::McapError| Error::Mcap {
-            path: out.to_path_buf(),
-            source: e,
-        };
+        let out_err = |e: mcap::McapError| write_err(out, e);
         // The input's header profile is kept.
-        let profile = mcap::read::LinearReader::new(input_data)
-            .ok()
-            .and_then(|mut r| match r.next() {
-                Some(Ok(mcap::records::Record::Header(h))) => Some(h.profile),
-                _ => None,
-            })
-            .unwrap_or_default();
+        let mut profile = String::new();
+        records::walk(input, input_data, |r| {
+            if let mcap::records::Record::Header(h) = r.record {
+                profile = h.profile;
+            }
+            Ok(Flow::Stop)
+        })?;
         let mut w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .profile(profile)
@@ -255,10 +258,9 @@ pub fn write_lapmcap(
             .map_err(out_err)?;
         let mut stats = McapWriteStats::default();
         let (mut max_schema, mut max_channel) = (0u16, 0u16);
-        let records = mcap::read::ChunkFlattener::new(input_data).map_err(in_err)?;
-        for rec in records {
+        records::walk(input, input_data, |rec| {
             use mcap::records::Record;
-            match rec.map_err(in_err)? {
+            match rec.record {
                 Record::Schema { header, data } => {
                     max_schema = max_schema.max(header.id);
                     w.add_schema_with_id(header.id, &header.name, &header.encoding, &data)
@@ -295,10 +297,11 @@ pub fn write_lapmcap(
                     stats.copied_metadata += 1;
                 }
                 // Everything after the data section repeats what was read (summary).
-                Record::DataEnd(_) => break,
+                Record::DataEnd(_) => return Ok(Flow::Stop),
                 _ => {}
             }
-        }
+            Ok(Flow::Continue)
+        })?;
 
         // lapmcap's own schemas and channels, numbered after the input's.
         let mut own = OwnChannels {

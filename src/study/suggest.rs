@@ -11,9 +11,10 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::ingest::decode::{json, ChannelSchema, Decoder};
 use crate::ingest::map::Signal;
+use crate::ingest::records::{self, Flow};
 
 /// One candidate field for a signal.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -145,21 +146,17 @@ fn score(sig: Signal, topic: &str, path: &str) -> u32 {
 
 /// The candidates for every signal in the file's bytes.
 pub fn suggest(path: &Path, data: &[u8]) -> Result<Vec<Suggestion>> {
-    let stream = mcap::MessageStream::new(data).map_err(|e| Error::Mcap {
-        path: path.to_path_buf(),
-        source: e,
-    })?;
     // The numeric leaves of each channel: from its schema, or its first JSON message.
     let mut leaves: BTreeMap<u16, (String, String, Vec<(String, String)>)> = BTreeMap::new();
-    for m in stream {
-        let Ok(m) = m else { break };
+    // A file that breaks off still suggests from what came before it.
+    let read = records::messages(path, data, |m| {
         if leaves.contains_key(&m.channel.id) {
-            continue;
+            return Ok(Flow::Continue);
         }
-        let ch = ChannelSchema::of(&m.channel);
+        let ch = ChannelSchema::of(m.channel);
         let found: Vec<(String, String)> = match Decoder::new(&ch) {
             Ok(d) if d.encoding() == crate::ingest::decode::Encoding::Json => {
-                json::leaves_of_message(&m.data)
+                json::leaves_of_message(m.data)
                     .map(|l| {
                         l.into_iter()
                             .map(|l| (l.first_element(), l.ty.to_string()))
@@ -178,6 +175,12 @@ pub fn suggest(path: &Path, data: &[u8]) -> Result<Vec<Suggestion>> {
             m.channel.id,
             (m.channel.topic.clone(), ch.schema_name.to_string(), found),
         );
+        Ok(Flow::Continue)
+    });
+    if let Err(e) = read {
+        if leaves.is_empty() {
+            return Err(e);
+        }
     }
     let mut out = Vec::new();
     for sig in Signal::ALL {
