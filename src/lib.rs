@@ -13,6 +13,7 @@
 pub mod csvio;
 pub mod envelope;
 pub mod error;
+pub mod fuzzing;
 pub mod ingest;
 pub mod lap;
 pub mod logger;

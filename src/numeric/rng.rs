@@ -1,6 +1,6 @@
 //! The one seeded pseudo-random generator of lapmcap (xorshift64*, Vigna 2016, with
 //! Box–Muller normals): sensor noise and lap-to-lap grip of the simulator, and the
-//! synthetic g-g samples of tests and benchmarks. Deterministic for a seed on every
+//! synthetic g-g samples of tests and benchmarks, the mutations of the fuzz harnesses. Deterministic for a seed on every
 //! platform, so `scripts/make-fixtures` rewrites the committed fixtures byte for byte.
 
 /// A small deterministic generator.
@@ -15,10 +15,24 @@ impl Rng {
 
     /// Uniform in [0, 1).
     pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The next 64 raw bits.
+    pub fn next_u64(&mut self) -> u64 {
         self.0 ^= self.0 >> 12;
         self.0 ^= self.0 << 25;
         self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    /// Uniform in 0..n (0 when n is 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        if n == 0 {
+            0
+        } else {
+            (self.next_u64() % n as u64) as usize
+        }
     }
 
     /// Standard normal (Box–Muller, one of the pair).

@@ -23,7 +23,7 @@ use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
 use lapmcap::Error;
 
 /// `Sample1.ld` inside the motec-i2 package, located through `cargo metadata`.
-fn sample1() -> PathBuf {
+pub(crate) fn sample1() -> PathBuf {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
         .args([

@@ -216,6 +216,31 @@ fn default_f64(f: &FieldDescriptor) -> f64 {
     }
 }
 
+std::thread_local! {
+    static GUARDED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, turning a panic into `None`. prost-reflect 0.16.5 indexes out of bounds
+/// while labelling some errors of a malformed FileDescriptorSet (found by fuzzing, kept in
+/// `tests/it/fuzz/regressions.rs`); a hostile schema must be an error, not a crash. The
+/// panic message of a guarded call is not printed (a hook installed once passes every
+/// other panic to the hook that was there before).
+fn guarded<T>(f: impl FnOnce() -> T) -> Option<T> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let prev = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !GUARDED.with(|g| g.get()) {
+                prev(info);
+            }
+        }));
+    });
+    GUARDED.with(|g| g.set(true));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    GUARDED.with(|g| g.set(false));
+    r.ok()
+}
+
 impl ProtoSchema {
     /// Decodes the channel's FileDescriptorSet and finds the schema's message in it.
     pub fn parse(ch: &ChannelSchema<'_>) -> Result<ProtoSchema, DecodeError> {
@@ -224,12 +249,20 @@ impl ProtoSchema {
             schema: ch.schema_name.to_string(),
             msg,
         };
-        let pool = match DescriptorPool::decode(ch.schema_data) {
+        let malformed = || {
+            err(
+                "a malformed FileDescriptorSet (prost-reflect fails on it while reporting \
+                 an inconsistency)"
+                    .to_string(),
+            )
+        };
+        let pool = match guarded(|| DescriptorPool::decode(ch.schema_data)).ok_or_else(malformed)? {
             Ok(p) => p,
             Err(first) => {
                 // Sets that leave out the well-known types they import.
                 let mut p = DescriptorPool::global();
-                p.decode_file_descriptor_set(ch.schema_data)
+                guarded(|| p.decode_file_descriptor_set(ch.schema_data))
+                    .ok_or_else(malformed)?
                     .map_err(|_| err(format!("not a usable FileDescriptorSet: {first}")))?;
                 p
             }

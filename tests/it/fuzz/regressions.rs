@@ -1,0 +1,70 @@
+//! Inputs the fuzzers (and reading the `mcap` crate's parser) found, kept as tests: each
+//! file `tests/fuzz-regressions/<target>-<hash>` is replayed through its target and must
+//! not panic; the cases below are spelled out with what they once did.
+
+use super::targets;
+use crate::common;
+
+#[test]
+fn saved_findings_replay_without_panic() {
+    let dir = common::repo().join("tests/fuzz-regressions");
+    let targets = targets::all();
+    let mut n = 0;
+    for f in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+        let name = f.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".txt") || name.starts_with('.') {
+            continue;
+        }
+        let t = targets
+            .iter()
+            .find(|t| name.starts_with(&format!("{}-", t.name)))
+            .unwrap_or_else(|| panic!("{name}: no target of that name"));
+        let x = std::fs::read(f.path()).unwrap();
+        (t.run)(&x);
+        n += 1;
+    }
+    println!("{n} saved fuzz findings replayed");
+}
+
+/// An attachment record too short for its own header: `mcap::parse_record` slices past
+/// its end (a panic); the record walker refuses it as a truncated record.
+#[test]
+fn short_attachment_record_is_an_error_not_a_panic() {
+    let mut f = mcap::MAGIC.to_vec();
+    let mut header = vec![0x01];
+    header.extend(8u64.to_le_bytes());
+    header.extend([0u8; 8]);
+    f.extend(header);
+    // log_time, create_time, empty name, empty media type, data_len: 32 bytes, no CRC.
+    let body = [0u8; 32];
+    f.push(0x09);
+    f.extend((body.len() as u64).to_le_bytes());
+    f.extend(body);
+    f.extend(mcap::MAGIC);
+    let path = std::path::Path::new("short-attachment.mcap");
+    let r =
+        lapmcap::ingest::records::walk(path, &f, |_| Ok(lapmcap::ingest::records::Flow::Continue));
+    let e = r.expect_err("a truncated attachment is an error");
+    assert!(e.to_string().contains("short-attachment.mcap"), "{e}");
+    assert_eq!(e.exit_code(), 2);
+}
+
+/// A FileDescriptorSet on which prost-reflect 0.16.5 indexes out of bounds while labelling
+/// its error (found by the `protobuf` target in its first second): a schema error now.
+#[test]
+fn malformed_descriptor_set_is_a_schema_error() {
+    let x = std::fs::read(common::repo().join("tests/fuzz-regressions/protobuf-371991e615c0f062"))
+        .unwrap();
+    let (name, schema, _) = targets::unpack(&x);
+    let ch = lapmcap::ingest::decode::ChannelSchema {
+        topic: "/fuzz",
+        message_encoding: "protobuf",
+        schema_name: &name,
+        schema_encoding: "protobuf",
+        schema_data: schema,
+    };
+    let e = lapmcap::ingest::decode::Decoder::new(&ch)
+        .err()
+        .expect("a malformed descriptor set is refused");
+    assert!(e.to_string().contains("malformed FileDescriptorSet"), "{e}");
+}
