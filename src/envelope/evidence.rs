@@ -242,10 +242,18 @@ impl FitEvidence {
     pub fn write_csv(&self, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let mut out = Vec::new();
-        let mut put = |name: &str, text: String| -> Result<()> {
-            let path = dir.join(format!("{stem}.{name}.csv"));
+        for (path, text) in self.csv_files(dir, stem)? {
             crate::outputs::atomic::write_bytes_atomic(&path, text.as_bytes())?;
             out.push(path);
+        }
+        Ok(out)
+    }
+
+    /// The tables of [`Self::write_csv`] as (path in `dir`, CSV text), not written.
+    pub fn csv_files(&self, dir: &Path, stem: &str) -> Result<Vec<(PathBuf, String)>> {
+        let mut out = Vec::new();
+        let mut put = |name: &str, text: String| -> Result<()> {
+            out.push((dir.join(format!("{stem}.{name}.csv")), text));
             Ok(())
         };
         let d = |x: f64| format!("{x:?}");

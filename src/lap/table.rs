@@ -16,7 +16,7 @@ use crate::envelope::GlPoint;
 use crate::error::{Error, Result};
 use crate::ingest::Signal;
 use crate::numeric::interp;
-use crate::outputs::atomic::write_atomic;
+use crate::outputs::atomic::{stage, Staged};
 use crate::vehicle::Vehicle;
 
 /// Settings of the distance-domain reconstruction.
@@ -224,20 +224,26 @@ impl LapTable {
 
     /// Writes the table to `.parquet` or `.csv` (by extension), atomically.
     pub fn export(&self, path: &Path) -> Result<()> {
+        self.stage_export(path)?.commit()
+    }
+
+    /// The table as `.parquet` or `.csv` (by extension), staged: complete but not yet
+    /// visible under `path` (see [`crate::outputs::atomic`]).
+    pub fn stage_export(&self, path: &Path) -> Result<Staged> {
         let mut df = self.to_dataframe()?;
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
             .map(|e| e.to_ascii_lowercase());
         let fail = |e: PolarsError| Error::io(path, std::io::Error::other(e.to_string()));
-        match ext.as_deref() {
-            Some("parquet") => write_atomic(path, |file| {
+        let staged = match ext.as_deref() {
+            Some("parquet") => stage(path, |file| {
                 ParquetWriter::new(file)
                     .finish(&mut df)
                     .map(|_| ())
                     .map_err(fail)
             }),
-            Some("csv") => write_atomic(path, |file| {
+            Some("csv") => stage(path, |file| {
                 CsvWriter::new(file).finish(&mut df).map_err(fail)
             }),
             _ => Err(Error::input(
@@ -245,6 +251,7 @@ impl LapTable {
                 "extension",
                 "--export-table needs a .parquet or .csv file name",
             )),
-        }
+        }?;
+        Ok(staged.0)
     }
 }

@@ -4,7 +4,9 @@
 //! renamed over the destination at once. A run that is killed while writing leaves
 //! nothing behind; an existing output is replaced only by a finished one. Where unnamed
 //! files are not supported, a hidden named temporary file is used and removed on error.
-//! [`Staged`] files can be committed one by one or as a set ([`commit_all`]).
+//! [`Staged`] files can be committed one by one, or as a set ([`replace_set`]) that
+//! replaces a previous set without ever leaving files of two runs side by side.
+//! [`check_writable`] tries the destination before any work is done.
 
 use std::fs::File;
 use std::io::Write;
@@ -155,6 +157,103 @@ pub fn commit_all(mut files: Vec<Staged>) -> Result<()> {
         f.named = None;
     }
     Ok(())
+}
+
+/// Replaces a set of outputs as one: a reader never sees files of two runs side by side.
+/// The last file of `files` is the set's marker (the summary): removed first, renamed
+/// last. Steps:
+/// 1. every staged file gets its hidden temporary name (the step that fails on a full or
+///    read-only disk: nothing has changed then, and the temporaries are removed);
+/// 2. the previous set's files are removed, the marker first;
+/// 3. the new files are renamed into place, the marker last; the directory is synced.
+///
+/// A SIGKILL during step 2 leaves part of the old set without its marker, during step 3
+/// part of the new set without its marker: never an old file beside a new one, and a
+/// marker present means its whole set is. (A SIGKILL within step 1 can leave hidden
+/// temporaries, which the next run's [`check_writable`] removes.)
+pub fn replace_set(mut files: Vec<Staged>) -> Result<()> {
+    let mut names = Vec::with_capacity(files.len());
+    for f in &mut files {
+        names.push(f.link()?);
+    }
+    test_pause();
+    for f in files.iter().rev() {
+        match std::fs::remove_file(&f.path) {
+            Ok(()) => test_pause(),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(Error::io(&f.path, e)),
+        }
+    }
+    for (f, tmp) in files.iter_mut().zip(&names) {
+        std::fs::rename(tmp, &f.path).map_err(|e| Error::io(&f.path, e))?;
+        f.named = None;
+        test_pause();
+    }
+    let mut dirs: Vec<PathBuf> = files.iter().map(|f| dir_of(&f.path)).collect();
+    dirs.dedup();
+    for d in dirs {
+        // Durability of the renames; a directory that cannot be opened for it is fine.
+        if let Ok(dir) = File::open(&d) {
+            let _ = dir.sync_all();
+        }
+    }
+    Ok(())
+}
+
+/// For crash-consistency tests only: `LAPMCAP_COMMIT_PAUSE_MS` makes [`replace_set`]
+/// sleep after each step, so a test can kill it between any two.
+fn test_pause() {
+    if let Some(ms) = std::env::var("LAPMCAP_COMMIT_PAUSE_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+    }
+}
+
+/// Checks, before any work, that the outputs `paths` can be written: their directory
+/// exists and takes a file (a read-only or full file system fails here with the OS's
+/// own words, naming the directory). Also removes hidden temporaries of these outputs
+/// that a killed run left behind.
+pub fn check_writable(paths: &[PathBuf]) -> Result<()> {
+    let mut dirs: Vec<PathBuf> = paths.iter().map(|p| dir_of(p)).collect();
+    dirs.sort();
+    dirs.dedup();
+    for p in paths {
+        sweep_stale(p);
+    }
+    for d in dirs {
+        let probe = d.join(".lapmcap-write-probe");
+        let (staged, ()) = stage(&probe, |f| {
+            f.write_all(&[0u8; 4096]).map_err(|e| Error::io(&d, e))
+        })
+        .map_err(|e| match e {
+            Error::Io { source, .. } => Error::io(&d, source),
+            e => e,
+        })?;
+        drop(staged);
+    }
+    Ok(())
+}
+
+/// Removes `.<name>.lapmcap-tmp-<pid>` beside `path` when that process is gone.
+fn sweep_stale(path: &Path) {
+    let Some(name) = path.file_name().map(|n| n.to_string_lossy().into_owned()) else {
+        return;
+    };
+    let prefix = format!(".{name}.lapmcap-tmp-");
+    let Ok(entries) = std::fs::read_dir(dir_of(path)) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if let Some(pid) = n.strip_prefix(&prefix).and_then(|p| p.parse::<u32>().ok()) {
+            let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
+            if !alive {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
 }
 
 /// Writes `path` through `write`, atomically (see the module docs). On any error `path` is

@@ -15,6 +15,7 @@ use serde::Serialize;
 use crate::error::{Error, Result};
 use crate::ingest::records::{self, Flow};
 use crate::ocp::Solution;
+use crate::outputs::atomic::Staged;
 use crate::study::{Deltas, Study};
 
 /// Generated protobuf types of `schemas/lapmcap.proto`.
@@ -238,9 +239,21 @@ pub fn write_lapmcap(
     study: &Study,
     encoding: OutputEncoding,
 ) -> Result<McapWriteStats> {
+    let (staged, stats) = stage_lapmcap(out, input_data, study, encoding)?;
+    staged.commit()?;
+    Ok(stats)
+}
+
+/// [`write_lapmcap`], staged: complete but not yet visible under `out`.
+pub fn stage_lapmcap(
+    out: &Path,
+    input_data: &[u8],
+    study: &Study,
+    encoding: OutputEncoding,
+) -> Result<(Staged, McapWriteStats)> {
     let input = study.input.as_path();
     let derived = &study.deltas;
-    crate::outputs::atomic::write_atomic(out, |file| {
+    crate::outputs::atomic::stage(out, |file| {
         let out_err = |e: mcap::McapError| write_err(out, e);
         // The input's header profile is kept.
         let mut profile = String::new();

@@ -2,7 +2,8 @@
 //! [`Study`]: `<stem>.lapmcap.mcap` (the input copied record for record plus lapmcap's
 //! channels, [`mcap`]), `<stem>.rrd` (a Rerun recording, [`rrd`]) and
 //! `<stem>.summary.json` ([`summary`]); optionally the lap table (Parquet/CSV) and the
-//! fit evidence tables. Every file is written atomically ([`atomic`]).
+//! fit evidence tables. The outputs of one run replace the previous ones as one set
+//! ([`atomic::replace_set`]); the directory is checked before the work starts ([`prepare`]).
 
 pub mod atomic;
 pub mod mcap;
@@ -10,6 +11,8 @@ pub mod rrd;
 pub mod summary;
 
 use std::path::{Path, PathBuf};
+
+use std::io::Write;
 
 use serde::Serialize;
 
@@ -56,12 +59,40 @@ pub struct Written {
     pub timings: Vec<(String, f64)>,
 }
 
-/// Writes every output of `study`; `input` is the study's input (copied into the MCAP).
+/// The paths of the three outputs of `input`: MCAP, recording, summary.
+pub fn output_paths(input: &Path, opts: &OutputOptions) -> Result<[PathBuf; 3]> {
+    let out = |ext: &str| output_path(input, opts.out_dir.as_deref(), ext);
+    Ok([out("lapmcap.mcap")?, out("rrd")?, out("summary.json")?])
+}
+
+/// Before any work: the outputs of `input` can be written where `opts` puts them (a
+/// read-only or full directory fails now, not after the solve), and hidden temporaries
+/// of a killed earlier run are removed.
+pub fn prepare(input: &Path, opts: &OutputOptions) -> Result<()> {
+    let mut paths = output_paths(input, opts)?.to_vec();
+    paths.extend(opts.export_table.iter().cloned());
+    if let Some(dir) = &opts.export_evidence {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        paths.push(dir.join(format!(
+            "{}.gg_classes.csv",
+            input.file_stem().unwrap_or_default().to_string_lossy()
+        )));
+    }
+    atomic::check_writable(&paths)
+}
+
+/// Writes every output of `study` as one set; `input` is the study's input (copied into
+/// the MCAP). Every file is built complete and unnamed first; then the previous set is
+/// replaced by the new one ([`atomic::replace_set`]: the summary, the set's marker,
+/// removed first and renamed last), so a failure at any point (a full disk, a read-only
+/// directory, an encoding error) leaves the previous set as it was, and a reader never
+/// sees files of two runs side by side.
 pub fn write_all(study: &Study, input: &Input, opts: &OutputOptions) -> Result<Written> {
     let mut clock = Stopwatch::default();
     let mut w = Written::default();
+    let mut staged = Vec::new();
     if let Some(p) = &opts.export_table {
-        study.table.export(p)?;
+        staged.push(study.table.stage_export(p)?);
         w.table = Some(p.clone());
         clock.lap("export table");
     }
@@ -71,18 +102,30 @@ pub fn write_all(study: &Study, input: &Input, opts: &OutputOptions) -> Result<W
             &study.table.gl_samples,
             &EvidenceOptions::default(),
         );
-        w.evidence = ev.write_csv(dir, &input.stem())?;
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        for (path, text) in ev.csv_files(dir, &input.stem())? {
+            let (s, ()) = atomic::stage(&path, |f| {
+                f.write_all(text.as_bytes())
+                    .map_err(|e| Error::io(&path, e))
+            })?;
+            staged.push(s);
+            w.evidence.push(path);
+        }
         clock.lap("evidence");
     }
-    let out = |ext: &str| output_path(&study.input, opts.out_dir.as_deref(), ext);
-    let (mcap_out, rrd_out, summary_out) =
-        (out("lapmcap.mcap")?, out("rrd")?, out("summary.json")?);
-    mcap::write_lapmcap(&mcap_out, input.bytes(), study, opts.encoding)?;
+    let [mcap_out, rrd_out, summary_out] = output_paths(&study.input, opts)?;
+    staged.push(mcap::stage_lapmcap(&mcap_out, input.bytes(), study, opts.encoding)?.0);
     clock.lap("write mcap");
-    rrd::write_rrd(&rrd_out, study)?;
+    staged.push(rrd::stage_rrd(&rrd_out, study)?);
     clock.lap("write rrd");
-    summary::write_summary(&summary_out, &summary::summary(study))?;
+    // The marker of the set: last.
+    staged.push(summary::stage_summary(
+        &summary_out,
+        &summary::summary(study),
+    )?);
     clock.lap("write summary");
+    atomic::replace_set(staged)?;
+    clock.lap("replace outputs");
     w.outputs = vec![mcap_out, rrd_out, summary_out];
     w.timings = clock.stages;
     Ok(w)

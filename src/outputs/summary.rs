@@ -139,6 +139,19 @@ pub fn summary(study: &Study) -> SummaryDoc {
 
 /// Writes the summary JSON atomically.
 pub fn write_summary(path: &std::path::Path, doc: &SummaryDoc) -> Result<()> {
+    stage_summary(path, doc)?.commit()
+}
+
+/// [`write_summary`], staged: complete but not yet visible under `path`.
+pub fn stage_summary(
+    path: &std::path::Path,
+    doc: &SummaryDoc,
+) -> Result<crate::outputs::atomic::Staged> {
+    use std::io::Write;
     let text = serde_json::to_string_pretty(doc).map_err(|e| Error::output(path, e.to_string()))?;
-    crate::outputs::atomic::write_bytes_atomic(path, format!("{text}\n").as_bytes())
+    let (staged, ()) = crate::outputs::atomic::stage(path, |f| {
+        f.write_all(format!("{text}\n").as_bytes())
+            .map_err(|e| Error::io(path, e))
+    })?;
+    Ok(staged)
 }

@@ -221,6 +221,7 @@ pub fn ingest(
     out: &OutputOptions,
     progress: &dyn Progress,
 ) -> Result<Ingested> {
+    outputs::prepare(path, out)?;
     let input = Input::open(path)?;
     let mut study = Study::run(&input, opts, progress)?;
     let written = outputs::write_all(&study, &input, out)?;

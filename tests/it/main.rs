@@ -24,4 +24,5 @@ mod ocp_tightness;
 mod outputs_mcap;
 mod outputs_rrd;
 mod robust_hostile;
+mod robust_outputs;
 mod sim_layouts;

@@ -273,81 +273,139 @@ fn summary_has_the_contract_keys_and_sane_lap_times() {
     assert!((sum - measured).abs() < 1e-9);
 }
 
+/// "old", "new" (complete, checked) for one output file, or `None` when absent.
+fn output_state(dir: &Path, name: &str) -> Option<&'static str> {
+    let bytes = std::fs::read(dir.join(name)).ok()?;
+    Some(if bytes == b"OLD" {
+        "old"
+    } else if name.ends_with(".mcap") {
+        let s = mcap::Summary::read(&bytes)
+            .expect("a replaced MCAP output is complete")
+            .expect("summary");
+        assert!(s.channels.values().any(|c| c.topic == "/lapmcap/summary"));
+        assert_eq!(
+            messages(&bytes).len() as u64,
+            s.stats.unwrap().message_count
+        );
+        "new"
+    } else if name.ends_with(".rrd") {
+        // A complete recording starts with the RRD magic and ends with its footer.
+        assert!(
+            bytes.starts_with(b"RRF2"),
+            "a replaced .rrd starts with its magic"
+        );
+        let tail = &bytes[bytes.len().saturating_sub(64)..];
+        assert!(
+            tail.windows(8).any(|w| w == b"RRF2FOOT"),
+            "a replaced .rrd ends with its footer"
+        );
+        "new"
+    } else {
+        let v: serde_json::Value =
+            serde_json::from_slice(&bytes).expect("a replaced summary is complete JSON");
+        assert!(v["lap_time_s"]["p1"].is_f64());
+        "new"
+    })
+}
+
+/// A run killed (SIGKILL) at any moment — while solving, while staging, between any two
+/// steps of the set's replacement (widened by `LAPMCAP_COMMIT_PAUSE_MS`) — leaves the
+/// input untouched and never files of two runs side by side: every file present is
+/// complete, all present files come from one run, and when the summary (the set's
+/// marker) is there, the whole set is. Hidden temporaries a kill leaves are removed by
+/// the next run.
 #[test]
 fn killed_run_leaves_old_or_complete_outputs() {
     let dir = common::tmp("killed");
     let input = common::repo().join("fixtures/oval.mcap");
     let before = std::fs::read(&input).unwrap();
     let outs = ["oval.lapmcap.mcap", "oval.rrd", "oval.summary.json"];
-    // One full run for its duration.
-    let t0 = std::time::Instant::now();
-    ingest(&input, &dir, &[]);
-    let full = t0.elapsed();
-    for name in outs {
-        std::fs::write(dir.join(name), b"OLD").unwrap();
-    }
-    let steps = 12;
-    let mut outcomes = BTreeMap::new();
-    for i in 0..steps {
-        let delay = full.mul_f64(0.3 + 1.7 * i as f64 / steps as f64);
-        let mut child = Command::new(common::bin())
+    let pause_ms = 120u64;
+    let spawn = || {
+        Command::new(common::bin())
             .arg("ingest")
             .arg(&input)
             .arg("--out-dir")
             .arg(&dir)
             .arg("--quiet")
+            .env("LAPMCAP_COMMIT_PAUSE_MS", pause_ms.to_string())
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
-            .unwrap();
+            .unwrap()
+    };
+    // One full run for its duration; the replacement is its last 7 pauses.
+    let t0 = std::time::Instant::now();
+    assert!(spawn().wait().unwrap().success());
+    let full = t0.elapsed();
+    let commit = std::time::Duration::from_millis(7 * pause_ms);
+    let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
+    let steps = 28;
+    for i in 0..steps {
+        for name in outs {
+            std::fs::write(dir.join(name), b"OLD").unwrap();
+        }
+        // Half the kills spread over the whole run, half over the replacement.
+        let delay = if i % 2 == 0 {
+            full.mul_f64(0.2 + 0.9 * i as f64 / steps as f64)
+        } else {
+            full.saturating_sub(commit) + commit.mul_f64(i as f64 / steps as f64)
+        };
+        let mut child = spawn();
         std::thread::sleep(delay);
         let _ = child.kill(); // SIGKILL: no chance to clean up
         let _ = child.wait();
-        for name in outs {
-            let p = dir.join(name);
-            let bytes = std::fs::read(&p).unwrap();
-            let state = if bytes == b"OLD" {
-                "old"
-            } else if name.ends_with(".mcap") {
-                let s = mcap::Summary::read(&bytes)
-                    .expect("a replaced MCAP output is complete")
-                    .expect("summary");
-                assert!(s.channels.values().any(|c| c.topic == "/lapmcap/summary"));
-                assert_eq!(
-                    messages(&bytes).len() as u64,
-                    s.stats.unwrap().message_count
-                );
-                "new"
-            } else if name.ends_with(".rrd") {
-                // A complete recording starts with the RRD magic and ends with its footer.
-                assert!(
-                    bytes.starts_with(b"RRF2"),
-                    "a replaced .rrd starts with its magic"
-                );
-                let tail = &bytes[bytes.len().saturating_sub(64)..];
-                assert!(
-                    tail.windows(8).any(|w| w == b"RRF2FOOT"),
-                    "a replaced .rrd ends with its footer"
-                );
-                "new"
-            } else {
-                let v: serde_json::Value =
-                    serde_json::from_slice(&bytes).expect("a replaced summary is complete JSON");
-                assert!(v["lap_time_s"]["p1"].is_f64());
-                "new"
-            };
-            *outcomes.entry((name, state)).or_insert(0) += 1;
-            if state == "new" {
-                std::fs::write(&p, b"OLD").unwrap();
-            }
+        let states: Vec<Option<&str>> = outs.iter().map(|n| output_state(&dir, n)).collect();
+        let present: Vec<&str> = states.iter().flatten().copied().collect();
+        assert!(
+            present.iter().all(|s| *s == "old") || present.iter().all(|s| *s == "new"),
+            "kill at {delay:?}: files of two runs side by side: {states:?}"
+        );
+        if states[2].is_some() {
+            assert!(
+                states.iter().all(Option::is_some),
+                "kill at {delay:?}: a summary without its whole set: {states:?}"
+            );
         }
-        let stray: Vec<_> = std::fs::read_dir(&dir)
+        let label = format!("{states:?}");
+        *outcomes.entry(label).or_insert(0) += 1;
+        let stray: Vec<String> = std::fs::read_dir(&dir)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
             .filter(|n| !outs.contains(&n.as_str()))
             .collect();
-        assert!(stray.is_empty(), "no temporary or partial files: {stray:?}");
+        assert!(
+            stray
+                .iter()
+                .all(|n| n.starts_with('.') && n.contains(".lapmcap-tmp-")),
+            "only hidden temporaries may remain after a kill: {stray:?}"
+        );
     }
-    println!("kills at 30..200 % of a {full:?} run: {outcomes:?}");
+    println!("kills of a {full:?} run: {outcomes:#?}");
+    assert!(
+        outcomes.len() >= 3,
+        "the kills hit several moments: {outcomes:?}"
+    );
+    // The next complete run sweeps whatever a kill left behind.
+    assert!(Command::new(common::bin())
+        .arg("ingest")
+        .arg(&input)
+        .arg("--out-dir")
+        .arg(&dir)
+        .arg("--quiet")
+        .output()
+        .unwrap()
+        .status
+        .success());
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    assert_eq!(names, {
+        let mut v: Vec<String> = outs.iter().map(|s| s.to_string()).collect();
+        v.sort();
+        v
+    });
     assert_eq!(std::fs::read(&input).unwrap(), before, "input untouched");
 }

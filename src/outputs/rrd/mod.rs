@@ -49,8 +49,17 @@ pub const TIME_TIMELINE: &str = "lap_time";
 /// Writes the recording of `study` to `path` atomically: a temporary file in the same
 /// directory is renamed into place once the complete recording (with its footer) is on disk.
 pub fn write_rrd(path: &Path, study: &Study) -> Result<()> {
+    stage_rrd(path, study)?.commit()
+}
+
+/// [`write_rrd`], staged: complete but not yet visible under `path`.
+pub fn stage_rrd(path: &Path, study: &Study) -> Result<crate::outputs::atomic::Staged> {
+    use std::io::Write;
     let bytes = encode_rrd(path, study)?;
-    crate::outputs::atomic::write_bytes_atomic(path, &bytes)
+    let (staged, ()) = crate::outputs::atomic::stage(path, |f| {
+        f.write_all(&bytes).map_err(|e| Error::io(path, e))
+    })?;
+    Ok(staged)
 }
 
 /// The complete `.rrd` file of `study` (recording and blueprint stores, footer included);
