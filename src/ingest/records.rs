@@ -294,19 +294,34 @@ pub fn walk_chunk(
         ));
     }
     // A stream decompression of this one chunk record, bounded by the limit per record and
-    // by the declared size (checked above) in total.
+    // by the declared size (checked above) in total. No record inside can be longer than
+    // the chunk declares, so a record length past that is refused before the reader
+    // reserves its buffer (it zero-fills a record's length up front); 64 KiB at least, so
+    // the compressed input can always be buffered a block at a time.
+    let per_record = limit.min(header.uncompressed_size.max(64 << 10));
     let mut src: &[u8] = &chunk[..9 + len];
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_skip_start_magic(true)
             .with_skip_end_magic(true)
-            .with_record_length_limit(usize::try_from(limit).unwrap_or(usize::MAX)),
+            .with_record_length_limit(usize::try_from(per_record).unwrap_or(usize::MAX)),
     );
     while let Some(event) = reader.next_event() {
         match event.map_err(|e| match e {
-            McapError::RecordTooLarge { opcode, len } => {
+            McapError::RecordTooLarge { opcode, len } if len > limit => {
                 too_large(path, offset, op_name(opcode), len, limit)
             }
+            McapError::RecordTooLarge { opcode, len } => Error::input(
+                path,
+                format!("record at byte {offset}"),
+                format!(
+                    "{} {} ({len} bytes) inside a chunk that declares only {} ({} bytes)",
+                    op_name(opcode),
+                    human_bytes(len),
+                    human_bytes(header.uncompressed_size),
+                    header.uncompressed_size
+                ),
+            ),
             McapError::ChunkTooLarge(n) => too_large(path, offset, "a chunk of", n, limit),
             McapError::DecompressionError(m) if m.contains("uncompressed bytes remaining") => {
                 Error::input(

@@ -20,7 +20,11 @@ fn saved_findings_replay_without_panic() {
             .find(|t| name.starts_with(&format!("{}-", t.name)))
             .unwrap_or_else(|| panic!("{name}: no target of that name"));
         let x = std::fs::read(f.path()).unwrap();
+        let t0 = std::time::Instant::now();
         (t.run)(&x);
+        let dt = t0.elapsed().as_secs_f64();
+        println!("{name}: {dt:.3} s");
+        assert!(dt < 1.0, "{name} takes {dt:.1} s");
         n += 1;
     }
     println!("{n} saved fuzz findings replayed");
