@@ -100,6 +100,16 @@ impl Error {
         }
     }
 
+    /// An error of the MCAP writer on the output `path`: an OS error keeps its own wording
+    /// (a full disk says so), anything else is an [`Error::Output`]. (A writer's error is
+    /// never "not a readable MCAP file".)
+    pub fn mcap_write(path: impl AsRef<Path>, e: mcap::McapError) -> Self {
+        match e {
+            mcap::McapError::Io(source) => Error::io(path, source),
+            e => Error::output(path, e.to_string()),
+        }
+    }
+
     /// Shorthand for [`Error::Model`].
     pub fn model(item: impl Into<String>, msg: impl Into<String>) -> Self {
         Error::Model {

@@ -123,6 +123,14 @@ pub struct LimitArg {
     pub max_record_size: u64,
 }
 
+/// A positive length in metres.
+fn parse_length(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("'{s}' is not a positive length in metres")),
+    }
+}
+
 /// "268435456", "256M", "1G", "64K" (binary multiples).
 fn parse_size(s: &str) -> Result<u64, String> {
     let t = s.trim();
@@ -238,6 +246,10 @@ pub struct IngestArgs {
     /// Lap number to study; default: the fastest complete lap.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub lap: Option<i64>,
+    /// The circuit's length [m], when known: every lap is checked against it (default:
+    /// the map's `track_length_m`, else the laps' consensus).
+    #[arg(long, value_name = "M", value_parser = parse_length)]
+    pub track_length: Option<f64>,
     /// Directory for the outputs; default: beside the input.
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,

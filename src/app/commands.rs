@@ -132,6 +132,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         envelope: envelope_request(&a.envelope)?,
         solve: !a.no_solve,
         accept_warnings: a.accept_warnings,
+        track_length_m: a.track_length,
     };
     if let Some(dir) = &a.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -144,6 +145,10 @@ fn ingest(a: IngestArgs) -> Result<u8> {
     };
     let bar = Bar::new(a.json || a.quiet);
     let done = study::ingest(&a.input, &opts, &out, &bar)?;
+    // Repairs and accepted findings on stderr too (stdout may be JSON).
+    for w in &done.study.warnings {
+        eprintln!("lapmcap: warning: {w}");
+    }
     if a.json {
         render::emit(&render::to_json(&render::IngestReport::of(&done))?);
     } else {

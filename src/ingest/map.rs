@@ -153,6 +153,9 @@ pub fn default_half_width() -> f64 {
 /// The map table that gives the start/finish line.
 pub const START_LINE_KEY: &str = "start_line";
 
+/// The top-level key of a map that gives the circuit's length [m].
+pub const TRACK_LENGTH_KEY: &str = "track_length_m";
+
 /// The topic of the canonical layout.
 pub const CANONICAL_TOPIC: &str = "/vehicle/telemetry";
 
@@ -165,6 +168,9 @@ pub struct ChannelMap {
     pub start_line: Option<StartLine>,
     /// Whether this is the built-in canonical map (optional signals may then be absent).
     pub canonical: bool,
+    /// The circuit's length when known (top-level key `track_length_m`): the reference
+    /// that lap segmentation checks every segment against.
+    pub track_length_m: Option<f64>,
 }
 
 impl Default for ChannelMap {
@@ -195,6 +201,7 @@ impl ChannelMap {
             signals,
             start_line: None,
             canonical: true,
+            track_length_m: None,
         }
     }
 
@@ -210,7 +217,24 @@ impl ChannelMap {
             toml::from_str(text).map_err(|e| Error::input(path, "channel map", e.message()))?;
         let mut signals = BTreeMap::new();
         let mut start_line = None;
+        let mut track_length_m = None;
         for (key, value) in table {
+            if key == TRACK_LENGTH_KEY {
+                let v = value
+                    .as_float()
+                    .or_else(|| value.as_integer().map(|i| i as f64));
+                match v {
+                    Some(v) if v.is_finite() && v > 0.0 => track_length_m = Some(v),
+                    _ => {
+                        return Err(Error::input(
+                            path,
+                            &key,
+                            "must be a positive length in metres",
+                        ))
+                    }
+                }
+                continue;
+            }
             if key == START_LINE_KEY {
                 let line: StartLine = value
                     .try_into()
@@ -239,7 +263,7 @@ impl ChannelMap {
                         path,
                         &key,
                         format!(
-                            "unknown signal (known: {}; and the table {START_LINE_KEY})",
+                            "unknown signal (known: {}; and the table {START_LINE_KEY}, the key {TRACK_LENGTH_KEY})",
                             known.join(", ")
                         ),
                     )
@@ -288,6 +312,7 @@ impl ChannelMap {
             signals,
             start_line,
             canonical: false,
+            track_length_m,
         })
     }
 

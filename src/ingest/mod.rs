@@ -50,6 +50,36 @@ pub struct Telemetry {
     pub lap_events: Option<Vec<(f64, f64)>>,
     pub resolved: Vec<Resolved>,
     pub stats: ReadStats,
+    /// Blocks of samples whose time stamps were off (re-stamped, or not when no matching
+    /// jump back was found), for the per-lap checks of [`crate::lap::quality`].
+    pub clock: Vec<ClockEvent>,
+    /// Gaps of any signal longer than [`GAP_MIN_S`] and 5 of its periods.
+    pub gaps: Vec<Gap>,
+}
+
+/// Gaps shorter than this are not reported [s].
+pub const GAP_MIN_S: f64 = 0.25;
+
+/// A block of samples stamped off by a constant (see [`align::repair_clock`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ClockEvent {
+    /// The signals whose series had the block (one topic usually carries several).
+    pub signals: Vec<Signal>,
+    /// Corrected time of the block's first sample since `t0_ns` [s].
+    pub t_s: f64,
+    pub samples: usize,
+    /// How far off the stamps were: negative = early [s].
+    pub offset_s: f64,
+    pub repaired: bool,
+}
+
+/// A stretch without samples of one or more signals (one topic usually carries several).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Gap {
+    pub signals: Vec<Signal>,
+    /// Time of the last sample before the gap since `t0_ns` [s].
+    pub t_s: f64,
+    pub dur_s: f64,
 }
 
 impl Telemetry {
@@ -205,7 +235,15 @@ pub fn read_telemetry_bytes(
         });
     }
 
-    for s in series.values_mut() {
+    // Clock repair in file order, then sorting.
+    let mut blocks: Vec<(align::ClockBlock, Vec<Signal>)> = Vec::new();
+    for (sig, s) in series.iter_mut() {
+        for b in align::repair_clock(s) {
+            match blocks.iter_mut().find(|(x, _)| *x == b) {
+                Some((_, sigs)) => sigs.push(*sig),
+                None => blocks.push((b, vec![*sig])),
+            }
+        }
         align::sort_dedup(s);
     }
     for r in &mut resolved {
@@ -236,6 +274,35 @@ pub fn read_telemetry_bytes(
         };
         cols.insert(*sig, col);
     }
+    let since = |ns: u64| (ns as i128 - t0_ns as i128) as f64 * 1e-9;
+    let clock = blocks
+        .into_iter()
+        .map(|(b, signals)| ClockEvent {
+            signals,
+            t_s: since(b.t_ns),
+            samples: b.samples,
+            offset_s: b.offset_ns as f64 * 1e-9,
+            repaired: b.repaired,
+        })
+        .collect();
+    let mut gaps = Vec::new();
+    // The lap signal is an event stream or a slow counter: its spacing is no gap.
+    for (sig, s) in series.iter().filter(|(sig, _)| **sig != Signal::Lap) {
+        for (at, dur) in align::gaps(s, (GAP_MIN_S * 1e9) as u64) {
+            let (t_s, dur_s) = (since(at), dur as f64 * 1e-9);
+            match gaps
+                .iter_mut()
+                .find(|g: &&mut Gap| g.t_s == t_s && g.dur_s == dur_s)
+            {
+                Some(g) => g.signals.push(*sig),
+                None => gaps.push(Gap {
+                    signals: vec![*sig],
+                    t_s,
+                    dur_s,
+                }),
+            }
+        }
+    }
     let lap_events = series.get(&Signal::Lap).map(|s| {
         s.iter()
             .map(|&(ti, v)| ((ti as i128 - t0_ns as i128) as f64 * 1e-9, v))
@@ -249,5 +316,7 @@ pub fn read_telemetry_bytes(
         lap_events,
         resolved,
         stats,
+        clock,
+        gaps,
     })
 }

@@ -8,6 +8,7 @@
 pub mod curvature;
 pub mod grip;
 pub mod profile;
+pub mod quality;
 pub mod segment;
 pub mod table;
 pub mod timing;

@@ -54,6 +54,14 @@ pub struct LapInfo {
     pub first: usize,
     #[serde(skip)]
     pub last: usize,
+    /// Defects of the data found in this lap and repaired within the limits of
+    /// [`super::quality`] (each one sentence).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub repairs: Vec<String>,
+    /// Defects beyond those limits: the lap is not studied unless the user accepts them
+    /// (`--accept-warnings`), and never chosen as the fastest lap while a clean one exists.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub refusals: Vec<String>,
 }
 
 /// Laps slower than this factor of the fastest complete lap are `Slow`.
@@ -91,8 +99,22 @@ pub fn cumulative_distance(tel: &Telemetry) -> Vec<f64> {
 /// segment runs from one crossing to the next (the file's first and last samples close
 /// the first and last segments); its time and length are measured between the
 /// interpolated crossing times.
-pub fn segment(tel: &Telemetry, s: &[f64], timing: &LapTiming) -> Vec<LapInfo> {
+///
+/// The reference lap length is the track length when known (`track_length_m`), else the
+/// consensus of the segments between two crossings ([`consensus_length`]): the length
+/// most of them agree with, counting runs of consecutive short segments that add up to
+/// it (a spurious crossing) and multiples of it (a missed one), so no single bad segment
+/// can move it. Consecutive inner segments that add up to the reference are merged into
+/// one lap. Returns the laps and what the user should know (merges, a track length the
+/// laps disagree with).
+pub fn segment(
+    tel: &Telemetry,
+    s: &[f64],
+    timing: &LapTiming,
+    track_length_m: Option<f64>,
+) -> (Vec<LapInfo>, Vec<String>) {
     let n = tel.t.len();
+    let mut notes = Vec::new();
     let s_at = |t: f64| interp::linear(&tel.t, s, &[t])[0];
     // The first sample at or after time `t`.
     let at_or_after = |t: f64| tel.t.partition_point(|&q| q < t).min(n - 1);
@@ -107,11 +129,13 @@ pub fn segment(tel: &Telemetry, s: &[f64], timing: &LapTiming) -> Vec<LapInfo> {
             start_s: start,
             first,
             last,
+            repairs: Vec::new(),
+            refusals: Vec::new(),
         }
     };
     let (t_first, t_last) = (tel.t[0], tel.t[n - 1]);
     if timing.crossings.is_empty() {
-        return vec![mk(0, t_first, t_last, LapKind::Whole)];
+        return (vec![mk(0, t_first, t_last, LapKind::Whole)], notes);
     }
     let mut bounds: Vec<(f64, i64)> = vec![(t_first, timing.first_lap)];
     bounds.extend(timing.crossings.iter().map(|c| (c.t_s, c.lap)));
@@ -126,19 +150,84 @@ pub fn segment(tel: &Telemetry, s: &[f64], timing: &LapTiming) -> Vec<LapInfo> {
             mk(bounds[j].1, bounds[j].0, end, LapKind::Incomplete)
         })
         .collect();
-    // Reference length: median of the segments bounded by two crossings, else the longest.
-    let mut inner: Vec<f64> = laps
+    let inner: Vec<f64> = laps
         .iter()
         .enumerate()
         .filter(|(j, _)| *j > 0 && *j + 1 < nseg)
         .map(|(_, l)| l.length_m)
         .collect();
-    inner.sort_by(f64::total_cmp);
-    let reference = if inner.is_empty() {
-        laps.iter().map(|l| l.length_m).fold(0.0, f64::max)
-    } else {
-        inner[inner.len() / 2]
+    let consensus = consensus_length(&inner);
+    let reference = match (track_length_m, consensus) {
+        (Some(t), c) => {
+            if let Some(c) = c.filter(|c| (c / t - 1.0).abs() > LENGTH_TOL) {
+                notes.push(format!(
+                    "the laps agree on {c:.0} m but the track length given is {t:.0} m; \
+                     the laps are classified against {t:.0} m"
+                ));
+            }
+            t
+        }
+        (None, Some(c)) => c,
+        (None, None) if inner.len() == 1 => inner[0],
+        (None, None) => laps.iter().map(|l| l.length_m).fold(0.0, f64::max),
     };
+    // Consecutive inner segments, each short, that add up to a lap: one lap split by a
+    // spurious crossing.
+    let mut j = 1;
+    while j + 1 < nseg.min(laps.len()) {
+        let short = |l: &LapInfo| l.length_m < reference * (1.0 - LENGTH_TOL);
+        if !short(&laps[j]) {
+            j += 1;
+            continue;
+        }
+        let mut k = j;
+        let mut sum = 0.0;
+        let mut found = None;
+        while k + 1 < laps.len() && short(&laps[k]) {
+            sum += laps[k].length_m;
+            if (sum / reference - 1.0).abs() <= LENGTH_TOL {
+                found = Some(k);
+                break;
+            }
+            if sum > reference * (1.0 + LENGTH_TOL) {
+                break;
+            }
+            k += 1;
+        }
+        match found.filter(|&k| k > j) {
+            Some(k) => {
+                let parts: Vec<String> = laps[j..=k]
+                    .iter()
+                    .map(|l| format!("{:.0} m", l.length_m))
+                    .collect();
+                let crossings: Vec<String> = laps[j + 1..=k]
+                    .iter()
+                    .map(|l| format!("{:.2} s", l.start_s))
+                    .collect();
+                let last = laps[k].clone();
+                let merged_len: f64 = sum;
+                let first_number = laps[j].number;
+                let merged = LapInfo {
+                    time_s: last.start_s + last.time_s - laps[j].start_s,
+                    length_m: merged_len,
+                    last: last.last,
+                    ..laps[j].clone()
+                };
+                notes.push(format!(
+                    "lap {first_number}: {} add up to one {merged_len:.0} m lap ({:.2} s); \
+                     the crossing at {} is spurious (a beacon glitch, a pit-lane loop) and was \
+                     ignored",
+                    parts.join(" + "),
+                    merged.time_s,
+                    crossings.join(", ")
+                ));
+                laps.splice(j..=k, [merged]);
+                j += 1;
+            }
+            None => j += 1,
+        }
+    }
+    let nseg = laps.len();
     for (j, l) in laps.iter_mut().enumerate() {
         let matches = (l.length_m / reference - 1.0).abs() <= LENGTH_TOL;
         let edge = j == 0 || j + 1 == nseg;
@@ -168,7 +257,62 @@ pub fn segment(tel: &Telemetry, s: &[f64], timing: &LapTiming) -> Vec<LapInfo> {
             l.kind = LapKind::Slow;
         }
     }
-    laps
+    (laps, notes)
+}
+
+/// The lap length most segments between two crossings agree with, or `None` when no two
+/// do. Each candidate (a segment's length L) scores the segments within [`LENGTH_TOL`]
+/// of L, the runs of consecutive shorter segments that add up to L (one lap cut by a
+/// spurious crossing) and the segments of 2 L or 3 L (missed crossings). The best score
+/// wins, then the most direct matches, then the longer L (a spurious crossing shortens
+/// laps, never lengthens them); the result is the median of its direct matches.
+pub fn consensus_length(inner: &[f64]) -> Option<f64> {
+    let within = |x: f64, l: f64| (x / l - 1.0).abs() <= LENGTH_TOL;
+    let mut best: Option<(usize, usize, f64)> = None;
+    for &l in inner.iter().filter(|l| **l > 0.0) {
+        let direct = inner.iter().filter(|&&x| within(x, l)).count();
+        let multiples = inner
+            .iter()
+            .filter(|&&x| (2..=3).any(|k| within(x, k as f64 * l)))
+            .count();
+        let mut runs = 0;
+        let mut sum = 0.0;
+        let mut len = 0;
+        for &x in inner {
+            if x < l * (1.0 - LENGTH_TOL) {
+                sum += x;
+                len += 1;
+                if within(sum, l) && len > 1 {
+                    runs += 1;
+                    sum = 0.0;
+                    len = 0;
+                } else if sum > l * (1.0 + LENGTH_TOL) {
+                    sum = x;
+                    len = 1;
+                }
+            } else {
+                sum = 0.0;
+                len = 0;
+            }
+        }
+        let score = direct + runs + multiples;
+        let better = match best {
+            None => true,
+            Some((bs, bd, bl)) => {
+                (score, direct) > (bs, bd) || (score, direct) == (bs, bd) && l > bl
+            }
+        };
+        if better {
+            best = Some((score, direct, l));
+        }
+    }
+    let (score, _, l) = best?;
+    if score < 2 {
+        return None;
+    }
+    let mut m: Vec<f64> = inner.iter().copied().filter(|&x| within(x, l)).collect();
+    m.sort_by(f64::total_cmp);
+    Some(m[m.len() / 2])
 }
 
 /// The lap to study: `requested` by number, else the fastest complete lap.
@@ -211,10 +355,17 @@ pub fn select<'a>(
             }
             Ok(l)
         }
+        // The fastest clean complete lap; a refused one only when no clean one exists
+        // (the study then refuses it with its reasons unless they are accepted).
         None => laps
             .iter()
-            .filter(|l| l.complete)
+            .filter(|l| l.complete && l.refusals.is_empty())
             .min_by(|a, b| a.time_s.total_cmp(&b.time_s))
+            .or_else(|| {
+                laps.iter()
+                    .filter(|l| l.complete)
+                    .min_by(|a, b| a.time_s.total_cmp(&b.time_s))
+            })
             .ok_or_else(|| {
                 Error::input(
                     path,

@@ -458,6 +458,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             signals,
             start_line: None,
             canonical: false,
+            track_length_m: None,
         },
         fed_by,
         missing,

@@ -151,7 +151,7 @@ pub(super) fn convert<W: Write + Seek>(
     opts: &ConvertOptions,
     w: W,
 ) -> Result<(ConvertReport, W)> {
-    let merr = |e: mcap::McapError| Error::output(out, format!("MCAP write failed: {e}"));
+    let merr = |e: mcap::McapError| Error::mcap_write(out, e);
     let mut writer = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
         .compression_level(opts.zstd_level)

@@ -27,6 +27,7 @@
 mod assembly;
 mod lin;
 mod model;
+mod relax;
 mod result;
 mod scaling;
 mod sensitivity;

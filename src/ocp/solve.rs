@@ -324,11 +324,13 @@ pub(crate) fn run(
 }
 
 /// Turns a certificate of primal infeasibility z (Aᵀz = 0, bᵀz < 0, z ∈ K*) into an
-/// [`Error::Infeasible`]. Every row adds z_i·b_i to bᵀz: budgets (targets, bounds, grip)
-/// add, demands (a charge to put back, a lap to drive) subtract, and the sum is
-/// negative: the budgets cannot cover the demands. Each limit or target family is
-/// scored by Σ |z_i·b_i| / |bᵀz| over its rows; the highest is named, the others
-/// within 5 % of it are listed.
+/// [`Error::Infeasible`] that names first the limit whose relaxation alone restores
+/// feasibility at the least cost. The certificate picks the candidates: every row adds
+/// z_i·b_i to bᵀz (budgets add, demands subtract, the sum is negative), and each limit or
+/// target family is scored by Σ |z_i·b_i| / |bᵀz| over its rows; the families within 1 %
+/// of the top score are candidates. Each candidate's least relative relaxation σ* is then
+/// solved for ([`super::relax`]): the smallest σ* is named; families that cannot restore
+/// feasibility alone follow, by their certificate share.
 fn diagnose(prog: &Program<Family>, z: &[f64]) -> Error {
     let bz: f64 = z.iter().zip(&prog.b).map(|(zi, bi)| zi * bi).sum();
     let mut score: BTreeMap<Family, f64> = BTreeMap::new();
@@ -343,22 +345,49 @@ fn diagnose(prog: &Program<Family>, z: &[f64]) -> Error {
         .filter(|(_, s)| s.is_finite() && *s > 0.0)
         .collect();
     ranked.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let Some(&(top, top_score)) = ranked.first() else {
+    let Some(&(_, top_score)) = ranked.first() else {
         return Error::Infeasible {
             family: "vehicle dynamics".to_string(),
             msg: "the certificate of infeasibility involves no limit or target".to_string(),
         };
     };
-    let list = ranked
+    let candidates: Vec<Family> = ranked
         .iter()
-        .filter(|(_, s)| *s >= 0.05 * top_score)
-        .map(|(f, s)| format!("{} ({s:.3})", f.name()))
+        .filter(|(_, s)| *s >= 0.01 * top_score)
+        .map(|(f, _)| *f)
+        .collect();
+    let mut relax = super::relax::least_relaxations(prog, &candidates);
+    // Restoring ones first, least σ* first; then the others in certificate order.
+    relax.sort_by(|a, b| match (a.1, b.1) {
+        (Some(x), Some(y)) => x.total_cmp(&y),
+        (Some(_), None) => std::cmp::Ordering::Less,
+        (None, Some(_)) => std::cmp::Ordering::Greater,
+        (None, None) => std::cmp::Ordering::Equal,
+    });
+    let share = |f: Family| ranked.iter().find(|r| r.0 == f).map_or(0.0, |r| r.1);
+    let list = relax
+        .iter()
+        .map(|(f, s)| match s {
+            Some(s) => format!("{} +{:.0} %", f.name(), 100.0 * s),
+            None => format!("{} (not alone; share {:.3})", f.name(), share(*f)),
+        })
         .collect::<Vec<_>>()
         .join(", ");
+    let top = relax[0].0;
+    let msg = match relax[0].1 {
+        Some(s) => format!(
+            "relaxed alone, the {} restores feasibility at the least cost (its budget \
+             {:.0} % larger); each limit's least relaxation: {list}",
+            top.name(),
+            100.0 * s
+        ),
+        None => format!(
+            "no single limit restores feasibility alone; Clarabel's certificate of \
+             infeasibility rests on {list}"
+        ),
+    };
     Error::Infeasible {
         family: top.name().to_string(),
-        msg: format!(
-            "Clarabel's certificate of infeasibility rests on {list} (share |z_i·b_i|/|b'z| of each family)"
-        ),
+        msg,
     }
 }

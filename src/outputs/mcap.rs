@@ -209,15 +209,6 @@ pub fn summary_msg(study: &Study) -> pb::Summary {
     }
 }
 
-/// An error of the MCAP writer on `out`: an OS error keeps its own wording (a full disk
-/// says so), anything else is an encoding failure of the output.
-fn write_err(out: &Path, e: mcap::McapError) -> Error {
-    match e {
-        mcap::McapError::Io(e) => Error::io(out, e),
-        e => Error::output(out, e.to_string()),
-    }
-}
-
 struct OwnChannels {
     encoding: OutputEncoding,
     ids: BTreeMap<&'static str, u16>,
@@ -254,7 +245,7 @@ pub fn stage_lapmcap(
     let input = study.input.as_path();
     let derived = &study.deltas;
     crate::outputs::atomic::stage(out, |file| {
-        let out_err = |e: mcap::McapError| write_err(out, e);
+        let out_err = |e: mcap::McapError| Error::mcap_write(out, e);
         // The input's header profile is kept.
         let mut profile = String::new();
         records::walk(input, input_data, |r| {

@@ -69,6 +69,10 @@ pub struct SummaryDoc {
     pub p3: Option<ProblemSummary>,
     pub s_m: Vec<f64>,
     pub v_mps: Profiles,
+    /// What the user should know: data repaired within the limits of the plausibility
+    /// checks, findings accepted with `--accept-warnings`, an optimal lap much slower than
+    /// the measured one with its likely causes.
+    pub warnings: Vec<String>,
 }
 
 fn delta_stats(d: &Delta) -> DeltaStats {
@@ -134,6 +138,7 @@ pub fn summary(study: &Study) -> SummaryDoc {
             p1: optimal.map(|o| o.p1.v_mps.clone()),
             p3: optimal.map(|o| o.p3.v_mps.clone()),
         },
+        warnings: study.warnings.clone(),
     }
 }
 

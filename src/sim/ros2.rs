@@ -144,10 +144,7 @@ impl Cdr {
 /// atomically. `t0_ns` is the log time of the first sample.
 pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
     crate::outputs::atomic::write_atomic(path, |file| {
-        let mcap_err = |e: mcap::McapError| Error::Mcap {
-            path: path.to_path_buf(),
-            source: e,
-        };
+        let mcap_err = |e: mcap::McapError| Error::mcap_write(path, e);
         let opts = mcap::WriteOptions::new()
             .profile("ros2")
             .compression(Some(mcap::Compression::Zstd))

@@ -154,10 +154,7 @@ pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) ->
         Layout::Canonical | Layout::Split => {}
     }
     crate::outputs::atomic::write_atomic(path, |file| {
-        let mcap_err = |e: mcap::McapError| Error::Mcap {
-            path: path.to_path_buf(),
-            source: e,
-        };
+        let mcap_err = |e: mcap::McapError| Error::mcap_write(path, e);
         let opts = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(19)

@@ -11,6 +11,7 @@
 pub mod delta;
 pub mod input;
 pub mod inspect;
+pub mod plausibility;
 pub mod report;
 pub mod session;
 pub mod solve;
@@ -50,9 +51,13 @@ pub struct StudyOptions {
     pub envelope: EnvelopeRequest,
     /// Solve Problems 1 and 3 (false: stop after the envelope).
     pub solve: bool,
-    /// Go on when the data break a convention check (units, signs): the findings are
-    /// then reported as warnings instead of refusing the input.
+    /// Go on when the data break a convention check (units, signs) or a plausibility
+    /// check (a refused lap, an implausible grip-limited share or envelope): the findings
+    /// are then reported as warnings instead of refusing the input.
     pub accept_warnings: bool,
+    /// The circuit's length [m], when known (`--track-length`; else the map's
+    /// `track_length_m`): the reference every lap is checked against.
+    pub track_length_m: Option<f64>,
 }
 
 impl Default for StudyOptions {
@@ -65,6 +70,7 @@ impl Default for StudyOptions {
             envelope: EnvelopeRequest::default(),
             solve: true,
             accept_warnings: false,
+            track_length_m: None,
         }
     }
 }
@@ -148,7 +154,10 @@ impl Study {
     /// Runs the study of `input`.
     pub fn run(input: &Input, opts: &StudyOptions, progress: &dyn Progress) -> Result<Study> {
         let mut clock = Stopwatch::default();
-        let choice = input.map(opts.map.as_ref())?;
+        let mut choice = input.map(opts.map.as_ref())?;
+        if let Some(t) = opts.track_length_m {
+            choice.map.track_length_m = Some(t);
+        }
         let session = Session::from_bytes(&input.path, input.bytes(), &choice.map, &|d, t| {
             progress.update("reading", d, t)
         })?;
@@ -163,17 +172,59 @@ impl Study {
             )));
         }
         warnings.extend(session.timing.note.iter().cloned());
+        warnings.extend(session.notes.iter().cloned());
         clock.lap("read");
-        let (lap, table) = session.table(opts.lap, &opts.vehicle, &opts.table)?;
+        let (lap, samples) = session.lap(opts.lap)?;
+        warnings.extend(session.skipped_notes(&lap));
+        let accept = |findings: Vec<String>, what: &str, warnings: &mut Vec<String>| {
+            gate(&input.path, findings, what, opts.accept_warnings, warnings)
+        };
+        warnings.extend(
+            lap.repairs
+                .iter()
+                .map(|r| format!("lap {}: repaired: {r}", lap.number)),
+        );
+        accept(
+            lap.refusals.clone(),
+            &format!("lap {} is refused", lap.number),
+            &mut warnings,
+        )?;
+        let table = LapTable::build(&samples, &opts.vehicle, &opts.table, &input.path)?;
+        accept(
+            plausibility::grip_share(&table, &session.telemetry, &opts.table),
+            &format!("lap {}", lap.number),
+            &mut warnings,
+        )?;
         clock.lap("lap table");
-        let envelope = choose_envelope(&table.gl_samples, &opts.envelope)?;
+        let envelope = choose_envelope(&table.gl_samples, &opts.envelope).map_err(|e| {
+            plausibility::explain_fit_error(e, &input.path, &session.telemetry, &table, &opts.table)
+        })?;
+        if envelope.fit.is_some() {
+            accept(
+                plausibility::envelope(&envelope.envelope, &table),
+                &format!("the envelope fitted to lap {}", lap.number),
+                &mut warnings,
+            )?;
+        }
         clock.lap("envelope");
         let optimal = if opts.solve {
             progress.update("solving", 0, 2);
             let o = solve_lap(&table, &opts.vehicle, &envelope.envelope);
             progress.finish("solving");
             clock.lap("solve p1 + p3");
-            Some(o?)
+            let o = o?;
+            for (name, sol) in [
+                ("the optimal lap of Problem 1", &o.p1),
+                ("the optimal lap of Problem 3", &o.p3),
+            ] {
+                warnings.extend(plausibility::slower_optimum(
+                    name,
+                    sol,
+                    &table,
+                    &opts.vehicle,
+                ));
+            }
+            Some(o)
         } else {
             None
         };
@@ -204,6 +255,33 @@ impl Study {
     pub fn measured_report(&self) -> MeasuredReport {
         MeasuredReport::of(self)
     }
+}
+
+/// Plausibility findings about `what`: refused (an [`Error::Check`], exit 1) unless
+/// `accept`, then kept as warnings.
+fn gate(
+    path: &Path,
+    findings: Vec<String>,
+    what: &str,
+    accept: bool,
+    warnings: &mut Vec<String>,
+) -> Result<()> {
+    if findings.is_empty() {
+        return Ok(());
+    }
+    if !accept {
+        return Err(Error::Check(format!(
+            "{}: {what}: {} (pass --accept-warnings to go on anyway)",
+            path.display(),
+            findings.join("; ")
+        )));
+    }
+    warnings.extend(
+        findings
+            .into_iter()
+            .map(|f| format!("{what} (accepted): {f}")),
+    );
+    Ok(())
 }
 
 /// A study with the outputs `ingest` wrote.

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::Result;
 use crate::ingest::{self, ChannelMap, Telemetry};
+use crate::lap::quality;
 use crate::lap::segment::{self, LapInfo, LapSamples};
 use crate::lap::timing::{self, LapTiming};
 use crate::lap::{LapTable, TableOptions};
@@ -21,6 +22,9 @@ pub struct Session {
     /// The line crossings and where they came from.
     pub timing: LapTiming,
     pub laps: Vec<LapInfo>,
+    /// What the user should know about the segmentation (a spurious crossing ignored, a
+    /// track length the laps disagree with).
+    pub notes: Vec<String>,
 }
 
 impl Session {
@@ -32,16 +36,21 @@ impl Session {
         map: &ChannelMap,
         progress: &dyn Fn(u64, u64),
     ) -> Result<Session> {
-        let telemetry = ingest::read_telemetry_bytes(path, data, map, progress)?;
+        let mut telemetry = ingest::read_telemetry_bytes(path, data, map, progress)?;
+        let spikes = quality::repair_spikes(&mut telemetry);
         let s = segment::cumulative_distance(&telemetry);
         let timing = timing::crossings(&telemetry, map.start_line.as_ref());
-        let laps = segment::segment(&telemetry, &s, &timing);
+        let (mut laps, notes) = segment::segment(&telemetry, &s, &timing, map.track_length_m);
+        for lap in &mut laps {
+            quality::check_lap(&telemetry, &s, &spikes, lap);
+        }
         Ok(Session {
             path: path.to_path_buf(),
             telemetry,
             s,
             timing,
             laps,
+            notes,
         })
     }
 
@@ -56,6 +65,24 @@ impl Session {
         let info = segment::select(&self.laps, requested, &self.path)?.clone();
         let samples = LapSamples::extract(&self.telemetry, &self.s, &info);
         Ok((info, samples))
+    }
+
+    /// Notes on the faster complete laps that the default choice passed over because
+    /// they were refused (see [`crate::lap::quality`]), when `chosen` was not requested.
+    pub fn skipped_notes(&self, chosen: &LapInfo) -> Vec<String> {
+        self.laps
+            .iter()
+            .filter(|l| l.complete && !l.refusals.is_empty() && l.time_s < chosen.time_s)
+            .filter(|l| l.number != chosen.number)
+            .map(|l| {
+                format!(
+                    "lap {} ({:.2} s) was not chosen as the fastest lap: {}",
+                    l.number,
+                    l.time_s,
+                    l.refusals.join("; ")
+                )
+            })
+            .collect()
     }
 
     /// The distance-domain table of the requested lap.

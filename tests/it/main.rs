@@ -24,5 +24,6 @@ mod ocp_tightness;
 mod outputs_mcap;
 mod outputs_rrd;
 mod robust_hostile;
+mod robust_laps;
 mod robust_outputs;
 mod sim_layouts;

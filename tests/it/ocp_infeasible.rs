@@ -35,6 +35,20 @@ fn impossible_targets_are_named_on(prof: &lapmcap::lap::GridProfile) {
     let (fam, _) = family_of(&veh, prof);
     assert_eq!(fam, "fuel energy target");
 
+    // Issue 14: a 1 MJ fuel target, the only change from a feasible run, is named first
+    // (its certificate share was the smallest of five): it is the one limit whose
+    // relaxation alone restores feasibility.
+    let mut veh = Vehicle::f1_hybrid();
+    veh.targets.as_mut().expect("targets").fuel_energy_j = 1e6;
+    let (fam, msg) = family_of(&veh, prof);
+    assert_eq!(fam, "fuel energy target", "{msg}");
+    assert!(
+        msg.starts_with(
+            "relaxed alone, the fuel energy target restores feasibility at the least cost"
+        ),
+        "{msg}"
+    );
+
     let mut veh = Vehicle::f1_hybrid();
     veh.targets.as_mut().expect("targets").batt_delta_j = 3.0e6;
     let (fam, msg) = family_of(&veh, prof);

@@ -1,0 +1,209 @@
+//! Plausibility of a study's intermediate results, with the bounds stated here: the
+//! grip-limited share of the lap, the fitted envelope, and an optimal lap much slower
+//! than the measured one (with its likely causes). The first two are findings that stop
+//! `ingest` (exit 1) unless `--accept-warnings`; the last is a warning (it can be the
+//! right answer). Also the translation of a fit failure into an error that names the file
+//! and the signal to check.
+
+use std::path::Path;
+
+use crate::envelope::Envelope;
+use crate::error::Error;
+use crate::ingest::{Signal, Telemetry};
+use crate::lap::{LapTable, TableOptions};
+use crate::ocp::Solution;
+use crate::vehicle::{Powertrain, Vehicle};
+
+/// The grip-limited share of the grid's nodes must lie in this range: below it the
+/// envelope rests on too little of the lap, above it the throttle cannot be telling full
+/// throttle from grip-limited driving (a dead or mis-scaled sensor).
+pub const GL_SHARE: (f64, f64) = (0.05, 0.90);
+/// a_lat,max over the grip-limited speed range must lie in this range [m/s²] (0.3 g to
+/// 7 g).
+pub const A_LAT_MAX: (f64, f64) = (3.0, 70.0);
+/// a_lat,max at the top of the speed range may not fall below this fraction of its value
+/// at the bottom (grip does not fall with speed by more than 20 %).
+pub const MIN_GRIP_RATIO: f64 = 0.8;
+/// Plausible r⁺ and r⁻.
+pub const R_POS: (f64, f64) = (0.05, 2.0);
+pub const R_NEG: (f64, f64) = (0.3, 3.0);
+/// An optimal lap this much slower than the measured one is reported [fraction].
+pub const SLOWER_WARN: f64 = 0.01;
+
+/// Where a signal comes from, for messages ("/vehicle/telemetry:throttle").
+fn source(tel: &Telemetry, sig: Signal) -> String {
+    tel.resolved
+        .iter()
+        .find(|r| r.signal == sig)
+        .map(|r| format!("{}:{}", r.topic, r.field))
+        .unwrap_or_else(|| "unmapped".to_string())
+}
+
+fn range(x: &[f64]) -> (f64, f64) {
+    x.iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+            (l.min(v), h.max(v))
+        })
+}
+
+/// The findings on the lap's grip-limited share (empty when plausible).
+pub fn grip_share(table: &LapTable, tel: &Telemetry, opts: &TableOptions) -> Vec<String> {
+    let n = table.grip_limited.len().max(1);
+    let gl = table.grip_limited.iter().filter(|&&g| g).count();
+    let share = gl as f64 / n as f64;
+    if (GL_SHARE.0..=GL_SHARE.1).contains(&share) {
+        return Vec::new();
+    }
+    let (lo, hi) = range(&table.throttle);
+    vec![format!(
+        "{:.0} % of the lap's nodes are grip-limited (throttle < {} above {} m/s), outside \
+         the plausible {:.0}–{:.0} %: check the throttle ({}; over the lap it spans \
+         {lo:.3}..{hi:.3}, a fraction 0..1 with full throttle near 1 is expected)",
+        100.0 * share,
+        opts.grip.throttle_threshold,
+        opts.grip.min_speed_mps,
+        100.0 * GL_SHARE.0,
+        100.0 * GL_SHARE.1,
+        source(tel, Signal::Throttle)
+    )]
+}
+
+/// The findings on the envelope over the grip-limited speed range of `table` (empty
+/// when plausible).
+pub fn envelope(env: &Envelope, table: &LapTable) -> Vec<String> {
+    let mut out = Vec::new();
+    let (v_lo, v_hi) = range(&table.gl_samples.iter().map(|p| p.v).collect::<Vec<_>>());
+    if !(v_lo.is_finite() && v_hi > v_lo) {
+        return out;
+    }
+    let (a_lo, a_hi) = (env.a_lat_max(v_lo), env.a_lat_max(v_hi));
+    let peak = (0..=20)
+        .map(|k| env.a_lat_max(v_lo + (v_hi - v_lo) * k as f64 / 20.0))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let least = a_lo.min(a_hi).min(peak);
+    if least < A_LAT_MAX.0 || peak > A_LAT_MAX.1 {
+        out.push(format!(
+            "the fitted lateral grip a_lat,max spans {least:.1}..{peak:.1} m/s² between \
+             {v_lo:.0} and {v_hi:.0} m/s, outside the plausible {}..{} m/s²: check accel_lat \
+             (its unit and scale) and the curvature",
+            A_LAT_MAX.0, A_LAT_MAX.1
+        ));
+    }
+    if a_hi < MIN_GRIP_RATIO * a_lo {
+        out.push(format!(
+            "the fitted lateral grip falls from {a_lo:.1} m/s² at {v_lo:.0} m/s to {a_hi:.1} \
+             m/s² at {v_hi:.0} m/s (c1 = {:.2e}): grip that falls with speed by more than {:.0} % \
+             points at a grip-limited set that is not (check the throttle) or at accelerations \
+             in the wrong frame",
+            env.c1,
+            100.0 * (1.0 - MIN_GRIP_RATIO)
+        ));
+    }
+    if !(R_POS.0..=R_POS.1).contains(&env.r_pos) || !(R_NEG.0..=R_NEG.1).contains(&env.r_neg) {
+        out.push(format!(
+            "the fitted r_pos = {:.3}, r_neg = {:.3} lie outside the plausible {}..{} and \
+             {}..{}: check accel_long (its sign and unit) and the vehicle's drag",
+            env.r_pos, env.r_neg, R_POS.0, R_POS.1, R_NEG.0, R_NEG.1
+        ));
+    }
+    out
+}
+
+/// The warning on an optimal lap (`name`) much slower than the measured one, with the
+/// likely causes found in the measured lap: more propulsive work than the vehicle's
+/// energy targets allow, more power than the vehicle file gives.
+pub fn slower_optimum(
+    name: &str,
+    sol: &Solution,
+    table: &LapTable,
+    vehicle: &Vehicle,
+) -> Option<String> {
+    let measured = table.euler_time_s;
+    let excess = sol.lap_time_s - measured;
+    if excess <= SLOWER_WARN * measured {
+        return None;
+    }
+    let m = vehicle.chassis.mass_kg;
+    let ds = table.ds;
+    let work: f64 = table.a_p_mps2.iter().map(|a| (m * a).max(0.0) * ds).sum();
+    let power = table
+        .a_p_mps2
+        .iter()
+        .zip(&table.v_mps)
+        .map(|(a, v)| m * a * v)
+        .fold(0.0, f64::max);
+    let mut causes = Vec::new();
+    if let (Powertrain::F1Hybrid(p), Some(t)) = (&vehicle.powertrain, &vehicle.targets) {
+        let deliverable =
+            p.willans_eff * t.fuel_energy_j + p.mguk_deploy_max_j - t.batt_delta_j.max(0.0);
+        if work > deliverable {
+            causes.push(format!(
+                "the measured lap used {:.2} MJ of propulsive work at the wheels, more than \
+                 the {:.2} MJ the targets allow (fuel {:.2} MJ at η {:.2}, MGU-K deploy {:.2} MJ)",
+                work * 1e-6,
+                deliverable * 1e-6,
+                t.fuel_energy_j * 1e-6,
+                p.willans_eff,
+                p.mguk_deploy_max_j * 1e-6
+            ));
+        }
+    }
+    let peak = vehicle.peak_power_w();
+    if power > 1.05 * peak {
+        causes.push(format!(
+            "the measured lap needs up to {:.0} kW at the wheels, the vehicle file '{}' gives \
+             {:.0} kW: the vehicle file does not fit the car (power, mass or drag)",
+            power * 1e-3,
+            vehicle.name,
+            peak * 1e-3
+        ));
+    }
+    if causes.is_empty() {
+        causes.push(
+            "none found in the measured lap's energy or power; a conservative envelope or a \
+             vehicle file that does not fit the car (drag, mass) are left"
+                .to_string(),
+        );
+    }
+    Some(format!(
+        "{name} ({:.2} s) is {excess:.2} s ({:.1} %) slower than the measured lap ({measured:.2} s); \
+         likely causes: {}",
+        sol.lap_time_s,
+        100.0 * excess / measured,
+        causes.join("; ")
+    ))
+}
+
+/// A fit failure as an error naming the input file and the signals to check: the
+/// grip-limited set the fit got is made of the throttle (below its threshold) and the
+/// propulsive accelerations (accel_long plus drag). Other errors pass unchanged.
+pub fn explain_fit_error(
+    e: Error,
+    path: &Path,
+    tel: &Telemetry,
+    table: &LapTable,
+    opts: &TableOptions,
+) -> Error {
+    let Error::Model { item, msg } = e else {
+        return e;
+    };
+    let (t_lo, t_hi) = range(&table.throttle);
+    let (a_lo, a_hi) = range(&table.a_long_mps2);
+    let gl = table.grip_limited.iter().filter(|&&g| g).count();
+    Error::input(
+        path,
+        "throttle",
+        format!(
+            "the envelope fit failed on the lap's {item}: {msg}. The set is the {gl} of {} \
+             nodes with throttle < {} above {} m/s: check the throttle ({}; it spans \
+             {t_lo:.3}..{t_hi:.3} over the lap, a fraction 0..1 is expected: percent needs \
+             scale = 0.01 in the map) and accel_long ({}; it spans {a_lo:.1}..{a_hi:.1} m/s²)",
+            table.grip_limited.len(),
+            opts.grip.throttle_threshold,
+            opts.grip.min_speed_mps,
+            source(tel, Signal::Throttle),
+            source(tel, Signal::AccelLong)
+        ),
+    )
+}
