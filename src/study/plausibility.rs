@@ -195,10 +195,11 @@ pub fn explain_fit_error(
         path,
         "throttle",
         format!(
-            "the envelope fit failed on the lap's {item}: {msg}. The set is the {gl} of {} \
-             nodes with throttle < {} above {} m/s: check the throttle ({}; it spans \
+            "the envelope fit failed on the lap's {item}: {msg}. The set is the {} samples \
+             ({gl} of {} grid nodes) with throttle < {} above {} m/s: check the throttle ({}; it spans \
              {t_lo:.3}..{t_hi:.3} over the lap, a fraction 0..1 is expected: percent needs \
              scale = 0.01 in the map) and accel_long ({}; it spans {a_lo:.1}..{a_hi:.1} m/s²)",
+            table.gl_samples.len(),
             table.grip_limited.len(),
             opts.grip.throttle_threshold,
             opts.grip.min_speed_mps,

@@ -25,5 +25,6 @@ mod outputs_mcap;
 mod outputs_rrd;
 mod robust_hostile;
 mod robust_laps;
+mod robust_mutations;
 mod robust_outputs;
 mod sim_layouts;

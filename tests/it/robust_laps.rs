@@ -404,3 +404,49 @@ fn a_much_slower_optimum_is_a_warning_with_its_causes() {
         .iter()
         .any(|w| w.as_str().unwrap().contains("likely causes")));
 }
+
+#[test]
+fn a_fit_failure_names_the_file_and_the_throttle() {
+    // Throttle read as percent (scale 100 on a 0..1 signal): the units check refuses it
+    // (exit 1); accepted, the grip-limited set is the braking zones alone and the fit's
+    // own error is translated into one that says what to check (exit 2).
+    let dir = common::tmp("robust-laps-percent");
+    let map = dir.join("percent.toml");
+    let mut text = String::new();
+    for (sig, field, scale) in [
+        ("speed", "speed_mps", 1.0),
+        ("accel_long", "accel_long_mps2", 1.0),
+        ("accel_lat", "accel_lat_mps2", 1.0),
+        ("throttle", "throttle", 100.0),
+        ("lap", "lap", 1.0),
+    ] {
+        text += &format!(
+            "[{sig}]\ntopic = \"/vehicle/telemetry\"\nfield = \"{field}\"\nscale = {scale:?}\n"
+        );
+    }
+    std::fs::write(&map, text).unwrap();
+    let gp = common::repo().join("fixtures/gp.mcap");
+    let r = ingest(&dir, &gp, &["--map", map.to_str().unwrap(), "--no-solve"]);
+    assert_eq!(r.code, Some(1), "{}", r.stderr);
+    let r = ingest(
+        &dir,
+        &gp,
+        &[
+            "--map",
+            map.to_str().unwrap(),
+            "--no-solve",
+            "--accept-warnings",
+        ],
+    );
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    let err = r.stderr.lines().find(|l| l.contains("error")).unwrap();
+    assert!(
+        err.contains(&*gp.to_string_lossy())
+            && err.contains(": throttle: the envelope fit failed")
+            && err.contains("need at least 3 points with a_p >= 0")
+            && err.contains(
+                "check the throttle (/vehicle/telemetry:throttle; it spans 0.000..100.000"
+            ),
+        "{err}"
+    );
+}
