@@ -184,6 +184,14 @@ fn render_laps(out: &mut String, laps: &[LapInfo]) {
             if l.complete { "yes" } else { "no" }
         );
     }
+    for l in laps {
+        for r in &l.refusals {
+            let _ = writeln!(out, "  lap {} refused: {r}", l.number);
+        }
+        for r in &l.repairs {
+            let _ = writeln!(out, "  lap {} repaired: {r}", l.number);
+        }
+    }
 }
 
 fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {

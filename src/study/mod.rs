@@ -299,8 +299,9 @@ pub fn ingest(
     out: &OutputOptions,
     progress: &dyn Progress,
 ) -> Result<Ingested> {
-    outputs::prepare(path, out)?;
     let input = Input::open(path)?;
+    // Before the work: a read-only or full output directory fails now, not after the solve.
+    outputs::prepare(path, out)?;
     let mut study = Study::run(&input, opts, progress)?;
     let written = outputs::write_all(&study, &input, out)?;
     study.timings.stages.extend(written.timings.iter().cloned());

@@ -11,20 +11,7 @@ use std::collections::BTreeMap;
 
 use lapmcap::ingest::decode::{json, ChannelSchema, DecodeError, Decoder, Encoding, Extractor};
 
-/// xorshift64*: a deterministic stream of mutations.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
+use lapmcap::numeric::rng::Rng;
 
 /// A channel's decoder with every leaf of its schema compiled, and some of its payloads.
 struct Channel {
@@ -89,7 +76,7 @@ fn check(c: &Channel, data: &[u8]) -> bool {
 
 #[test]
 fn truncations_and_byte_flips_never_panic() {
-    let mut rng = Rng(0x5eed_1234_abcd_0001);
+    let mut rng = Rng::new(0x5eed_1234_abcd_0001);
     let mut tally: BTreeMap<&str, (usize, usize)> = BTreeMap::new();
     for file in [
         "oval-ros2.mcap",
@@ -135,7 +122,7 @@ fn truncations_and_byte_flips_never_panic() {
                         _ => {
                             let i = rng.below(q.len());
                             q.truncate(i);
-                            q.extend((0..rng.below(8)).map(|_| rng.next() as u8));
+                            q.extend((0..rng.below(8)).map(|_| rng.next_u64() as u8));
                         }
                     }
                     let ok = check(&c, &q);
