@@ -278,6 +278,10 @@ pub struct SimulateArgs {
     /// Lap-to-lap grip variation (fraction).
     #[arg(long, default_value_t = SimOptions::default().grip_spread)]
     pub grip_spread: f64,
+    /// Driver mistake on every flying lap: brake METRES early into the corner at
+    /// CORNER_S (distance from the line) [m]; repeatable.
+    #[arg(long, value_name = "CORNER_S:METRES")]
+    pub brake_early: Vec<lapmcap::sim::BrakeEarly>,
     /// Message layout.
     #[arg(long, default_value_t = Layout::Canonical,
           value_parser = choice::<Layout>(&Layout::NAMES))]

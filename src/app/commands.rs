@@ -208,6 +208,7 @@ fn simulate(a: SimulateArgs) -> Result<u8> {
         noise: !a.no_noise,
         seed: a.seed,
         grip_spread: a.grip_spread,
+        brake_early: a.brake_early.clone(),
     };
     let session = sim::simulate(&track, &vehicle, &opts)?;
     sim::write::write_session(&a.output, a.truth.as_deref(), &session, a.layout)?;

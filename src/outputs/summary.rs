@@ -1,7 +1,10 @@
 //! `<stem>.summary.json`: the machine-readable result of `ingest` with the keys of the CLI
 //! contract — `lap_time_s` {measured, p1, p3} (measured = the Euler sum on the grid),
 //! `measured_clock_time_s`, `envelope`, `solver` per problem, the velocity profile
-//! (`s_m`, `v_mps` per lap) — plus the Δv statistics and the fit and solver details.
+//! (`s_m`, `v_mps` per lap) — plus the Δv statistics, the fit and solver details and the
+//! per-segment table. The document is versioned: `schema_version` (semver, [`SCHEMA_VERSION`])
+//! and its JSON Schema `schemas/lapmcap.summary-file.schema.json`; a reader refuses another
+//! major version.
 
 use serde::Serialize;
 
@@ -47,9 +50,21 @@ pub struct Profiles {
     pub p3: Option<Vec<f64>>,
 }
 
+/// The version of the summary document (semver): the major version changes when a key
+/// is removed or changes meaning, the minor when keys are added.
+pub const SCHEMA_VERSION: &str = "1.0.0";
+
+/// The major version of a `schema_version` string ("1.0.0" → 1), `None` when it is not
+/// semver-like.
+pub fn schema_major(version: &str) -> Option<u64> {
+    version.split('.').next()?.parse().ok()
+}
+
 /// The summary document.
 #[derive(Debug, Clone, Serialize)]
 pub struct SummaryDoc {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: String,
     pub input: String,
     pub vehicle: String,
     pub lap: i64,
@@ -69,6 +84,8 @@ pub struct SummaryDoc {
     pub p3: Option<ProblemSummary>,
     pub s_m: Vec<f64>,
     pub v_mps: Profiles,
+    /// Where the time went: the lap's corners and straights (or given sectors).
+    pub segments: crate::study::SegmentTable,
 }
 
 fn delta_stats(d: &Delta) -> DeltaStats {
@@ -108,6 +125,7 @@ pub fn summary(study: &Study) -> SummaryDoc {
         p3 = Some(problem(&o.p3, d3));
     }
     SummaryDoc {
+        schema_version: SCHEMA_VERSION.to_string(),
         input: study.input.display().to_string(),
         vehicle: study.vehicle.name.clone(),
         lap: study.lap.number,
@@ -134,6 +152,7 @@ pub fn summary(study: &Study) -> SummaryDoc {
             p1: optimal.map(|o| o.p1.v_mps.clone()),
             p3: optimal.map(|o| o.p3.v_mps.clone()),
         },
+        segments: study.segments.clone(),
     }
 }
 

@@ -5,6 +5,7 @@
 //! written as MCAP in the canonical, a split multi-topic, a ROS 2 or a protobuf layout
 //! ([`write`], [`ros2`], [`foxglove`]).
 
+pub mod driver;
 pub mod foxglove;
 pub mod qss;
 pub mod ros2;
@@ -17,6 +18,7 @@ use crate::envelope::Envelope;
 use crate::error::{Error, Result};
 use crate::numeric::rng::Rng;
 use crate::vehicle::Vehicle;
+pub use driver::BrakeEarly;
 use qss::{forward_backward, Ends, QssInput, Regime};
 pub use track::SimTrack;
 
@@ -40,6 +42,9 @@ pub struct SimOptions {
     pub seed: u64,
     /// Lap-to-lap grip variation: lap κ drawn from [1 − spread, 1].
     pub grip_spread: f64,
+    /// Driver mistakes on every flying lap: braking early into a corner.
+    #[serde(default)]
+    pub brake_early: Vec<BrakeEarly>,
 }
 
 impl Default for SimOptions {
@@ -53,6 +58,7 @@ impl Default for SimOptions {
             noise: true,
             seed: 1,
             grip_spread: 0.02,
+            brake_early: Vec::new(),
         }
     }
 }
@@ -223,7 +229,29 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
         kappa: &kappa,
         power_w: &pw,
     };
-    let prof = forward_backward(&inp, vehicle, &opts.envelope, ends);
+    let mut prof = forward_backward(&inp, vehicle, &opts.envelope, ends);
+    if !opts.brake_early.is_empty() {
+        // The flying laps' first nodes in the session profile.
+        let mut starts = Vec::new();
+        let mut at = 0;
+        for &(lap, a, b, _, _) in &parts {
+            if lap >= 1 && lap <= opts.laps as i64 && a == 0 && b == n {
+                starts.push(at);
+            }
+            at += b - a;
+        }
+        let mut caps = vmax.clone();
+        for m in &opts.brake_early {
+            driver::brake_early_caps(&prof, track.step, n, &starts, m, &mut caps).map_err(|e| {
+                Error::Usage(format!("--brake-early {}:{}: {e}", m.corner_s_m, m.metres))
+            })?;
+        }
+        let capped = QssInput {
+            v_max: &caps,
+            ..inp
+        };
+        prof = forward_backward(&capped, vehicle, &opts.envelope, ends);
+    }
 
     // Time at each node: explicit Euler in time consistent with dt = ds / v.
     let mut t = vec![0.0; m + 1];

@@ -11,24 +11,29 @@
 pub mod delta;
 pub mod input;
 pub mod inspect;
+pub mod laps;
 pub mod report;
+pub mod segments;
 pub mod session;
 pub mod solve;
 pub mod suggest;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 pub use delta::{Delta, Deltas};
 pub use input::{Converted, Input, MapChoice};
 pub use inspect::{inspect, InspectReport};
+pub use laps::{study_laps, LapChoice, SessionRead};
 pub use report::MeasuredReport;
+pub use segments::{Segment, SegmentOptions, SegmentTable};
 pub use session::Session;
 pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
 
-use crate::envelope::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
-use crate::error::{Error, Result};
-use crate::ingest::checks::{self, Consistency};
+use crate::envelope::{EnvelopeChoice, EnvelopeRequest};
+use crate::error::Result;
+use crate::ingest::checks::Consistency;
 use crate::ingest::ChannelMap;
 use crate::lap::{LapInfo, LapTable, TableOptions};
 use crate::logger::BuiltinMap;
@@ -123,8 +128,8 @@ pub struct Study {
     /// What the input was converted from, when it was a logger file.
     pub converted: Option<Converted>,
     pub vehicle: Vehicle,
-    /// The session the lap was cut from.
-    pub session: Session,
+    /// The session the lap was cut from (shared by the studies of its laps).
+    pub session: Arc<Session>,
     /// The lap studied.
     pub lap: LapInfo,
     /// The measured lap on the distance grid.
@@ -135,6 +140,8 @@ pub struct Study {
     pub optimal: Option<Optimal>,
     /// Δv and ΔT of the optima against the measurement.
     pub deltas: Deltas,
+    /// Where the time went: corners and straights (or given sectors), per segment.
+    pub segments: SegmentTable,
     /// How the signals relate (units and signs check, 1 = consistent).
     pub consistency: Consistency,
     /// What the user should know: convention findings accepted with
@@ -145,59 +152,15 @@ pub struct Study {
 }
 
 impl Study {
-    /// Runs the study of `input`.
+    /// Runs the study of `input` (the lap `opts.lap`).
     pub fn run(input: &Input, opts: &StudyOptions, progress: &dyn Progress) -> Result<Study> {
-        let mut clock = Stopwatch::default();
-        let choice = input.map(opts.map.as_ref())?;
-        let session = Session::from_bytes(&input.path, input.bytes(), &choice.map, &|d, t| {
-            progress.update("reading", d, t)
-        })?;
-        progress.finish("reading");
-        let (consistency, findings) = checks::check(&session.telemetry, &choice.map);
-        let mut warnings: Vec<String> = findings.iter().map(|f| f.to_string()).collect();
-        if !warnings.is_empty() && !opts.accept_warnings {
-            return Err(Error::Check(format!(
-                "{}: {} (pass --accept-warnings to go on anyway)",
-                input.path.display(),
-                warnings.join("; ")
-            )));
-        }
-        warnings.extend(session.timing.note.iter().cloned());
-        clock.lap("read");
-        let (lap, table) = session.table(opts.lap, &opts.vehicle, &opts.table)?;
-        clock.lap("lap table");
-        let envelope = choose_envelope(&table.gl_samples, &opts.envelope)?;
-        clock.lap("envelope");
-        let optimal = if opts.solve {
-            progress.update("solving", 0, 2);
-            let o = solve_lap(&table, &opts.vehicle, &envelope.envelope);
-            progress.finish("solving");
-            clock.lap("solve p1 + p3");
-            Some(o?)
-        } else {
-            None
-        };
-        let deltas = Deltas::new(
-            &table,
-            optimal.as_ref().map(|o| o.p1.v_mps.as_slice()),
-            optimal.as_ref().map(|o| o.p3.v_mps.as_slice()),
-        );
-        Ok(Study {
-            input: input.path.clone(),
-            map_name: choice.name,
-            builtin_map: choice.builtin,
-            converted: input.converted.clone(),
-            vehicle: opts.vehicle.clone(),
-            session,
-            lap,
-            table,
-            envelope,
-            optimal,
-            deltas,
-            consistency,
-            warnings,
-            timings: clock,
-        })
+        SessionRead::read(input, opts, progress)?.study(input, opts.lap, opts, progress)
+    }
+
+    /// Splits the lap again with other segment options (e.g. given sectors).
+    pub fn resegment(&mut self, opts: &SegmentOptions) -> Result<()> {
+        self.segments = segments::segment_table(&self.table, self.optimal.as_ref(), opts)?;
+        Ok(())
     }
 
     /// What the study reports about its measured lap.

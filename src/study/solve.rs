@@ -1,5 +1,5 @@
 //! The optimal-control stage of a study: Problems 1 and 3 on a measured lap (side by
-//! side on two threads), and the stand-alone solve of a curvature profile behind
+//! side on the rayon pool), and the stand-alone solve of a curvature profile behind
 //! `lapmcap solve`.
 
 use std::path::PathBuf;
@@ -26,15 +26,12 @@ pub fn solve_lap(table: &LapTable, vehicle: &Vehicle, envelope: &Envelope) -> Re
     let profile = table.profile();
     let mut p3_profile = profile.clone();
     p3_profile.v_max = vmax_from_measured(&table.v_mps, &table.grip_limited);
-    // The two problems are independent: solve them side by side.
-    let (p1, p3) = std::thread::scope(|sc| {
-        let h3 = sc.spawn(|| ocp::solve(&p3_profile, vehicle, Problem::P3, &opts));
-        let p1 = ocp::solve(&profile, vehicle, Problem::P1(*envelope), &opts);
-        let p3 = h3
-            .join()
-            .unwrap_or_else(|_| Err(Error::Solver("the Problem 3 solver thread panicked".into())));
-        (p1, p3)
-    });
+    // The two problems are independent: solve them side by side on the rayon pool (one
+    // pool for every parallel stage, so laps studied in parallel share the cores).
+    let (p1, p3) = rayon::join(
+        || ocp::solve(&profile, vehicle, Problem::P1(*envelope), &opts),
+        || ocp::solve(&p3_profile, vehicle, Problem::P3, &opts),
+    );
     let (p1, mut p3) = (p1?, p3?);
     p3.envelope = Some(*envelope);
     Ok(Optimal { p1, p3 })
