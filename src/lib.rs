@@ -6,10 +6,11 @@
 //! The stages in pipeline order: [`ingest`] (MCAP + channel map → telemetry), [`lap`]
 //! (laps, the distance grid, curvature, grip-limited set), [`envelope`] (the g-g
 //! envelope and its fit), [`ocp`] (Problems 1 and 3), [`study`] (all of them as one
-//! call), [`outputs`] (MCAP, Rerun, summary). Beside them: [`logger`] (logger files into
+//! call), [`outputs`] (MCAP, Rerun, summary), [`compare`] (CI verdicts on studies). Beside them: [`logger`] (logger files into
 //! MCAP), [`sim`] (the lap simulator),
 //! [`vehicle`], [`numeric`] (shared numerics), [`csvio`] (small CSV tables), [`schema`].
 
+pub mod compare;
 pub mod csvio;
 pub mod envelope;
 pub mod error;

@@ -51,6 +51,86 @@ pub enum Command {
     /// channel at its own rate, names, units and header metadata kept, the logger's lap
     /// timing as /logger/laps.
     Convert(ConvertArgs),
+    /// Check measured laps against their optima (and a baseline) for CI: exit 0 when every
+    /// check holds, 1 when one fails; JUnit and Markdown on request.
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The logged sessions (MCAP or logger files).
+    #[arg(value_name = "LAP.mcap", required = true)]
+    pub inputs: Vec<PathBuf>,
+    #[command(flatten)]
+    pub map: MapArg,
+    #[command(flatten)]
+    pub vehicle: VehicleArg,
+    #[command(flatten)]
+    pub grid: GridArg,
+    /// Lap number to check; default: the fastest complete lap.
+    #[arg(
+        long,
+        value_name = "N",
+        allow_negative_numbers = true,
+        conflicts_with = "laps"
+    )]
+    pub lap: Option<i64>,
+    /// `all`: check every complete lap of each session.
+    #[arg(long, value_name = "all", value_parser = ["all"])]
+    pub laps: Option<String>,
+    #[command(flatten)]
+    pub lap_args: LapArgs,
+    #[command(flatten)]
+    pub envelope: EnvelopeArgs,
+    /// Checks file (TOML, `version = 1`, [p1] / [p3] limits, [baseline] tolerances).
+    #[arg(long, value_name = "C.toml")]
+    pub checks: Option<PathBuf>,
+    /// Largest |T_opt − T_measured| of P1 and P3 [s].
+    #[arg(long, value_name = "S")]
+    pub max_lap_time_delta: Option<f64>,
+    /// Largest |T_opt − T_measured| / T_measured of P1 and P3 [%].
+    #[arg(long, value_name = "P")]
+    pub max_lap_time_delta_pct: Option<f64>,
+    /// Largest RMS of Δv of P1 and P3 [m/s].
+    #[arg(long, value_name = "MPS")]
+    pub max_dv_rms: Option<f64>,
+    /// Largest |Δv| of P1 and P3 [m/s].
+    #[arg(long, value_name = "MPS")]
+    pub max_dv_abs: Option<f64>,
+    /// An earlier run's summary, or a directory of them (`--save-baseline`).
+    #[arg(long, value_name = "B.summary.json|DIR")]
+    pub baseline: Option<PathBuf>,
+    /// Baseline tolerance of each optimal lap time [s].
+    #[arg(long, value_name = "S")]
+    pub baseline_lap_time_tol: Option<f64>,
+    /// Baseline tolerance of each envelope parameter [%].
+    #[arg(long, value_name = "PCT")]
+    pub baseline_envelope_tol: Option<f64>,
+    /// Baseline tolerance of each segment's P1 time [s].
+    #[arg(long, value_name = "S")]
+    pub baseline_segment_tol: Option<f64>,
+    /// Sectors file (TOML, `version = 1`, [[sector]] name, start_m) instead of the
+    /// corners and straights found from the curvature.
+    #[arg(long, value_name = "S.toml")]
+    pub sectors: Option<PathBuf>,
+    /// Write each lap's summary into DIR (`<stem>.lap<N>.summary.json`), a later --baseline.
+    #[arg(long, value_name = "DIR")]
+    pub save_baseline: Option<PathBuf>,
+    /// Write JUnit XML here (one test case per lap and check).
+    #[arg(long, value_name = "F.xml")]
+    pub junit: Option<PathBuf>,
+    /// Write a Markdown summary here (a table per lap, the largest losses).
+    #[arg(long, value_name = "F.md")]
+    pub markdown: Option<PathBuf>,
+    /// Go on when the data break a units or sign check (the findings become warnings).
+    #[arg(long)]
+    pub accept_warnings: bool,
+    /// Print the verdicts as JSON (no progress display).
+    #[arg(long)]
+    pub json: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]

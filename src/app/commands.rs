@@ -15,8 +15,8 @@ use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 
 use crate::cli::{
-    Cli, Command, ConvertArgs, EnvelopeArgs, FitArgs, GridArg, IngestArgs, InspectArgs, LapArgs,
-    MapArg, SimulateArgs, SolveArgs, VehicleArg,
+    Cli, Command, CompareArgs, ConvertArgs, EnvelopeArgs, FitArgs, GridArg, IngestArgs,
+    InspectArgs, LapArgs, MapArg, SimulateArgs, SolveArgs, VehicleArg,
 };
 use crate::render;
 
@@ -29,7 +29,30 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Solve(a) => solve(a),
         Command::Simulate(a) => simulate(a),
         Command::Convert(a) => convert(a),
+        Command::Compare(a) => compare(a),
     }
+}
+
+fn compare(a: CompareArgs) -> Result<u8> {
+    let study = StudyOptions {
+        map: map(&a.map)?,
+        vehicle: vehicle(&a.vehicle)?,
+        lap: a.lap,
+        table: table_options(&a.grid, &a.lap_args),
+        envelope: envelope_request(&a.envelope)?,
+        solve: true,
+        accept_warnings: a.accept_warnings,
+    };
+    let req = crate::compare_view::request(&a, study)?;
+    let bar = crate::compare_view::LapBar::new(a.json || a.quiet);
+    let report = lapmcap::compare::run(&req, &bar)?;
+    bar.finish();
+    if a.json {
+        render::emit(&render::to_json(&report)?);
+    } else {
+        render::emit(&crate::compare_view::text(&report));
+    }
+    Ok(if report.passed { 0 } else { 1 })
 }
 
 fn convert(a: ConvertArgs) -> Result<u8> {

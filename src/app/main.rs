@@ -5,6 +5,7 @@
 
 mod cli;
 mod commands;
+mod compare_view;
 mod render;
 
 use std::process::ExitCode;

@@ -145,16 +145,19 @@ impl SessionRead {
     }
 }
 
-/// Studies the laps `choice` picks of one input, read once; `done()` is called after each
-/// lap. The studies come back in lap order; the first failure (in lap order) is returned.
+/// Studies the laps `choice` picks of one input, read once; `found(n)` is called when the
+/// n laps to study are known, `done()` after each lap. The studies come back in lap order;
+/// the first failure (in lap order) is returned.
 pub fn study_laps(
     input: &Input,
     choice: LapChoice,
     opts: &StudyOptions,
+    found: &(dyn Fn(usize) + Sync),
     done: &(dyn Fn() + Sync),
 ) -> Result<Vec<Study>> {
     let read = SessionRead::read(input, opts, &super::NoProgress)?;
     let laps = read.lap_numbers(choice)?;
+    found(laps.len());
     laps.par_iter()
         .map(|&n| {
             let s = read.study(input, Some(n), opts, &super::NoProgress);
