@@ -6,7 +6,7 @@
 //! The stages in pipeline order: [`ingest`] (MCAP + channel map → telemetry), [`lap`]
 //! (laps, the distance grid, curvature, grip-limited set), [`envelope`] (the g-g
 //! envelope and its fit), [`ocp`] (Problems 1 and 3), [`study`] (all of them as one
-//! call), [`outputs`] (MCAP, Rerun, summary), [`compare`] (CI verdicts on studies). Beside them: [`logger`] (logger files into
+//! call), [`outputs`] (MCAP, Rerun, summary), [`compare`] (CI verdicts on studies), [`report`] (figures and an HTML page). Beside them: [`logger`] (logger files into
 //! MCAP), [`sim`] (the lap simulator),
 //! [`vehicle`], [`numeric`] (shared numerics), [`csvio`] (small CSV tables), [`schema`].
 
@@ -20,6 +20,7 @@ pub mod logger;
 pub mod numeric;
 pub mod ocp;
 pub mod outputs;
+pub mod report;
 pub mod schema;
 pub mod sim;
 pub mod study;

@@ -54,6 +54,42 @@ pub enum Command {
     /// Check measured laps against their optima (and a baseline) for CI: exit 0 when every
     /// check holds, 1 when one fails; JUnit and Markdown on request.
     Compare(CompareArgs),
+    /// Draw a study for people: OUT/index.html with PNG and SVG figures (speed and ΔT,
+    /// g-g per velocity class, half-axes against speed, relaxations, energy management,
+    /// track map) and the per-segment table.
+    Report(ReportArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The logged session (MCAP or a logger file).
+    #[arg(value_name = "LAP.mcap")]
+    pub input: PathBuf,
+    /// Directory of index.html and the figures (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub map: MapArg,
+    #[command(flatten)]
+    pub vehicle: VehicleArg,
+    #[command(flatten)]
+    pub grid: GridArg,
+    /// Lap number to draw; default: the fastest complete lap.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub lap: Option<i64>,
+    #[command(flatten)]
+    pub lap_args: LapArgs,
+    #[command(flatten)]
+    pub envelope: EnvelopeArgs,
+    /// Go on when the data break a units or sign check (the findings become warnings).
+    #[arg(long)]
+    pub accept_warnings: bool,
+    /// Print what was written as JSON (no progress display).
+    #[arg(long)]
+    pub json: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]

@@ -16,7 +16,7 @@ use lapmcap::{Error, Result};
 
 use crate::cli::{
     Cli, Command, CompareArgs, ConvertArgs, EnvelopeArgs, FitArgs, GridArg, IngestArgs,
-    InspectArgs, LapArgs, MapArg, SimulateArgs, SolveArgs, VehicleArg,
+    InspectArgs, LapArgs, MapArg, ReportArgs, SimulateArgs, SolveArgs, VehicleArg,
 };
 use crate::render;
 
@@ -30,7 +30,28 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Simulate(a) => simulate(a),
         Command::Convert(a) => convert(a),
         Command::Compare(a) => compare(a),
+        Command::Report(a) => report(a),
     }
+}
+
+fn report(a: ReportArgs) -> Result<u8> {
+    let opts = StudyOptions {
+        map: map(&a.map)?,
+        vehicle: vehicle(&a.vehicle)?,
+        lap: a.lap,
+        table: table_options(&a.grid, &a.lap_args),
+        envelope: envelope_request(&a.envelope)?,
+        solve: true,
+        accept_warnings: a.accept_warnings,
+    };
+    let bar = Bar::new(a.json || a.quiet);
+    let done = lapmcap::report::report(&a.input, &opts, &a.out, &bar)?;
+    if a.json {
+        render::emit(&render::to_json(&done)?);
+    } else {
+        render::emit(&crate::compare_view::report_text(&done));
+    }
+    Ok(0)
 }
 
 fn compare(a: CompareArgs) -> Result<u8> {

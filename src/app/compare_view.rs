@@ -1,7 +1,8 @@
-//! The binary's side of `compare`: its flags turned into a [`CompareRequest`] (checks
-//! file, then the flags over it), the lap progress bar on stderr (hidden with --json,
-//! --quiet, or when stderr is not a terminal), and the text verdict: one line per lap and
-//! check, each lap's three largest losses, and a closing count.
+//! The binary's side of `compare` and `report`: compare's flags turned into a
+//! [`CompareRequest`] (checks file, then the flags over it), the lap progress bar on
+//! stderr (hidden with --json, --quiet, or when stderr is not a terminal), the text
+//! verdict (one line per lap and check, each lap's three largest losses, a closing
+//! count), and the text of `report` (the files written).
 
 use std::fmt::Write as _;
 
@@ -156,5 +157,22 @@ pub fn text(r: &CompareReport) -> String {
         r.checks_failed,
         r.wall_time_s
     );
+    o
+}
+
+/// The text of `report`.
+pub fn report_text(r: &lapmcap::report::ReportWritten) -> String {
+    let mut o = String::new();
+    for f in &r.figures {
+        let _ = writeln!(
+            o,
+            "figure {:12} {}×{}  {}",
+            f.name, f.width, f.height, f.title
+        );
+    }
+    for s in &r.skipped {
+        let _ = writeln!(o, "skipped {s}");
+    }
+    let _ = writeln!(o, "wrote  {}", r.index.display());
     o
 }

@@ -1,0 +1,116 @@
+//! The report's `index.html`: self-contained (inline CSS, the PNG figures inlined as data
+//! URLs, links to the PNG and SVG files beside it), with the lap's facts, every figure
+//! with its caption and the per-segment table of where the time went.
+
+use std::fmt::Write as _;
+
+use base64::Engine as _;
+
+use super::Made;
+use crate::compare::junit::escape;
+use crate::study::segments::SegmentPoints;
+use crate::study::Study;
+
+const STYLE: &str = "body{font-family:sans-serif;margin:24px;color:#222;max-width:1260px}
+h1{font-size:22px}h2{font-size:18px;margin-top:32px}
+figure{margin:18px 0;border:1px solid #ddd;padding:8px}figure img{max-width:100%;height:auto}
+figcaption{font-size:14px;color:#444;margin-top:6px}
+table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}
+th{background:#f2f2f2}td.l{text-align:left}tr.loss td{background:#fff1e6}";
+
+fn opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or("–".to_string(), |x| format!("{x:.prec$}"))
+}
+
+fn points(p: Option<&SegmentPoints>) -> [String; 4] {
+    [
+        opt(p.map(|p| p.time_s), 3),
+        opt(p.map(|p| p.v_min_mps * 3.6), 1),
+        opt(p.and_then(|p| p.brake_point_m), 0),
+        opt(p.and_then(|p| p.throttle_point_m), 0),
+    ]
+}
+
+/// The page.
+pub fn page(study: &Study, made: &[Made], skipped: &[String]) -> String {
+    let mut o = String::new();
+    let name = study
+        .input
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let t = &study.table;
+    let _ = writeln!(
+        o,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+    );
+    let _ = writeln!(
+        o,
+        "<title>lapmcap report: {} lap {}</title><style>{STYLE}</style></head><body>",
+        escape(&name),
+        study.lap.number
+    );
+    let _ = writeln!(
+        o,
+        "<h1>lapmcap report: {} lap {}</h1>",
+        escape(&name),
+        study.lap.number
+    );
+    let _ = writeln!(
+        o,
+        "<p>Vehicle {}; lap length {:.1} m on a {:.3} m grid ({} nodes); curvature from {}.</p>",
+        escape(&study.vehicle.name),
+        t.lap_length_m,
+        t.ds,
+        t.n(),
+        escape(&t.curvature.source.to_string())
+    );
+    if let Some(opt) = &study.optimal {
+        let _ = writeln!(o, "<p>Lap time: measured {:.3} s (Euler sum on the grid; clock {:.3} s), Problem 1 {:.3} s ({:+.3} s), Problem 3 {:.3} s ({:+.3} s).</p>",
+            t.euler_time_s, t.clock_time_s, opt.p1.lap_time_s, opt.p1.lap_time_s - t.euler_time_s, opt.p3.lap_time_s, opt.p3.lap_time_s - t.euler_time_s);
+    }
+    let e = &study.envelope.envelope;
+    let _ = writeln!(o, "<p>Envelope ({}, κ = {}): c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}.</p>",
+        escape(&study.envelope.source), study.envelope.kappa, e.c1, e.c2, e.c3, e.r_pos, e.r_neg);
+    for m in made {
+        let i = &m.info;
+        let data = base64::engine::general_purpose::STANDARD.encode(&m.rendered.png);
+        let _ = writeln!(o, "<h2>{}</h2>\n<figure id=\"{}\"><img src=\"data:image/png;base64,{data}\" width=\"{}\" height=\"{}\" alt=\"{}\">",
+            escape(&i.title), escape(&i.name), i.width, i.height, escape(&i.title));
+        let _ = writeln!(o, "<figcaption>{} Files: <a href=\"{n}.png\">{n}.png</a>, <a href=\"{n}.svg\">{n}.svg</a>.</figcaption></figure>",
+            escape(&i.caption), n = escape(&i.name));
+    }
+    for s in skipped {
+        let _ = writeln!(o, "<p>Not drawn: {}.</p>", escape(s));
+    }
+    let _ = writeln!(
+        o,
+        "<h2>Where the time went ({})</h2>",
+        escape(&study.segments.source)
+    );
+    let _ = writeln!(o, "<p>Loss = measured − optimal segment time (Euler sums); the three largest losses against Problem 1 are highlighted. Braking point: where a_p = a_long + F_d/m first falls below −5 m/s² before the corner's minimum speed; throttle point: where the car accelerates again (a_long &gt; 1 m/s²) after it.</p>");
+    let _ = writeln!(o, "<table id=\"segments\"><tr><th>segment</th><th>turn</th><th>s start [m]</th><th>s end [m]</th>\
+<th>measured [s]</th><th>P1 [s]</th><th>P3 [s]</th><th>loss vs P1 [s]</th><th>loss vs P3 [s]</th>\
+<th>v_min meas [km/h]</th><th>v_min P1 [km/h]</th><th>brake meas [m]</th><th>brake P1 [m]</th><th>throttle meas [m]</th><th>throttle P1 [m]</th></tr>");
+    let top: Vec<&str> = study
+        .segments
+        .largest_losses(3)
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    for s in &study.segments.segments {
+        let m = points(Some(&s.measured));
+        let p1 = points(s.p1.as_ref());
+        let p3 = points(s.p3.as_ref());
+        let class = if top.contains(&s.name.as_str()) {
+            " class=\"loss\""
+        } else {
+            ""
+        };
+        let _ = writeln!(o, "<tr{class}><td class=\"l\">{}</td><td class=\"l\">{}</td><td>{:.0}</td><td>{:.0}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            escape(&s.name), escape(s.direction.as_deref().unwrap_or("")), s.s_start_m, s.s_end_m,
+            m[0], p1[0], p3[0], opt(s.loss_p1_s, 3), opt(s.loss_p3_s, 3), m[1], p1[1], m[2], p1[2], m[3], p1[3]);
+    }
+    let _ = writeln!(o, "</table>\n</body></html>");
+    o
+}
