@@ -53,7 +53,7 @@ pub enum Command {
     Convert(ConvertArgs),
     /// Check measured laps against their optima (and a baseline) for CI: exit 0 when every
     /// check holds, 1 when one fails; JUnit and Markdown on request.
-    Compare(CompareArgs),
+    Compare(Box<CompareArgs>),
     /// Draw a study for people: OUT/index.html with PNG and SVG figures (speed and ΔT,
     /// g-g per velocity class, half-axes against speed, relaxations, energy management,
     /// track map) and the per-segment table.

@@ -29,7 +29,7 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Solve(a) => solve(a),
         Command::Simulate(a) => simulate(a),
         Command::Convert(a) => convert(a),
-        Command::Compare(a) => compare(a),
+        Command::Compare(a) => compare(*a),
         Command::Report(a) => report(a),
     }
 }

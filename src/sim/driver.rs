@@ -83,9 +83,9 @@ pub fn brake_early_caps(
             kb -= 1;
         }
         // The braking curve kb..kmin moved back by dn nodes, then the minimum speed held.
-        for j in kb.saturating_sub(dn).max(start)..=kmin {
-            let v = prof.v[(j + dn).min(kmin)];
-            caps[j] = caps[j].min(v);
+        let first = kb.saturating_sub(dn).max(start);
+        for (j, cap) in caps.iter_mut().enumerate().take(kmin + 1).skip(first) {
+            *cap = cap.min(prof.v[(j + dn).min(kmin)]);
         }
     }
     Ok(())

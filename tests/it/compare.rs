@@ -479,3 +479,30 @@ print("errors", sorted({e.validator for e in v.iter_errors(bad)} | {e2.validator
         "{got}"
     );
 }
+
+#[test]
+fn ci_script_gates_the_fixtures_and_writes_the_job_summary() {
+    let dir = common::tmp("ci_compare");
+    let summary = dir.join("step-summary.md");
+    std::fs::write(&summary, "previous step\n").unwrap();
+    let o = Command::new(common::repo().join("scripts/ci-compare"))
+        .arg(dir.join("out"))
+        .env("LAPMCAP", common::bin())
+        .env("GITHUB_STEP_SUMMARY", &summary)
+        .output()
+        .unwrap();
+    assert_eq!(
+        code(&o),
+        0,
+        "{}{}",
+        text(&o),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let md = std::fs::read_to_string(&summary).unwrap();
+    assert!(
+        md.starts_with("previous step\n## lapmcap compare: ✅ all 14 checks passed"),
+        "{md}"
+    );
+    let xml = std::fs::read_to_string(dir.join("out/compare.xml")).unwrap();
+    assert_eq!(xml.matches("<testcase ").count(), 14);
+}

@@ -23,4 +23,5 @@ mod ocp_sweep;
 mod ocp_tightness;
 mod outputs_mcap;
 mod outputs_rrd;
+mod report;
 mod sim_layouts;

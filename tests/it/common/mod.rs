@@ -1,6 +1,7 @@
-//! Helpers shared by the integration tests: locating `../shared` and the Python
-//! reference environment, with the skip/fail rules of the project
-//! (LAPMCAP_REQUIRE_SHARED=1 and LAPMCAP_REQUIRE_PYTHON=1 turn a skip into a failure).
+//! Helpers shared by the integration tests: locating `../shared`, the Python reference
+//! environment and headless Chromium, with the skip/fail rules of the project
+//! (LAPMCAP_REQUIRE_SHARED=1, LAPMCAP_REQUIRE_PYTHON=1 and LAPMCAP_REQUIRE_BROWSER=1
+//! turn a skip into a failure).
 //! A test that skips says so on stderr and appends its name to the file named by
 //! `LAPMCAP_SKIP_LOG` (set by `scripts/test`), so the closing count reports it as
 //! skipped, not passed.
@@ -70,6 +71,37 @@ pub fn python(test: &str) -> Option<PathBuf> {
             "reference Python not found at {}; run scripts/setup-python",
             py.display()
         ),
+    );
+    None
+}
+
+/// Headless Chromium (`$LAPMCAP_CHROMIUM`, else `chromium` or `chromium-browser` on the
+/// PATH), or `None` after printing that the test skipped. Panics when
+/// LAPMCAP_REQUIRE_BROWSER=1 (set by `.ci/run`, which installs it) and it is missing.
+pub fn browser(test: &str) -> Option<PathBuf> {
+    let found = std::env::var_os("LAPMCAP_CHROMIUM")
+        .map(PathBuf::from)
+        .filter(|p| p.is_file())
+        .or_else(|| {
+            let path = std::env::var_os("PATH")?;
+            std::env::split_paths(&path).find_map(|d| {
+                ["chromium", "chromium-browser"]
+                    .iter()
+                    .map(|n| d.join(n))
+                    .find(|p| p.is_file())
+            })
+        });
+    if found.is_some() {
+        return found;
+    }
+    if required("LAPMCAP_REQUIRE_BROWSER") {
+        panic!(
+            "{test}: chromium not found and LAPMCAP_REQUIRE_BROWSER=1 (apt-get install chromium)"
+        );
+    }
+    skipped(
+        test,
+        "chromium not found (apt-get install chromium, or set LAPMCAP_CHROMIUM)",
     );
     None
 }
