@@ -178,6 +178,13 @@ pub fn consistency(tel: &Telemetry) -> Consistency {
     c
 }
 
+/// A scale as a user would write it: up to 10 significant digits, no trailing zeros.
+fn short(x: f64) -> String {
+    let s = format!("{x:.10}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
+
 fn median_step(t: &[f64]) -> f64 {
     let mut d: Vec<f64> = t
         .windows(2)
@@ -201,7 +208,21 @@ pub fn check(tel: &Telemetry, map: &ChannelMap) -> (Consistency, Vec<Finding>) {
         })
     };
     let rescale = |sig: Signal, by: f64| {
-        format!("scale = {:.10} in [{}]", scale_of(map, sig) * by, sig.key())
+        format!(
+            "scale = {} in [{}]",
+            short(scale_of(map, sig) * by),
+            sig.key()
+        )
+    };
+    let or_unit = |sig: Signal, by: f64, unit: &str| {
+        if scale_of(map, sig) == 1.0 {
+            format!("unit = \"{unit}\" in [{}]", sig.key())
+        } else {
+            format!(
+                "{} (or unit = \"{unit}\" with the scale removed)",
+                rescale(sig, by)
+            )
+        }
     };
     if c.negative_speed_share > 0.5 {
         add(
@@ -230,7 +251,7 @@ pub fn check(tel: &Telemetry, map: &ChannelMap) -> (Consistency, Vec<Finding>) {
             add(
                 Signal::Speed,
                 format!("speed changes {k:.2} times faster than accel_long integrates: it looks like {unit} read as m/s"),
-                rescale(Signal::Speed, 1.0 / f),
+                or_unit(Signal::Speed, 1.0 / f, unit),
             );
         }
         // Accelerations too small by g.
@@ -239,7 +260,7 @@ pub fn check(tel: &Telemetry, map: &ChannelMap) -> (Consistency, Vec<Finding>) {
                 add(
                     sig,
                     format!("speed changes {k:.2} times faster than accel_long integrates: the accelerations look like g read as m/s²"),
-                    rescale(sig, g),
+                    or_unit(sig, g, "g"),
                 );
             }
         }
@@ -290,7 +311,7 @@ pub fn check(tel: &Telemetry, map: &ChannelMap) -> (Consistency, Vec<Finding>) {
         add(
             Signal::Throttle,
             format!("throttle reaches {p:.1}: it looks like percent read as a fraction"),
-            rescale(Signal::Throttle, 0.01),
+            or_unit(Signal::Throttle, 0.01, "%"),
         );
     }
     (c, out)

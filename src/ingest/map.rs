@@ -15,6 +15,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::units::{self, Quantity};
 use crate::error::{Error, Result};
 
 /// A telemetry signal lapmcap understands.
@@ -113,6 +114,11 @@ pub struct Source {
     pub scale: f64,
     #[serde(default)]
     pub offset: f64,
+    /// The unit the field is logged in (`km/h`, `mph`, `g`, `%`, `deg/s`, …, see
+    /// [`crate::ingest::units`]): converted to SI first, then `scale` and `offset` apply
+    /// (e.g. `scale = -1` to flip a sign).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unit: Option<String>,
     /// Take the sample time from this field of the message (a time message with integer
     /// seconds and nanoseconds, e.g. `header.stamp`) instead of the MCAP log time. Every
     /// signal of one topic must name the same time field.
@@ -125,9 +131,36 @@ fn one() -> f64 {
 }
 
 impl Source {
+    /// A source of `topic`:`field`, raw·scale + offset, no unit, log-time stamped.
+    pub fn new(topic: &str, field: &str, scale: f64, offset: f64) -> Source {
+        Source {
+            topic: topic.to_string(),
+            field: field.to_string(),
+            scale,
+            offset,
+            unit: None,
+            time_field: None,
+        }
+    }
+
     /// Converts a raw value to SI.
     pub fn apply(&self, raw: f64) -> f64 {
         raw * self.scale + self.offset
+    }
+}
+
+impl Signal {
+    /// What the signal measures, for `unit = "…"` keys (`None`: a count, no unit).
+    pub fn quantity(self) -> Option<Quantity> {
+        match self {
+            Signal::Speed => Some(Quantity::Speed),
+            Signal::AccelLong | Signal::AccelLat => Some(Quantity::Acceleration),
+            Signal::Throttle | Signal::Brake => Some(Quantity::Ratio),
+            Signal::YawRate => Some(Quantity::AngularRate),
+            Signal::X | Signal::Y | Signal::Distance => Some(Quantity::Length),
+            Signal::Slope => Some(Quantity::Angle),
+            Signal::Lap => None,
+        }
     }
 }
 
@@ -181,13 +214,7 @@ impl ChannelMap {
             .map(|&s| {
                 (
                     s,
-                    Source {
-                        topic: CANONICAL_TOPIC.to_string(),
-                        field: s.canonical_field().to_string(),
-                        scale: 1.0,
-                        offset: 0.0,
-                        time_field: None,
-                    },
+                    Source::new(CANONICAL_TOPIC, s.canonical_field(), 1.0, 0.0),
                 )
             })
             .collect();
@@ -261,6 +288,27 @@ impl ChannelMap {
                     "scale must be finite and non-zero, offset finite",
                 ));
             }
+            let mut src = src;
+            if let Some(u) = &src.unit {
+                let want = signal.quantity();
+                let unit = match want {
+                    Some(q) => units::lookup_as(u, q),
+                    None => None,
+                }
+                .ok_or_else(|| {
+                    let expected = want.map_or("no unit (a count)".to_string(), |q| {
+                        format!("a unit of {} (SI {})", q.name(), q.si_unit())
+                    });
+                    Error::input(
+                        path,
+                        format!("{key}.unit"),
+                        format!("unknown unit '{u}' for {key}: expected {expected}"),
+                    )
+                })?;
+                // SI = (raw·u.scale + u.offset)·scale + offset.
+                src.offset += unit.offset * src.scale;
+                src.scale *= unit.scale;
+            }
             signals.insert(signal, src);
         }
         let mut time_fields: BTreeMap<&str, (&Signal, Option<&str>)> = BTreeMap::new();
@@ -326,6 +374,23 @@ mod tests {
         assert_eq!(m.topics(), vec!["/can/speed", "/driver", "/imu"]);
         assert!((m.signals[&Signal::Speed].apply(36.0) - 10.0).abs() < 1e-12);
         assert!((m.signals[&Signal::Throttle].apply(50.0) - 0.5).abs() < 1e-12);
+        // Units instead of scales; a scale on top flips the sign.
+        let text = text
+            .replace("scale = 0.2777777777777778", "unit = \"km/h\"")
+            .replace("scale = 0.01", "unit = \"%\"")
+            .replace(
+                "field = \"linear_acceleration.y\"",
+                "field = \"linear_acceleration.y\"\nunit = \"g\"\nscale = -1",
+            );
+        let m = ChannelMap::parse(&text, Path::new("m.toml")).unwrap();
+        assert!((m.signals[&Signal::Speed].apply(36.0) - 10.0).abs() < 1e-12);
+        assert!((m.signals[&Signal::Throttle].apply(50.0) - 0.5).abs() < 1e-12);
+        assert!((m.signals[&Signal::AccelLat].apply(1.0) + 9.80665).abs() < 1e-12);
+        let bad = text.replace("unit = \"km/h\"", "unit = \"bar\"");
+        let e = ChannelMap::parse(&bad, Path::new("m.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("speed.unit") && e.contains("bar"), "{e}");
     }
 
     #[test]

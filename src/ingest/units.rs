@@ -32,6 +32,23 @@ pub enum Quantity {
 }
 
 impl Quantity {
+    /// What it is, in words.
+    pub fn name(self) -> &'static str {
+        match self {
+            Quantity::Speed => "speed",
+            Quantity::Acceleration => "acceleration",
+            Quantity::Ratio => "ratio",
+            Quantity::AngularRate => "angular rate",
+            Quantity::Pressure => "pressure",
+            Quantity::Angle => "angle",
+            Quantity::Length => "length",
+            Quantity::Time => "time",
+            Quantity::Temperature => "temperature",
+            Quantity::Voltage => "voltage",
+            Quantity::Frequency => "frequency",
+        }
+    }
+
     /// The SI unit symbol the scale converts to.
     pub fn si_unit(self) -> &'static str {
         match self {

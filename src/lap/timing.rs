@@ -3,11 +3,11 @@
 //!
 //! 1. the lap signal, when it is an event stream (a beacon or the logger's own timing:
 //!    about one message per lap, each stamped at its crossing) — the message times;
-//! 2. the lap signal as a periodic counter: a fast one (≤ [`FAST_COUNTER_S`] between
-//!    messages) changes within a sample of the crossing; a slow one (MoTeC's 1 Hz
-//!    `Lap Number`) only tells which lap it is, so each crossing is found on the x/y path
-//!    near the counter's change (never quantised to the counter's rate), else kept at the
-//!    change with the uncertainty reported;
+//! 2. the lap signal as a periodic counter: it tells which lap it is, and each crossing
+//!    is found on the x/y path near the counter's change (never quantised to the counter's
+//!    rate; a slow counter such as MoTeC's 1 Hz `Lap Number` changes seconds after the
+//!    line); without a path, a fast counter (≤ [`FAST_COUNTER_S`] between messages) is
+//!    taken at its changes and a slow one is kept there with the uncertainty reported;
 //! 3. the x/y path crossing a start/finish line (given in the map, else through the first
 //!    sample's position, across its heading);
 //! 4. a lap-distance signal that resets at the line;
@@ -22,8 +22,10 @@ use crate::ingest::map::{default_half_width, StartLine};
 use crate::ingest::{Signal, Telemetry};
 use crate::numeric::interp;
 
-/// A counter whose messages are at most this far apart [s] is taken as is.
-pub const FAST_COUNTER_S: f64 = 0.02;
+/// Without an x/y path, a counter whose messages are at most this far apart [s] (100 Hz
+/// and faster) is taken as is; a slower one is reported as uncertain. With a path, every
+/// counter's crossings are refined on it (sub-sample).
+pub const FAST_COUNTER_S: f64 = 0.011;
 
 /// Crossings closer than this in time are one crossing [s].
 const MIN_LAP_S: f64 = 5.0;
@@ -170,14 +172,18 @@ fn from_lap_signal(
     }
     let gaps: Vec<f64> = ev.windows(2).map(|w| w[1].0 - w[0].0).collect();
     let period = median(&gaps);
-    if period <= FAST_COUNTER_S {
+    if period <= FAST_COUNTER_S && xy.is_none() {
         return timing;
     }
+    let derived = line.is_none();
     let line = match (xy, line) {
         (Some(_), Some(l)) => Some(*l),
+        // Where the car was halfway between the counter's last message of the old lap
+        // and its first of the new one (the crossing lies between them unless the
+        // logger adds latency).
         (Some((x, y)), None) => changes
             .first()
-            .and_then(|(_, c)| line_at(&tel.t, x, y, c.t_s)),
+            .and_then(|&(j, c)| line_at(&tel.t, x, y, 0.5 * (ev[j - 1].0 + c.t_s))),
         _ => None,
     };
     match (xy, line) {
@@ -204,13 +210,22 @@ fn from_lap_signal(
             }
             timing.source = TimingSource::CounterXy;
             timing.line = Some(line);
+            let mut notes = Vec::new();
+            if derived && period > 0.1 {
+                notes.push(format!(
+                    "the counter changes every {period:.2} s, so the line was taken where the car was at its first change: \
+                     laps are timed there, which can differ from the official line's lap times by a tenth of a second; \
+                     give the line as [start_line] in the map"
+                ));
+            }
             if refined < timing.crossings.len() {
-                timing.note = Some(format!(
+                notes.push(format!(
                     "{} of {} counter changes had no x/y crossing of the line nearby and stay at the change",
                     timing.crossings.len() - refined,
                     timing.crossings.len()
                 ));
             }
+            timing.note = (!notes.is_empty()).then(|| notes.join("; "));
         }
         _ => {
             timing.source = TimingSource::CounterQuantised;

@@ -62,17 +62,6 @@ impl BuiltinMap {
     }
 }
 
-/// THE constructor of a map source (the `Source` struct is about to gain fields).
-pub(crate) fn source(topic: &str, field: &str, scale: f64, offset: f64) -> Source {
-    Source {
-        topic: topic.to_string(),
-        field: field.to_string(),
-        scale,
-        offset,
-        time_field: None,
-    }
-}
-
 /// A channel of a converted file, from its schema.
 #[derive(Debug, Clone)]
 struct Logged {
@@ -344,7 +333,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         match s {
             Signal::X | Signal::Y if xy => {
                 let field = if s == Signal::X { "x_m" } else { "y_m" };
-                signals.insert(s, source(XY_TOPIC, field, 1.0, 0.0));
+                signals.insert(s, Source::new(XY_TOPIC, field, 1.0, 0.0));
                 fed_by.push(FedBy {
                     signal: s,
                     topic: XY_TOPIC.into(),
@@ -358,7 +347,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                 continue;
             }
             Signal::Lap if laps => {
-                signals.insert(s, source(LAPS_TOPIC, "lap", 1.0, 0.0));
+                signals.insert(s, Source::new(LAPS_TOPIC, "lap", 1.0, 0.0));
                 fed_by.push(FedBy {
                     signal: s,
                     topic: LAPS_TOPIC.into(),
@@ -447,7 +436,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             offset = 0.0;
             note = "resets each lap; ingest bridges the resets with ∫v dt".into();
         }
-        signals.insert(s, source(&l.topic, &l.field, scale, offset));
+        signals.insert(s, Source::new(&l.topic, &l.field, scale, offset));
         fed_by.push(FedBy {
             signal: s,
             topic: l.topic.clone(),

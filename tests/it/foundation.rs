@@ -187,7 +187,20 @@ fn split_layout_twin_matches_canonical() {
     let (split, _) = simulate_to(&dir, "split.mcap", &track, &opts, Layout::Split);
     let map = ChannelMap::from_file(&common::repo().join("fixtures/maps/split.toml")).unwrap();
     let o = TableOptions::default();
-    let (la, a) = table(&canon, &ChannelMap::canonical(), &o);
+    // The canonical lap counter places the line within a sample; the split layout's
+    // beacon is stamped at the crossing. Cut both at the circuit's line (the origin,
+    // heading +x) so the tables compare the same stretch of road.
+    let line = lapmcap::ingest::map::StartLine {
+        x_m: 0.0,
+        y_m: 0.0,
+        heading_deg: 0.0,
+        half_width_m: 30.0,
+    };
+    let canonical = ChannelMap {
+        start_line: Some(line),
+        ..ChannelMap::canonical()
+    };
+    let (la, a) = table(&canon, &canonical, &o);
     let (lb, b) = table(&split, &map, &o);
     assert_eq!(la, lb);
     assert_eq!(a.n(), b.n());

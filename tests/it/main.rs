@@ -11,6 +11,7 @@ mod decode;
 mod decode_robust;
 mod envelope_fit;
 mod foundation;
+mod layouts;
 mod logger;
 mod logger_csv;
 mod ocp_cli;

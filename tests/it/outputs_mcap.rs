@@ -253,7 +253,14 @@ fn summary_has_the_contract_keys_and_sane_lap_times() {
         assert!(
             sv["status"].is_string() && sv["iterations"].is_u64() && sv["solve_time_s"].is_f64()
         );
-        assert!(sv["max_relaxation_gap"].as_f64().unwrap() < 1e-6);
+        // DESIGN's tightness rule: every gap ≤ 1e-6, or a lap total of loss-cone slack
+        // energy ≤ 1 kJ ((5) and (13) are checked by the solver itself).
+        let gap = sv["max_relaxation_gap"].as_f64().unwrap();
+        let slack = sv["relaxation_slack_j"].as_f64().unwrap();
+        assert!(
+            gap < 1e-6 || slack <= 1000.0,
+            "{p}: gap {gap:e}, slack {slack} J"
+        );
         assert_eq!(
             s["v_mps"][p].as_array().unwrap().len(),
             s["s_m"].as_array().unwrap().len()
