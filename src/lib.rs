@@ -8,8 +8,10 @@
 //! envelope and its fit), [`ocp`] (Problems 1 and 3), [`study`] (all of them as one
 //! call), [`outputs`] (MCAP, Rerun, summary). Beside them: [`logger`] (logger files into
 //! MCAP), [`sim`] (the lap simulator),
-//! [`vehicle`], [`numeric`] (shared numerics), [`csvio`] (small CSV tables), [`schema`].
+//! [`vehicle`], [`numeric`] (shared numerics), [`csvio`] (small CSV tables), [`atomic`]
+//! (safe file writes), [`schema`].
 
+pub mod atomic;
 pub mod csvio;
 pub mod envelope;
 pub mod error;

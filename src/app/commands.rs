@@ -4,11 +4,12 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use lapmcap::atomic::write_bytes_atomic;
 use lapmcap::envelope::{fit_gl_file, read_envelope_json, EnvelopeRequest};
 use lapmcap::ingest::ChannelMap;
 use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
 use lapmcap::logger::ConvertOptions;
-use lapmcap::outputs::{atomic::write_bytes_atomic, OutputOptions};
+use lapmcap::outputs::OutputOptions;
 use lapmcap::sim::{self, SimOptions, SimTrack};
 use lapmcap::study::{self, Progress, SolveRequest, StudyOptions};
 use lapmcap::vehicle::Vehicle;
@@ -142,7 +143,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         export_evidence: a.export_evidence.clone(),
     };
     let bar = Bar::new(a.json || a.quiet);
-    let done = study::ingest(&a.input, &opts, &out, &bar)?;
+    let done = lapmcap::outputs::ingest(&a.input, &opts, &out, &bar)?;
     if a.json {
         render::emit(&render::to_json(&render::IngestReport::of(&done))?);
     } else {

@@ -10,9 +10,10 @@ use serde::Serialize;
 use lapmcap::envelope::{envelope_json, EnvelopeChoice, FitReport};
 use lapmcap::lap::{LapInfo, LapTiming};
 use lapmcap::logger::{BuiltinMap, ConvertReport, Crossing};
+use lapmcap::outputs::Ingested;
 use lapmcap::sim::write::Layout;
 use lapmcap::sim::{Session, SimTrack};
-use lapmcap::study::{Ingested, InspectReport, MeasuredReport, Optimal};
+use lapmcap::study::{InspectReport, MeasuredReport, Optimal};
 use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 

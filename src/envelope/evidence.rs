@@ -244,7 +244,7 @@ impl FitEvidence {
         let mut out = Vec::new();
         let mut put = |name: &str, text: String| -> Result<()> {
             let path = dir.join(format!("{stem}.{name}.csv"));
-            crate::outputs::atomic::write_bytes_atomic(&path, text.as_bytes())?;
+            crate::atomic::write_bytes_atomic(&path, text.as_bytes())?;
             out.push(path);
             Ok(())
         };

@@ -6,8 +6,8 @@ use std::path::Path;
 
 use super::fit::{fit, FitOptions, FitReport};
 use super::{Envelope, EnvelopeFault, GlPoint};
+use crate::atomic::write_bytes_atomic;
 use crate::csvio::{to_csv_text, CsvTable};
-use crate::outputs::atomic::write_bytes_atomic;
 use crate::{Error, Result};
 
 /// Column names of the GL table.

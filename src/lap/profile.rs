@@ -222,7 +222,7 @@ impl GridProfile {
         });
         let text =
             crate::csvio::to_csv_text(&["s_m", "gamma_1pm", "slope_rad", "v_max_mps"], rows)?;
-        crate::outputs::atomic::write_bytes_atomic(path, text.as_bytes())
+        crate::atomic::write_bytes_atomic(path, text.as_bytes())
     }
 }
 

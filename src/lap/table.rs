@@ -12,11 +12,11 @@ use super::curvature::{lap_curvature, CurvatureOptions, CurvatureReport};
 use super::grip::{propulsive_accel, GripOptions};
 use super::profile::{check_ds, grid, GridProfile};
 use super::segment::LapSamples;
+use crate::atomic::write_atomic;
 use crate::envelope::GlPoint;
 use crate::error::{Error, Result};
 use crate::ingest::Signal;
 use crate::numeric::interp;
-use crate::outputs::atomic::write_atomic;
 use crate::vehicle::Vehicle;
 
 /// Settings of the distance-domain reconstruction.

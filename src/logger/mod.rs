@@ -28,7 +28,7 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-pub use crate::outputs::OutputEncoding;
+pub use crate::schema::OutputEncoding;
 pub use map::{builtin_map, BuiltinMap, FedBy};
 pub use timing::{Crossing, LapSource};
 
@@ -260,7 +260,7 @@ pub fn convert_file(input: &Path, output: &Path, opts: &ConvertOptions) -> Resul
         )));
     }
     let (header, mut samples) = open(input)?;
-    crate::outputs::atomic::write_atomic(output, |file| {
+    crate::atomic::write_atomic(output, |file| {
         let w = std::io::BufWriter::with_capacity(1 << 16, file);
         let (report, _) = write::convert(input, output, header, samples.as_mut(), opts, w)?;
         Ok(report)

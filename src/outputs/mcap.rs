@@ -14,6 +14,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::ocp::Solution;
+pub use crate::schema::OutputEncoding;
 use crate::study::{Deltas, Study};
 
 /// Generated protobuf types of `schemas/lapmcap.proto`.
@@ -44,43 +45,6 @@ pub const JSON_SCHEMAS: [(&str, &str); 4] = [
         include_str!("../../schemas/lapmcap.Summary.json"),
     ),
 ];
-
-/// Encoding of lapmcap's own channels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OutputEncoding {
-    /// Protobuf with the FileDescriptorSet in the schema records (Foxglove, Rerun).
-    Protobuf,
-    /// JSON with JSON Schemas.
-    Json,
-}
-
-impl OutputEncoding {
-    /// The names on the command line.
-    pub const NAMES: [&'static str; 2] = ["protobuf", "json"];
-}
-
-impl std::fmt::Display for OutputEncoding {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            OutputEncoding::Protobuf => "protobuf",
-            OutputEncoding::Json => "json",
-        })
-    }
-}
-
-impl std::str::FromStr for OutputEncoding {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "protobuf" => Ok(OutputEncoding::Protobuf),
-            "json" => Ok(OutputEncoding::Json),
-            _ => Err(format!(
-                "unknown output encoding '{s}' (expected protobuf or json)"
-            )),
-        }
-    }
-}
 
 /// What was written.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -234,7 +198,7 @@ pub fn write_lapmcap(
         path: input.to_path_buf(),
         source: e,
     };
-    crate::outputs::atomic::write_atomic(out, |file| {
+    crate::atomic::write_atomic(out, |file| {
         let out_err = |e: mcap::McapError| Error::Mcap {
             path: out.to_path_buf(),
             source: e,

@@ -2,9 +2,9 @@
 //! [`Study`]: `<stem>.lapmcap.mcap` (the input copied record for record plus lapmcap's
 //! channels, [`mcap`]), `<stem>.rrd` (a Rerun recording, [`rrd`]) and
 //! `<stem>.summary.json` ([`summary`]); optionally the lap table (Parquet/CSV) and the
-//! fit evidence tables. Every file is written atomically ([`atomic`]).
+//! fit evidence tables. Every file is written atomically ([`crate::atomic`]). [`ingest`]
+//! is `lapmcap ingest`: a study of one input and all its outputs.
 
-pub mod atomic;
 pub mod mcap;
 pub mod rrd;
 pub mod summary;
@@ -15,8 +15,8 @@ use serde::Serialize;
 
 use crate::envelope::{fit_evidence, EvidenceOptions};
 use crate::error::{Error, Result};
-use crate::study::{Input, Stopwatch, Study};
-pub use mcap::OutputEncoding;
+pub use crate::schema::OutputEncoding;
+use crate::study::{Input, Progress, Stopwatch, Study, StudyOptions};
 
 /// Where and how `ingest` writes.
 #[derive(Debug, Clone, PartialEq)]
@@ -114,4 +114,29 @@ pub fn output_path(input: &Path, out_dir: Option<&Path>, ext: &str) -> Result<Pa
         ));
     }
     Ok(out)
+}
+
+/// A study with the outputs `ingest` wrote.
+#[derive(Debug, Clone)]
+pub struct Ingested {
+    pub study: Study,
+    /// Every file written, in order.
+    pub outputs: Written,
+}
+
+/// `lapmcap ingest`: studies `path` and writes its outputs.
+pub fn ingest(
+    path: &Path,
+    opts: &StudyOptions,
+    out: &OutputOptions,
+    progress: &dyn Progress,
+) -> Result<Ingested> {
+    let input = Input::open(path)?;
+    let mut study = Study::run(&input, opts, progress)?;
+    let written = write_all(&study, &input, out)?;
+    study.timings.stages.extend(written.timings.iter().cloned());
+    Ok(Ingested {
+        study,
+        outputs: written,
+    })
 }

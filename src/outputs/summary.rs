@@ -140,5 +140,5 @@ pub fn summary(study: &Study) -> SummaryDoc {
 /// Writes the summary JSON atomically.
 pub fn write_summary(path: &std::path::Path, doc: &SummaryDoc) -> Result<()> {
     let text = serde_json::to_string_pretty(doc).map_err(|e| Error::output(path, e.to_string()))?;
-    crate::outputs::atomic::write_bytes_atomic(path, format!("{text}\n").as_bytes())
+    crate::atomic::write_bytes_atomic(path, format!("{text}\n").as_bytes())
 }

@@ -254,7 +254,7 @@ pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
         desc("foxglove.PoseInFrame")?,
         desc("racecar.VehicleState")?,
     );
-    crate::outputs::atomic::write_atomic(path, |f| {
+    crate::atomic::write_atomic(path, |f| {
         let mcap_err = |e: mcap::McapError| Error::Mcap {
             path: path.to_path_buf(),
             source: e,

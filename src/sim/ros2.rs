@@ -143,7 +143,7 @@ impl Cdr {
 /// Writes the session in the ROS 2 layout (chunked, zstd, with summary and indexes),
 /// atomically. `t0_ns` is the log time of the first sample.
 pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
-    crate::outputs::atomic::write_atomic(path, |file| {
+    crate::atomic::write_atomic(path, |file| {
         let mcap_err = |e: mcap::McapError| Error::Mcap {
             path: path.to_path_buf(),
             source: e,

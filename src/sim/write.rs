@@ -121,7 +121,7 @@ pub fn write_session(
     if let Some(t) = truth {
         let text = serde_json::to_string_pretty(&session.truth)
             .map_err(|e| Error::output(t, e.to_string()))?;
-        crate::outputs::atomic::write_bytes_atomic(t, text.as_bytes())?;
+        crate::atomic::write_bytes_atomic(t, text.as_bytes())?;
     }
     Ok(())
 }
@@ -153,7 +153,7 @@ pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) ->
         Layout::Protobuf => return super::foxglove::write_mcap(path, session, t0_ns),
         Layout::Canonical | Layout::Split => {}
     }
-    crate::outputs::atomic::write_atomic(path, |file| {
+    crate::atomic::write_atomic(path, |file| {
         let mcap_err = |e: mcap::McapError| Error::Mcap {
             path: path.to_path_buf(),
             source: e,

@@ -6,7 +6,7 @@
 //!
 //! Stages: [`session`] (read and split into laps) → [`crate::lap`] (the grid table) →
 //! [`crate::envelope`] (fit or choose the envelope) → [`solve`] (Problems 1 and 3) →
-//! [`delta`] (Δv, ΔT). [`ingest`] adds the outputs of `lapmcap ingest`.
+//! [`delta`] (Δv, ΔT). `outputs::ingest` adds the outputs of `lapmcap ingest`.
 
 pub mod delta;
 pub mod input;
@@ -16,7 +16,7 @@ pub mod session;
 pub mod solve;
 pub mod suggest;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 pub use delta::{Delta, Deltas};
@@ -32,7 +32,6 @@ use crate::ingest::checks::{self, Consistency};
 use crate::ingest::ChannelMap;
 use crate::lap::{LapInfo, LapTable, TableOptions};
 use crate::logger::BuiltinMap;
-use crate::outputs::{self, OutputOptions};
 use crate::vehicle::Vehicle;
 
 /// Everything a study needs besides its input.
@@ -204,29 +203,4 @@ impl Study {
     pub fn measured_report(&self) -> MeasuredReport {
         MeasuredReport::of(self)
     }
-}
-
-/// A study with the outputs `ingest` wrote.
-#[derive(Debug, Clone)]
-pub struct Ingested {
-    pub study: Study,
-    /// Every file written, in order.
-    pub outputs: outputs::Written,
-}
-
-/// `lapmcap ingest`: studies `path` and writes its outputs.
-pub fn ingest(
-    path: &Path,
-    opts: &StudyOptions,
-    out: &OutputOptions,
-    progress: &dyn Progress,
-) -> Result<Ingested> {
-    let input = Input::open(path)?;
-    let mut study = Study::run(&input, opts, progress)?;
-    let written = outputs::write_all(&study, &input, out)?;
-    study.timings.stages.extend(written.timings.iter().cloned());
-    Ok(Ingested {
-        study,
-        outputs: written,
-    })
 }

@@ -50,7 +50,7 @@ pub const TIME_TIMELINE: &str = "lap_time";
 /// directory is renamed into place once the complete recording (with its footer) is on disk.
 pub fn write_rrd(path: &Path, study: &Study) -> Result<()> {
     let bytes = encode_rrd(path, study)?;
-    crate::outputs::atomic::write_bytes_atomic(path, &bytes)
+    crate::atomic::write_bytes_atomic(path, &bytes)
 }
 
 /// The complete `.rrd` file of `study` (recording and blueprint stores, footer included);
