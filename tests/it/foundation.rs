@@ -391,6 +391,8 @@ fn fixtures_are_reproducible() {
         .unwrap()
         .filter_map(|e| e.ok())
         .filter(|e| e.path().extension().is_some_and(|x| x == "mcap"))
+        // `ingest` outputs beside a fixture are not fixtures.
+        .filter(|e| !e.file_name().to_string_lossy().ends_with(".lapmcap.mcap"))
         .map(|e| e.metadata().unwrap().len())
         .sum();
     assert!(total < 2_000_000, "fixtures total {total} bytes");
