@@ -13,6 +13,7 @@ mod envelope_fit;
 mod foundation;
 mod layouts;
 mod logger;
+mod logger_cli;
 mod logger_csv;
 mod ocp_cli;
 mod ocp_infeasible;
