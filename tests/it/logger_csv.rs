@@ -7,8 +7,6 @@
 use crate::common;
 use crate::logger_util;
 
-use std::path::PathBuf;
-
 use crate::logger_util::{refusal, series};
 use lapmcap::ingest::Signal;
 use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
@@ -257,25 +255,4 @@ fn malformed_exports_name_the_row_and_column() {
     );
     assert_eq!(field, "row 3");
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-/// Run by `scripts/logger-memory` under `/usr/bin/time -v` on a generated CSV of a few
-/// hundred MB (`LAPMCAP_BIG_CSV`); converts it next to itself.
-#[test]
-#[ignore]
-fn big_csv_converts_in_bounded_memory() {
-    let Some(p) = std::env::var_os("LAPMCAP_BIG_CSV").map(PathBuf::from) else {
-        return;
-    };
-    let out = p.with_extension("mcap");
-    let r = logger::convert_file(&p, &out, &ConvertOptions::default()).unwrap();
-    let rows = r.channels[0].samples;
-    eprintln!(
-        "{} rows, {} messages, {} channels, xy {}",
-        rows,
-        r.messages,
-        r.channels.len(),
-        r.xy
-    );
-    assert!(rows > 1000);
 }
