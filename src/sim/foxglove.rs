@@ -13,8 +13,6 @@
 //! `google.protobuf.Timestamp`s equal to the log times; values have the canonical
 //! layout's precision.
 
-use std::collections::BTreeMap;
-use std::io::BufWriter;
 use std::path::Path;
 
 use prost::Message as _;
@@ -254,23 +252,15 @@ pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
         desc("foxglove.PoseInFrame")?,
         desc("racecar.VehicleState")?,
     );
-    crate::atomic::write_atomic(path, |f| {
-        let mcap_err = |e: mcap::McapError| Error::Mcap {
-            path: path.to_path_buf(),
-            source: e,
-        };
-        let opts = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(19)
-            .chunk_size(Some(4 << 20))
-            .library(concat!("lapmcap ", env!("CARGO_PKG_VERSION")));
-        let mut w = opts.create(BufWriter::new(f)).map_err(mcap_err)?;
-        let md = BTreeMap::new();
-        let mut add = |name: &str, file: &str, topic: &str| -> Result<u16> {
-            let sid = w
-                .add_schema(name, "protobuf", &descriptor_set(&all, file))
-                .map_err(mcap_err)?;
-            w.add_channel(sid, topic, "protobuf", &md).map_err(mcap_err)
+    super::write::write_layout(path, "", t0_ns, |w| {
+        let mut add = |name: &str, file: &str, topic: &str| {
+            w.channel(
+                name,
+                "protobuf",
+                &descriptor_set(&all, file),
+                topic,
+                "protobuf",
+            )
         };
         let imu = add("racecar.Imu", "racecar/Imu.proto", "/imu")?;
         let pose = add(
@@ -283,24 +273,10 @@ pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
             "racecar/VehicleState.proto",
             "/vehicle/state",
         )?;
-        let mut seq: BTreeMap<u16, u32> = BTreeMap::new();
         for (i, raw) in session.samples.iter().enumerate() {
             let s = as_logged(raw);
             let t = t0_ns + (s.t_s * 1e9).round() as u64;
-            let mut put = |ch: u16, m: Msg<'_>| {
-                let q = seq.entry(ch).or_default();
-                *q += 1;
-                w.write_to_known_channel(
-                    &mcap::records::MessageHeader {
-                        channel_id: ch,
-                        sequence: *q,
-                        log_time: t,
-                        publish_time: t,
-                    },
-                    &m.m.encode_to_vec(),
-                )
-                .map_err(mcap_err)
-            };
+            let mut put = |ch: u16, m: Msg<'_>| w.put(ch, s.t_s, &m.m.encode_to_vec());
             let mut m = Msg::new(&imu_d);
             m.stamp(t)?;
             m.set("frame_id", Value::String("imu_link".into()))?;
@@ -331,7 +307,6 @@ pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
             m.set("mode", Value::EnumNumber(1))?;
             put(state, m)?;
         }
-        w.finish().map_err(mcap_err)?;
         Ok(())
     })
 }

@@ -13,13 +13,11 @@
 //! twin carry the same samples. A small CDR encoder for these fixed types: little
 //! endian, primitives aligned to their size after the 4-byte encapsulation header.
 
-use std::collections::BTreeMap;
-use std::io::BufWriter;
 use std::path::Path;
 
 use super::write::as_logged;
 use super::Session;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 const SEP: &str =
     "================================================================================";
@@ -143,24 +141,9 @@ impl Cdr {
 /// Writes the session in the ROS 2 layout (chunked, zstd, with summary and indexes),
 /// atomically. `t0_ns` is the log time of the first sample.
 pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
-    crate::atomic::write_atomic(path, |file| {
-        let mcap_err = |e: mcap::McapError| Error::Mcap {
-            path: path.to_path_buf(),
-            source: e,
-        };
-        let opts = mcap::WriteOptions::new()
-            .profile("ros2")
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(19)
-            .chunk_size(Some(4 << 20))
-            .library(concat!("lapmcap ", env!("CARGO_PKG_VERSION")));
-        let mut w = opts.create(BufWriter::new(file)).map_err(mcap_err)?;
-        let md = BTreeMap::new();
-        let mut add = |name: &str, text: String, topic: &str| -> Result<u16> {
-            let sid = w
-                .add_schema(name, "ros2msg", text.as_bytes())
-                .map_err(mcap_err)?;
-            w.add_channel(sid, topic, "cdr", &md).map_err(mcap_err)
+    super::write::write_layout(path, "ros2", t0_ns, |w| {
+        let mut add = |name: &str, text: String, topic: &str| {
+            w.channel(name, "ros2msg", text.as_bytes(), topic, "cdr")
         };
         let imu = add("sensor_msgs/msg/Imu", imu_schema(), "/imu/data")?;
         let odom = add("nav_msgs/msg/Odometry", odometry_schema(), "/odom")?;
@@ -193,24 +176,10 @@ pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
         }
         let mut cov_twist = [0.0; 36];
         cov_twist[0] = 0.05 * 0.05;
-        let mut seq: BTreeMap<u16, u32> = BTreeMap::new();
         for (i, raw) in session.samples.iter().enumerate() {
             let s = as_logged(raw);
             let t = t0_ns + (s.t_s * 1e9).round() as u64;
-            let mut put = |ch: u16, m: Cdr| {
-                let q = seq.entry(ch).or_default();
-                *q += 1;
-                w.write_to_known_channel(
-                    &mcap::records::MessageHeader {
-                        channel_id: ch,
-                        sequence: *q,
-                        log_time: t,
-                        publish_time: t,
-                    },
-                    &m.0,
-                )
-                .map_err(mcap_err)
-            };
+            let mut put = |ch: u16, m: Cdr| w.put(ch, s.t_s, &m.0);
             let mut m = Cdr::new();
             m.header(t, "imu_link");
             m.f64s(&[0.0, 0.0, 0.0, 1.0]);
@@ -254,7 +223,6 @@ pub fn write_mcap(path: &Path, session: &Session, t0_ns: u64) -> Result<()> {
             m.u8(counter);
             put(wheels, m)?;
         }
-        w.finish().map_err(mcap_err)?;
         Ok(())
     })
 }

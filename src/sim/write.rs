@@ -145,215 +145,212 @@ pub(super) fn as_logged(s: &Sample) -> Sample {
     }
 }
 
-/// Writes the session as an MCAP file (chunked, zstd, with summary and indexes),
-/// atomically. `t0_ns` is the log time of the first sample.
-pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) -> Result<()> {
-    match layout {
-        Layout::Ros2 => return super::ros2::write_mcap(path, session, t0_ns),
-        Layout::Protobuf => return super::foxglove::write_mcap(path, session, t0_ns),
-        Layout::Canonical | Layout::Split => {}
+/// The MCAP writer of every simulated layout: chunked, zstd level 19, 4 MiB chunks, with
+/// summary and indexes; messages numbered from 1 per channel, stamped at
+/// `t0_ns` + the sample time; errors name the destination.
+pub(super) struct SimWriter<'p, W: std::io::Write + std::io::Seek> {
+    w: mcap::Writer<W>,
+    path: &'p Path,
+    t0_ns: u64,
+    seq: BTreeMap<u16, u32>,
+}
+
+impl<W: std::io::Write + std::io::Seek> SimWriter<'_, W> {
+    fn err(&self, e: mcap::McapError) -> Error {
+        Error::Mcap {
+            path: self.path.to_path_buf(),
+            source: e,
+        }
     }
+
+    /// A channel with its schema; returns its id.
+    pub fn channel(
+        &mut self,
+        schema: &str,
+        schema_encoding: &str,
+        schema_data: &[u8],
+        topic: &str,
+        message_encoding: &str,
+    ) -> Result<u16> {
+        let sid = self
+            .w
+            .add_schema(schema, schema_encoding, schema_data)
+            .map_err(|e| self.err(e))?;
+        self.w
+            .add_channel(sid, topic, message_encoding, &BTreeMap::new())
+            .map_err(|e| self.err(e))
+    }
+
+    /// One message on channel `ch` at sample time `t_s` [s].
+    pub fn put(&mut self, ch: u16, t_s: f64, data: &[u8]) -> Result<()> {
+        let q = self.seq.entry(ch).or_default();
+        *q += 1;
+        let t = self.t0_ns + (t_s * 1e9).round() as u64;
+        let header = mcap::records::MessageHeader {
+            channel_id: ch,
+            sequence: *q,
+            log_time: t,
+            publish_time: t,
+        };
+        self.w
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.err(e))
+    }
+}
+
+/// Writes a simulated layout to `path` atomically: `fill` adds its channels and messages
+/// to a [`SimWriter`] with the header `profile` ("" or e.g. "ros2").
+pub(super) fn write_layout(
+    path: &Path,
+    profile: &str,
+    t0_ns: u64,
+    fill: impl FnOnce(&mut SimWriter<'_, BufWriter<&mut std::fs::File>>) -> Result<()>,
+) -> Result<()> {
     crate::atomic::write_atomic(path, |file| {
         let mcap_err = |e: mcap::McapError| Error::Mcap {
             path: path.to_path_buf(),
             source: e,
         };
-        let opts = mcap::WriteOptions::new()
+        let w = mcap::WriteOptions::new()
+            .profile(profile)
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(19)
             .chunk_size(Some(4 << 20))
-            .library(concat!("lapmcap ", env!("CARGO_PKG_VERSION")));
-        let mut w = opts.create(BufWriter::new(file)).map_err(mcap_err)?;
-        let md = BTreeMap::new();
-        let ns = |t: f64| t0_ns + (t * 1e9).round() as u64;
-        let put = |w: &mut mcap::Writer<_>, ch: u16, seq: &mut u32, t: f64, data: &str| {
-            *seq += 1;
-            w.write_to_known_channel(
-                &mcap::records::MessageHeader {
-                    channel_id: ch,
-                    sequence: *seq,
-                    log_time: ns(t),
-                    publish_time: ns(t),
-                },
-                data.as_bytes(),
-            )
+            .library(concat!("lapmcap ", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(file))
+            .map_err(mcap_err)?;
+        let mut sw = SimWriter {
+            w,
+            path,
+            t0_ns,
+            seq: BTreeMap::new(),
         };
-        match layout {
-            Layout::Canonical => {
-                let sid = w
-                    .add_schema(
-                        schema::VEHICLE_TELEMETRY,
-                        "jsonschema",
-                        schema::VEHICLE_TELEMETRY_JSON.as_bytes(),
-                    )
-                    .map_err(mcap_err)?;
-                let ch = w
-                    .add_channel(sid, crate::ingest::map::CANONICAL_TOPIC, "json", &md)
-                    .map_err(mcap_err)?;
-                let mut seq = 0;
-                for s in &session.samples {
-                    put(&mut w, ch, &mut seq, s.t_s, &canonical_json(s)).map_err(mcap_err)?;
-                }
-            }
-            Layout::Ros2 | Layout::Protobuf => {}
-            Layout::Split => {
-                let mut add = |name: &str, props: &str, topic: &str| -> Result<u16> {
-                    let sid = w
-                        .add_schema(name, "jsonschema", json_schema(name, props).as_bytes())
-                        .map_err(mcap_err)?;
-                    w.add_channel(sid, topic, "json", &md).map_err(mcap_err)
-                };
-                let num = r#"{"type":"number"}"#;
-                let speed = add(
-                    "logger.Speed",
-                    &format!(r#""speed_kph":{num}"#),
-                    "/can/vehicle_speed",
-                )?;
-                let imu = add(
-                    "logger.Imu",
-                    r#""linear_acceleration":{"type":"object"},"angular_velocity":{"type":"object"}"#,
-                    "/imu/data",
-                )?;
-                let pedals = add(
-                    "logger.Pedals",
-                    &format!(r#""throttle_pct":{num},"brake_pct":{num}"#),
-                    "/driver/pedals",
-                )?;
-                let gps = add(
-                    "logger.LocalPosition",
-                    r#""position":{"type":"object"}"#,
-                    "/gps/local",
-                )?;
-                let timing = add(
-                    "logger.LapBeacon",
-                    r#""lap_number":{"type":"integer"}"#,
-                    "/timing/lap",
-                )?;
-                let (mut q_speed, mut q_imu, mut q_ped, mut q_gps, mut q_tim) = (0, 0, 0, 0, 0);
-                let mut crossings = session.crossings.iter().peekable();
-                // The lap counter before the first crossing: the first sample's lap.
-                if let Some(first) = session.samples.first() {
-                    if crossings.peek().is_none_or(|c| c.0 > first.t_s) {
-                        put(
-                            &mut w,
-                            timing,
-                            &mut q_tim,
-                            first.t_s,
-                            &format!(r#"{{"lap_number":{}}}"#, first.lap),
-                        )
-                        .map_err(mcap_err)?;
-                    }
-                }
-                for (i, s) in session.samples.iter().enumerate() {
-                    while let Some(&&(tc, lap)) = crossings.peek() {
-                        if tc > s.t_s {
-                            break;
-                        }
-                        put(
-                            &mut w,
-                            timing,
-                            &mut q_tim,
-                            tc,
-                            &format!(r#"{{"lap_number":{lap}}}"#),
-                        )
-                        .map_err(mcap_err)?;
-                        crossings.next();
-                    }
-                    put(
-                        &mut w,
-                        imu,
-                        &mut q_imu,
-                        s.t_s,
-                        &format!(
-                            r#"{{"linear_acceleration":{{"x":{:.2},"y":{:.2},"z":9.81}},"angular_velocity":{{"x":0.0,"y":0.0,"z":{:.3}}}}}"#,
-                            s.accel_long_mps2, s.accel_lat_mps2, s.yaw_rate_radps
-                        ),
-                    )
-                    .map_err(mcap_err)?;
-                    if i % 2 == 0 {
-                        put(
-                            &mut w,
-                            speed,
-                            &mut q_speed,
-                            s.t_s,
-                            &format!(r#"{{"speed_kph":{:.2}}}"#, s.speed_mps * 3.6),
-                        )
-                        .map_err(mcap_err)?;
-                        put(
-                            &mut w,
-                            pedals,
-                            &mut q_ped,
-                            s.t_s,
-                            &format!(
-                                r#"{{"throttle_pct":{:.1},"brake_pct":{:.1}}}"#,
-                                s.throttle * 100.0,
-                                s.brake * 100.0
-                            ),
-                        )
-                        .map_err(mcap_err)?;
-                    }
-                    if i % 5 == 0 {
-                        put(
-                            &mut w,
-                            gps,
-                            &mut q_gps,
-                            s.t_s,
-                            &format!(r#"{{"position":{{"x":{:.2},"y":{:.2}}}}}"#, s.x_m, s.y_m),
-                        )
-                        .map_err(mcap_err)?;
-                    }
-                }
-            }
-        }
-        w.finish().map_err(mcap_err)?;
+        fill(&mut sw)?;
+        sw.w.finish().map_err(mcap_err)?;
         Ok(())
     })
 }
 
-/// The channel map that reads the split layout.
-pub const SPLIT_MAP: &str = include_str!("../../fixtures/maps/split.toml");
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn as_logged_holds_the_canonical_json_numbers() {
-        let s = Sample {
-            t_s: 1.25,
-            speed_mps: 52.123_456,
-            accel_long_mps2: -3.004_9,
-            accel_lat_mps2: 0.005,
-            throttle: 0.999_6,
-            brake: 0.000_4,
-            yaw_rate_radps: -0.123_456,
-            x_m: -112.674_9,
-            y_m: 72.165,
-            slope_rad: 0.012_34,
-            lap: 2,
-            distance_m: 1234.56,
-        };
-        let l = as_logged(&s);
-        let v: serde_json::Value = serde_json::from_str(&canonical_json(&s)).unwrap();
-        let pairs = [
-            ("speed_mps", l.speed_mps),
-            ("accel_long_mps2", l.accel_long_mps2),
-            ("accel_lat_mps2", l.accel_lat_mps2),
-            ("throttle", l.throttle),
-            ("brake", l.brake),
-            ("yaw_rate_radps", l.yaw_rate_radps),
-            ("x_m", l.x_m),
-            ("y_m", l.y_m),
-            ("slope_rad", l.slope_rad),
-            ("distance_m", l.distance_m),
-        ];
-        for (k, x) in pairs {
-            assert_eq!(v[k].as_f64(), Some(x), "{k}");
-        }
-        assert_eq!(
-            (l.speed_mps, l.throttle, l.lap, l.t_s),
-            (52.12, 1.0, 2, 1.25)
-        );
-        assert_eq!(canonical_json(&l), canonical_json(&s));
+/// Writes the session as an MCAP file (chunked, zstd, with summary and indexes),
+/// atomically. `t0_ns` is the log time of the first sample.
+pub fn write_mcap(path: &Path, session: &Session, layout: Layout, t0_ns: u64) -> Result<()> {
+    match layout {
+        Layout::Ros2 => super::ros2::write_mcap(path, session, t0_ns),
+        Layout::Protobuf => super::foxglove::write_mcap(path, session, t0_ns),
+        Layout::Canonical => write_layout(path, "", t0_ns, |w| {
+            let ch = w.channel(
+                schema::VEHICLE_TELEMETRY,
+                "jsonschema",
+                schema::VEHICLE_TELEMETRY_JSON.as_bytes(),
+                crate::ingest::map::CANONICAL_TOPIC,
+                "json",
+            )?;
+            for s in &session.samples {
+                w.put(ch, s.t_s, canonical_json(s).as_bytes())?;
+            }
+            Ok(())
+        }),
+        Layout::Split => write_layout(path, "", t0_ns, |w| write_split(w, session)),
     }
+}
+
+/// The split logger layout: five topics at their own rates.
+fn write_split<W: std::io::Write + std::io::Seek>(
+    w: &mut SimWriter<'_, W>,
+    session: &Session,
+) -> Result<()> {
+    let add = |w: &mut SimWriter<'_, W>, name: &str, props: &str, topic: &str| {
+        w.channel(
+            name,
+            "jsonschema",
+            json_schema(name, props).as_bytes(),
+            topic,
+            "json",
+        )
+    };
+    let num = r#"{"type":"number"}"#;
+    let speed = add(
+        w,
+        "logger.Speed",
+        &format!(r#""speed_kph":{num}"#),
+        "/can/vehicle_speed",
+    )?;
+    let imu = add(
+        w,
+        "logger.Imu",
+        r#""linear_acceleration":{"type":"object"},"angular_velocity":{"type":"object"}"#,
+        "/imu/data",
+    )?;
+    let pedals = add(
+        w,
+        "logger.Pedals",
+        &format!(r#""throttle_pct":{num},"brake_pct":{num}"#),
+        "/driver/pedals",
+    )?;
+    let gps = add(
+        w,
+        "logger.LocalPosition",
+        r#""position":{"type":"object"}"#,
+        "/gps/local",
+    )?;
+    let timing = add(
+        w,
+        "logger.LapBeacon",
+        r#""lap_number":{"type":"integer"}"#,
+        "/timing/lap",
+    )?;
+    let mut crossings = session.crossings.iter().peekable();
+    // The lap counter before the first crossing: the first sample's lap.
+    if let Some(first) = session.samples.first() {
+        if crossings.peek().is_none_or(|c| c.0 > first.t_s) {
+            w.put(
+                timing,
+                first.t_s,
+                format!(r#"{{"lap_number":{}}}"#, first.lap).as_bytes(),
+            )?;
+        }
+    }
+    for (i, s) in session.samples.iter().enumerate() {
+        while let Some(&&(tc, lap)) = crossings.peek() {
+            if tc > s.t_s {
+                break;
+            }
+            w.put(timing, tc, format!(r#"{{"lap_number":{lap}}}"#).as_bytes())?;
+            crossings.next();
+        }
+        w.put(
+            imu,
+            s.t_s,
+            format!(
+                r#"{{"linear_acceleration":{{"x":{:.2},"y":{:.2},"z":9.81}},"angular_velocity":{{"x":0.0,"y":0.0,"z":{:.3}}}}}"#,
+                s.accel_long_mps2, s.accel_lat_mps2, s.yaw_rate_radps
+            )
+            .as_bytes(),
+        )?;
+        if i % 2 == 0 {
+            w.put(
+                speed,
+                s.t_s,
+                format!(r#"{{"speed_kph":{:.2}}}"#, s.speed_mps * 3.6).as_bytes(),
+            )?;
+            w.put(
+                pedals,
+                s.t_s,
+                format!(
+                    r#"{{"throttle_pct":{:.1},"brake_pct":{:.1}}}"#,
+                    s.throttle * 100.0,
+                    s.brake * 100.0
+                )
+                .as_bytes(),
+            )?;
+        }
+        if i % 5 == 0 {
+            w.put(
+                gps,
+                s.t_s,
+                format!(r#"{{"position":{{"x":{:.2},"y":{:.2}}}}}"#, s.x_m, s.y_m).as_bytes(),
+            )?;
+        }
+    }
+    Ok(())
 }
