@@ -59,7 +59,7 @@ impl<'a> IngestReport<'a> {
 pub fn ingest_text(done: &Ingested) -> String {
     let report = IngestReport::of(done);
     let mut o = render_measured(&report.measured, done.outputs.table.as_deref());
-    render_envelope(&mut o, &report.envelope);
+    render_envelope(&mut o, report.envelope);
     if let Some(opt) = &report.optimal {
         render_optimal(&mut o, report.measured.measured_euler_time_s, opt);
     }
@@ -273,8 +273,8 @@ pub fn inspect_text(r: &InspectReport) -> String {
         );
         let _ = writeln!(
             o,
-            "  {:<28} {:<10} {:>9}  {}",
-            "channel", "unit", "rate [Hz]", "topic:field"
+            "  {:<28} {:<10} {:>9}  topic:field",
+            "channel", "unit", "rate [Hz]"
         );
         for ch in &c.channels {
             let _ = writeln!(

@@ -116,63 +116,79 @@ struct CsvSamples {
     ahead: VecDeque<(f64, Vec<Option<f64>>)>,
 }
 
+/// The next non-blank record of a logger CSV export and the line it starts on (`None` at
+/// the end): an unreadable record or one whose cell count is not `width` (a ragged row)
+/// is an error naming the row.
+pub(super) fn next_record<R: std::io::Read>(
+    reader: &mut csv::Reader<R>,
+    rec: &mut csv::StringRecord,
+    path: &Path,
+    width: usize,
+) -> Result<Option<u64>> {
+    loop {
+        let more = reader.read_record(rec).map_err(|e| {
+            let line = e.position().map_or(0, |p| p.line());
+            Error::input(path, format!("row {line}"), format!("unreadable CSV: {e}"))
+        })?;
+        if !more {
+            return Ok(None);
+        }
+        let line = rec.position().map_or(0, |p| p.line());
+        if rec.iter().all(|c| c.trim().is_empty()) {
+            continue;
+        }
+        if rec.len() != width {
+            return Err(Error::input(
+                path,
+                format!("row {line}"),
+                format!(
+                    "{} cells where the header names {width} columns (a ragged row)",
+                    rec.len()
+                ),
+            ));
+        }
+        return Ok(Some(line));
+    }
+}
+
 impl CsvSamples {
     /// The next data row: (time [s], values of the channels after the time column).
     fn row(&mut self) -> Result<Option<(f64, Vec<Option<f64>>)>> {
-        loop {
-            let more = self.reader.read_record(&mut self.rec).map_err(|e| {
-                let line = e.position().map_or(0, |p| p.line());
-                Error::input(
-                    &self.path,
-                    format!("row {line}"),
-                    format!("unreadable CSV: {e}"),
-                )
-            })?;
-            if !more {
-                return Ok(None);
-            }
-            let line = self.rec.position().map_or(0, |p| p.line());
-            if self.rec.iter().all(|c| c.trim().is_empty()) {
-                continue;
-            }
-            if self.rec.len() != self.names.len() {
-                return Err(Error::input(
-                    &self.path,
-                    format!("row {line}"),
-                    format!(
-                        "{} cells where the header names {} columns (a ragged row)",
-                        self.rec.len(),
-                        self.names.len()
-                    ),
-                ));
-            }
-            let bad = |col: usize, cell: &str| {
-                Error::input(
-                    &self.path,
-                    format!("row {line}, column {} ('{}')", col + 1, self.names[col]),
-                    format!("'{}' is not a number", cell.trim()),
-                )
-            };
-            let t = match number(&self.rec[0], self.decimal_comma) {
-                Ok(Some(t)) => t * self.time_scale,
-                Ok(None) => return Err(bad(0, &self.rec[0])),
-                Err(()) => return Err(bad(0, &self.rec[0])),
-            };
-            if t < self.last_t || t < 0.0 {
-                return Err(Error::input(
-                    &self.path,
-                    format!("row {line}, column 1 ('{}')", self.names[0]),
-                    format!("time {t} s runs backwards (previous row {} s)", self.last_t),
-                ));
-            }
-            self.last_t = t;
-            let mut vals = Vec::with_capacity(self.names.len() - 1);
-            for col in 1..self.names.len() {
-                let cell = &self.rec[col];
-                vals.push(number(cell, self.decimal_comma).map_err(|_| bad(col, cell))?);
-            }
-            return Ok(Some((t, vals)));
+        let Some(line) = next_record(
+            &mut self.reader,
+            &mut self.rec,
+            &self.path,
+            self.names.len(),
+        )?
+        else {
+            return Ok(None);
+        };
+        let bad = |col: usize, cell: &str| {
+            Error::input(
+                &self.path,
+                format!("row {line}, column {} ('{}')", col + 1, self.names[col]),
+                format!("'{}' is not a number", cell.trim()),
+            )
+        };
+        let t = match number(&self.rec[0], self.decimal_comma) {
+            Ok(Some(t)) => t * self.time_scale,
+            Ok(None) => return Err(bad(0, &self.rec[0])),
+            Err(()) => return Err(bad(0, &self.rec[0])),
+        };
+        if t < self.last_t || t < 0.0 {
+            return Err(Error::input(
+                &self.path,
+                format!("row {line}, column 1 ('{}')", self.names[0]),
+                format!("time {t} s runs backwards (previous row {} s)", self.last_t),
+            ));
         }
+        self.last_t = t;
+        let mut vals = Vec::with_capacity(self.names.len() - 1);
+        for col in 1..self.names.len() {
+            let cell = &self.rec[col];
+            vals.push(number(cell, self.decimal_comma).map_err(|_| bad(col, cell))?);
+        }
+        Ok(Some((t, vals)))
     }
 }
 

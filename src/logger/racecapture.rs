@@ -73,84 +73,61 @@ struct RcSamples {
 impl RcSamples {
     /// The next row: (time since the first row [s], value per column).
     fn row(&mut self) -> Result<Option<(f64, Vec<Option<f64>>)>> {
-        loop {
-            let more = self.reader.read_record(&mut self.rec).map_err(|e| {
-                let line = e.position().map_or(0, |p| p.line());
-                Error::input(
-                    &self.path,
-                    format!("row {line}"),
-                    format!("unreadable CSV: {e}"),
+        let Some(line) = super::csvlog::next_record(
+            &mut self.reader,
+            &mut self.rec,
+            &self.path,
+            self.names.len(),
+        )?
+        else {
+            return Ok(None);
+        };
+        let mut vals = Vec::with_capacity(self.names.len());
+        for (col, cell) in self.rec.iter().enumerate() {
+            let c = cell.trim();
+            vals.push(if c.is_empty() {
+                None
+            } else {
+                Some(
+                    c.parse::<f64>()
+                        .ok()
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| {
+                            Error::input(
+                                &self.path,
+                                format!("row {line}, column {} ('{}')", col + 1, self.names[col]),
+                                format!("'{c}' is not a number"),
+                            )
+                        })?,
                 )
-            })?;
-            if !more {
-                return Ok(None);
-            }
-            let line = self.rec.position().map_or(0, |p| p.line());
-            if self.rec.iter().all(|c| c.trim().is_empty()) {
-                continue;
-            }
-            if self.rec.len() != self.names.len() {
-                return Err(Error::input(
-                    &self.path,
-                    format!("row {line}"),
-                    format!(
-                        "{} cells where the header declares {} columns (a ragged row)",
-                        self.rec.len(),
-                        self.names.len()
-                    ),
-                ));
-            }
-            let mut vals = Vec::with_capacity(self.names.len());
-            for (col, cell) in self.rec.iter().enumerate() {
-                let c = cell.trim();
-                vals.push(if c.is_empty() {
-                    None
-                } else {
-                    Some(
-                        c.parse::<f64>()
-                            .ok()
-                            .filter(|v| v.is_finite())
-                            .ok_or_else(|| {
-                                Error::input(
-                                    &self.path,
-                                    format!(
-                                        "row {line}, column {} ('{}')",
-                                        col + 1,
-                                        self.names[col]
-                                    ),
-                                    format!("'{c}' is not a number"),
-                                )
-                            })?,
-                    )
-                });
-            }
-            let Some(tms) = vals[self.time_col] else {
-                return Err(Error::input(
-                    &self.path,
-                    format!(
-                        "row {line}, column {} ('{}')",
-                        self.time_col + 1,
-                        self.names[self.time_col]
-                    ),
-                    "the time cell is empty",
-                ));
-            };
-            let t0 = *self.t0_ms.get_or_insert(tms);
-            let t = (tms - t0) * 1e-3;
-            if t < self.last_t {
-                return Err(Error::input(
-                    &self.path,
-                    format!(
-                        "row {line}, column {} ('{}')",
-                        self.time_col + 1,
-                        self.names[self.time_col]
-                    ),
-                    format!("time runs backwards ({t} s after {} s)", self.last_t),
-                ));
-            }
-            self.last_t = t;
-            return Ok(Some((t, vals)));
+            });
         }
+        let Some(tms) = vals[self.time_col] else {
+            return Err(Error::input(
+                &self.path,
+                format!(
+                    "row {line}, column {} ('{}')",
+                    self.time_col + 1,
+                    self.names[self.time_col]
+                ),
+                "the time cell is empty",
+            ));
+        };
+        let t0 = *self.t0_ms.get_or_insert(tms);
+        let t = (tms - t0) * 1e-3;
+        if t < self.last_t {
+            return Err(Error::input(
+                &self.path,
+                format!(
+                    "row {line}, column {} ('{}')",
+                    self.time_col + 1,
+                    self.names[self.time_col]
+                ),
+                format!("time runs backwards ({t} s after {} s)", self.last_t),
+            ));
+        }
+        self.last_t = t;
+        Ok(Some((t, vals)))
     }
 }
 

@@ -143,6 +143,9 @@ fn score(sig: Signal, topic: &str, path: &str) -> u32 {
     s
 }
 
+/// A channel's topic, schema name and numeric leaves (path, type).
+type ChannelLeaves = (String, String, Vec<(String, String)>);
+
 /// The candidates for every signal in the file's bytes.
 pub fn suggest(path: &Path, data: &[u8]) -> Result<Vec<Suggestion>> {
     let stream = mcap::MessageStream::new(data).map_err(|e| Error::Mcap {
@@ -150,7 +153,7 @@ pub fn suggest(path: &Path, data: &[u8]) -> Result<Vec<Suggestion>> {
         source: e,
     })?;
     // The numeric leaves of each channel: from its schema, or its first JSON message.
-    let mut leaves: BTreeMap<u16, (String, String, Vec<(String, String)>)> = BTreeMap::new();
+    let mut leaves: BTreeMap<u16, ChannelLeaves> = BTreeMap::new();
     for m in stream {
         let Ok(m) = m else { break };
         if leaves.contains_key(&m.channel.id) {

@@ -163,8 +163,7 @@ fn session_file(
             session
                 .crossings
                 .iter()
-                .filter(|c| c.0 + latency_s <= t)
-                .last()
+                .rfind(|c| c.0 + latency_s <= t)
                 .map_or(0, |c| c.1)
         };
         let mut k = 0;
