@@ -16,9 +16,7 @@
 
 mod walk;
 
-use std::collections::BTreeMap;
-
-use super::path::{self, Seg};
+use super::path::{self, Out, Seg, WantVal};
 use super::ros2msg::{self, Base, Dim, Prim, Registry};
 use super::{ChannelSchema, DecodeError, Leaf, NSEC_NAMES, SEC_NAMES};
 
@@ -32,14 +30,6 @@ pub struct CdrSchema {
     reg: Registry,
     /// Fewest bytes a value of each type can take (alignment not counted).
     min_size: Vec<usize>,
-}
-
-/// Where a decoded leaf goes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Out {
-    Field(usize),
-    Sec,
-    Nsec,
 }
 
 /// What to do with one field of a message, in wire order.
@@ -86,24 +76,7 @@ struct CdrSchemaRef {
     min_size: Vec<usize>,
 }
 
-/// The wanted paths of one message type, as a tree: per field index, the field itself
-/// or some of its array elements.
-#[derive(Debug, Default)]
-struct Want {
-    fields: BTreeMap<usize, WantField>,
-}
-
-#[derive(Debug, Default)]
-struct WantField {
-    whole: Option<WantVal>,
-    elems: BTreeMap<usize, WantVal>,
-}
-
-#[derive(Debug)]
-enum WantVal {
-    Leaf(Vec<Out>),
-    Msg(Want),
-}
+type Want = path::Want<usize>;
 
 fn min_sizes(reg: &Registry) -> Vec<usize> {
     // Types are acyclic: resolve by repeated passes in dependency order (bounded by the
@@ -379,11 +352,7 @@ impl CdrSchema {
             )));
         };
         for (fi, out) in [(s, Out::Sec), (n, Out::Nsec)] {
-            let wf = node.fields.entry(fi).or_default();
-            match wf.whole.get_or_insert_with(|| WantVal::Leaf(Vec::new())) {
-                WantVal::Leaf(v) => v.push(out),
-                WantVal::Msg(_) => return Err(fail("conflicting uses of one field".into())),
-            }
+            node.leaf(fi, out).map_err(fail)?;
         }
         Ok(())
     }
@@ -398,7 +367,7 @@ impl CdrSchema {
             (true, None) => 0,
             (false, _) => fields.len(),
         };
-        let lower_val = |v: &WantVal, base: Base, tail: bool| match (v, base) {
+        let lower_val = |v: &WantVal<usize>, base: Base, tail: bool| match (v, base) {
             (WantVal::Msg(sub), Base::Msg(m)) => Pick::Msg(self.lower(m, sub, tail)),
             (WantVal::Leaf(outs), _) => Pick::Leaf(outs.clone()),
             (WantVal::Msg(_), _) => Pick::Leaf(Vec::new()),

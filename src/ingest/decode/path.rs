@@ -1,5 +1,70 @@
 //! Dotted field paths of the channel map (`twist.twist.linear.x`, `wheel_speeds.2`):
-//! splitting them once, and naming the close fields when a segment is not in a schema.
+//! splitting them once, naming the close fields when a segment is not in a schema, and
+//! the tree of wanted fields that the CDR and protobuf plans are compiled from.
+
+use std::collections::BTreeMap;
+
+/// Where a decoded leaf goes: a wanted field's output slot, or a part of the time field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Out {
+    Field(usize),
+    Sec,
+    Nsec,
+}
+
+/// The wanted paths of one message type as a tree, keyed by field (its index in a ROS 2
+/// definition, its number in protobuf): per field, the field itself or some of its
+/// array elements.
+#[derive(Debug)]
+pub(crate) struct Want<K> {
+    pub fields: BTreeMap<K, WantField<K>>,
+}
+
+impl<K> Default for Want<K> {
+    fn default() -> Self {
+        Want {
+            fields: BTreeMap::new(),
+        }
+    }
+}
+
+/// What is wanted of one field.
+#[derive(Debug)]
+pub(crate) struct WantField<K> {
+    pub whole: Option<WantVal<K>>,
+    pub elems: BTreeMap<usize, WantVal<K>>,
+}
+
+impl<K> Default for WantField<K> {
+    fn default() -> Self {
+        WantField {
+            whole: None,
+            elems: BTreeMap::new(),
+        }
+    }
+}
+
+/// A wanted value: a leaf that fills output slots, or a nested message.
+#[derive(Debug)]
+pub(crate) enum WantVal<K> {
+    Leaf(Vec<Out>),
+    Msg(Want<K>),
+}
+
+impl<K: Ord> Want<K> {
+    /// Sends the whole of field `k`, a leaf, to `out`; an error when the field is also
+    /// wanted as a message.
+    pub fn leaf(&mut self, k: K, out: Out) -> Result<(), String> {
+        let wf = self.fields.entry(k).or_default();
+        match wf.whole.get_or_insert_with(|| WantVal::Leaf(Vec::new())) {
+            WantVal::Leaf(v) => {
+                v.push(out);
+                Ok(())
+            }
+            WantVal::Msg(_) => Err("conflicting uses of one field".into()),
+        }
+    }
+}
 
 /// One segment of a dotted path: a field name, or a number that indexes an array (or, in
 /// JSON, names an object key made of digits).

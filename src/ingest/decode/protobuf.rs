@@ -12,11 +12,9 @@
 
 mod wire;
 
-use std::collections::BTreeMap;
-
 use prost_reflect::{DescriptorPool, FieldDescriptor, Kind, MessageDescriptor, Value};
 
-use super::path::{self, Seg};
+use super::path::{self, Out, Seg, WantVal};
 use super::{ChannelSchema, DecodeError, Leaf, NSEC_NAMES, SEC_NAMES};
 
 /// Recursive message types are listed to this depth.
@@ -123,13 +121,6 @@ impl Num {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Out {
-    Field(usize),
-    Sec,
-    Nsec,
-}
-
 #[derive(Debug)]
 enum Action {
     Scalar(Scalar, Vec<Out>),
@@ -185,23 +176,7 @@ pub struct ProtoPlan {
     has_time: bool,
 }
 
-/// The wanted paths of one message type, by field number.
-#[derive(Debug, Default)]
-struct Want {
-    fields: BTreeMap<u32, WantField>,
-}
-
-#[derive(Debug, Default)]
-struct WantField {
-    whole: Option<WantVal>,
-    elems: BTreeMap<usize, WantVal>,
-}
-
-#[derive(Debug)]
-enum WantVal {
-    Leaf(Vec<Out>),
-    Msg(Want),
-}
+type Want = path::Want<u32>;
 
 fn default_f64(f: &FieldDescriptor) -> f64 {
     match f.default_value() {
@@ -375,7 +350,7 @@ impl ProtoSchema {
                 }
                 _ => return Err(fail(format!("'{here}' is a string or bytes, not a number"))),
             };
-            let make: fn() -> WantVal = if sub.is_some() {
+            let make: fn() -> WantVal<u32> = if sub.is_some() {
                 || WantVal::Msg(Want::default())
             } else {
                 || WantVal::Leaf(Vec::new())
@@ -424,11 +399,7 @@ fn insert_time(
         )));
     };
     for (f, out) in [(s, Out::Sec), (n, Out::Nsec)] {
-        let wf = node.fields.entry(f.number()).or_default();
-        match wf.whole.get_or_insert_with(|| WantVal::Leaf(Vec::new())) {
-            WantVal::Leaf(v) => v.push(out),
-            WantVal::Msg(_) => return Err(fail("conflicting uses of one field".into())),
-        }
+        node.leaf(f.number(), out).map_err(fail)?;
     }
     Ok(())
 }
