@@ -19,8 +19,8 @@ use serde::Serialize;
 pub use baseline::{BaselineDiff, BaselineSummary};
 pub use checks::{BaselineTolerances, CheckOutcome, Checks, Limits};
 
+use crate::atomic::write_bytes_atomic;
 use crate::error::{Error, Result};
-use crate::outputs::atomic::write_bytes_atomic;
 use crate::outputs::summary::{summary, write_summary};
 use crate::study::{
     study_laps, Input, LapChoice, SegmentOptions, SegmentTable, Study, StudyOptions,

@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use crate::atomic::{commit_all, stage};
 use crate::envelope::{fit_evidence, EvidenceOptions};
 use crate::error::{Error, Result};
-use crate::outputs::atomic::{commit_all, stage};
 use crate::study::{Input, Progress, Study, StudyOptions};
 use figures::{EnergyFigure, GgFigure, LimitsFigure, RelaxationFigure, SpeedFigure, TrackFigure};
 use plot::{render, Rendered};
