@@ -35,16 +35,44 @@ pub fn run(cli: Cli) -> Result<u8> {
     }
 }
 
+/// The study options of the shared flag groups.
+struct StudyFlags<'a> {
+    map: &'a MapArg,
+    vehicle: &'a VehicleArg,
+    grid: &'a GridArg,
+    lap: Option<i64>,
+    lap_args: &'a LapArgs,
+    envelope: &'a EnvelopeArgs,
+    solve: bool,
+    accept_warnings: bool,
+}
+
+impl StudyFlags<'_> {
+    fn options(&self) -> Result<StudyOptions> {
+        Ok(StudyOptions {
+            map: map(self.map)?,
+            vehicle: vehicle(self.vehicle)?,
+            lap: self.lap,
+            table: table_options(self.grid, self.lap_args),
+            envelope: envelope_request(self.envelope)?,
+            solve: self.solve,
+            accept_warnings: self.accept_warnings,
+        })
+    }
+}
+
 fn report(a: ReportArgs) -> Result<u8> {
-    let opts = StudyOptions {
-        map: map(&a.map)?,
-        vehicle: vehicle(&a.vehicle)?,
+    let opts = StudyFlags {
+        map: &a.map,
+        vehicle: &a.vehicle,
+        grid: &a.grid,
         lap: a.lap,
-        table: table_options(&a.grid, &a.lap_args),
-        envelope: envelope_request(&a.envelope)?,
+        lap_args: &a.lap_args,
+        envelope: &a.envelope,
         solve: true,
         accept_warnings: a.accept_warnings,
-    };
+    }
+    .options()?;
     let bar = Bar::new(a.json || a.quiet);
     let done = lapmcap::report::report(&a.input, &opts, &a.out, &bar)?;
     if a.json {
@@ -56,15 +84,17 @@ fn report(a: ReportArgs) -> Result<u8> {
 }
 
 fn compare(a: CompareArgs) -> Result<u8> {
-    let study = StudyOptions {
-        map: map(&a.map)?,
-        vehicle: vehicle(&a.vehicle)?,
+    let study = StudyFlags {
+        map: &a.map,
+        vehicle: &a.vehicle,
+        grid: &a.grid,
         lap: a.lap,
-        table: table_options(&a.grid, &a.lap_args),
-        envelope: envelope_request(&a.envelope)?,
+        lap_args: &a.lap_args,
+        envelope: &a.envelope,
         solve: true,
         accept_warnings: a.accept_warnings,
-    };
+    }
+    .options()?;
     let req = crate::compare_view::request(&a, study)?;
     let bar = crate::compare_view::LapBar::new(a.json || a.quiet);
     let report = lapmcap::compare::run(&req, &bar)?;
@@ -136,19 +166,25 @@ fn envelope_request(a: &EnvelopeArgs) -> Result<EnvelopeRequest> {
 /// A progress bar on stderr, one stage at a time.
 struct Bar(ProgressBar);
 
+/// A progress bar on stderr drawn with `template`, hidden when asked (and by indicatif
+/// when stderr is not a terminal).
+pub fn progress_bar(hidden: bool, template: &str) -> ProgressBar {
+    let pb = if hidden {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
+    };
+    pb.set_style(
+        ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    pb
+}
+
 impl Bar {
     fn new(hidden: bool) -> Bar {
-        let pb = if hidden {
-            ProgressBar::hidden()
-        } else {
-            ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
-        };
-        pb.set_style(
-            ProgressStyle::with_template("{msg:12} [{bar:30}] {percent:>3}%")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        Bar(pb)
+        Bar(progress_bar(hidden, "{msg:12} [{bar:30}] {percent:>3}%"))
     }
 }
 
@@ -168,15 +204,17 @@ impl Progress for Bar {
 }
 
 fn ingest(a: IngestArgs) -> Result<u8> {
-    let opts = StudyOptions {
-        map: map(&a.map)?,
-        vehicle: vehicle(&a.vehicle)?,
+    let opts = StudyFlags {
+        map: &a.map,
+        vehicle: &a.vehicle,
+        grid: &a.grid,
         lap: a.lap,
-        table: table_options(&a.grid, &a.lap_args),
-        envelope: envelope_request(&a.envelope)?,
+        lap_args: &a.lap_args,
+        envelope: &a.envelope,
         solve: !a.no_solve,
         accept_warnings: a.accept_warnings,
-    };
+    }
+    .options()?;
     if let Some(dir) = &a.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }

@@ -6,7 +6,7 @@
 
 use std::fmt::Write as _;
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 
 use lapmcap::compare::{Checks, CompareProgress, CompareReport, CompareRequest, Limits};
 use lapmcap::study::segments::read_sectors;
@@ -62,17 +62,10 @@ pub struct LapBar(ProgressBar);
 
 impl LapBar {
     pub fn new(hidden: bool) -> LapBar {
-        let pb = if hidden {
-            ProgressBar::hidden()
-        } else {
-            ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
-        };
-        pb.set_style(
-            ProgressStyle::with_template("laps {pos}/{len} [{bar:30}] {elapsed}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        LapBar(pb)
+        LapBar(crate::commands::progress_bar(
+            hidden,
+            "laps {pos}/{len} [{bar:30}] {elapsed}",
+        ))
     }
 
     pub fn finish(&self) {
