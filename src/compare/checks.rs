@@ -290,3 +290,54 @@ fn problem_checks(
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checks_file_is_versioned_and_validated() {
+        let dir = std::env::temp_dir().join(format!("lapmcap-checks-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("c.toml");
+        std::fs::write(
+            &f,
+            "version = 1\n[p1]\nmax_lap_time_delta_s = 0.5\n[baseline]\nlap_time_s = 0.2\n",
+        )
+        .unwrap();
+        let c = Checks::read(&f).unwrap();
+        assert_eq!(c.p1.max_lap_time_delta_s, Some(0.5));
+        assert_eq!(c.p3, Limits::default());
+        // Unset baseline keys keep their defaults.
+        assert_eq!(c.baseline.lap_time_s, 0.2);
+        assert_eq!(
+            c.baseline.envelope_pct,
+            BaselineTolerances::default().envelope_pct
+        );
+        std::fs::write(&f, "version = 3\n").unwrap();
+        assert!(Checks::read(&f)
+            .unwrap_err()
+            .to_string()
+            .contains("version 3"));
+        std::fs::write(&f, "version = 1\n[p3]\nmax_dv_rms_mps = -1\n").unwrap();
+        assert!(Checks::read(&f)
+            .unwrap_err()
+            .to_string()
+            .contains("p3.max_dv_rms_mps"));
+        std::fs::write(&f, "version = 1\n[p1]\nmax_lap_time = 1\n").unwrap();
+        assert!(Checks::read(&f)
+            .unwrap_err()
+            .to_string()
+            .contains("max_lap_time"));
+        let flags = Limits {
+            max_dv_abs_mps: Some(4.0),
+            ..Limits::default()
+        };
+        let merged = c.p1.overridden_by(&flags);
+        assert_eq!(
+            (merged.max_lap_time_delta_s, merged.max_dv_abs_mps),
+            (Some(0.5), Some(4.0))
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

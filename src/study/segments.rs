@@ -430,3 +430,79 @@ pub fn segment_table(
         segments: out,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn corner_runs_merge_same_direction_and_drop_short_ones() {
+        let ds = 5.0;
+        let mut g = vec![0.0; 200];
+        // A right-hander (40 m, with a 20 m gap in the middle: one corner), a 10 m kink
+        // (dropped), a left-hander at |γ| = 1/100.
+        for k in 20..24 {
+            g[k] = -0.01;
+        }
+        for k in 28..32 {
+            g[k] = -0.01;
+        }
+        g[60] = -0.01;
+        g[61] = -0.01;
+        for k in 100..130 {
+            g[k] = 0.01;
+        }
+        // Half the threshold extends a run.
+        g[99] = 0.0012;
+        let runs = corner_runs(&g, ds, &SegmentOptions::default());
+        assert_eq!(runs, vec![(20, 31, -1.0), (99, 129, 1.0)]);
+    }
+
+    #[test]
+    fn braking_point_is_the_first_node_of_the_braking_run() {
+        let ds = 5.0;
+        // Accelerate, brake hard from node 10 to 19, minimum speed at 20, then accelerate.
+        let v: Vec<f64> = (0..40)
+            .map(|k| match k {
+                0..=9 => 60.0 + k as f64,
+                10..=20 => 69.0 - 3.0 * (k - 9) as f64,
+                _ => 36.0 + 2.0 * (k - 20) as f64,
+            })
+            .collect();
+        let a_p: Vec<f64> = (0..40)
+            .map(|k| match k {
+                10..=19 => -25.0,
+                8 | 9 => -2.0, // a lift: above the −5 m/s² braking threshold
+                _ => 3.0,
+            })
+            .collect();
+        let p = Profile { v: &v, a_p: &a_p };
+        let pts = p.points(15, 30, (0, 30), true, ds, &SegmentOptions::default());
+        assert_eq!(pts.v_min_at_m, 20.0 * ds);
+        assert_eq!(pts.brake_point_m, Some(10.0 * ds));
+        // a_long from v(s) after the minimum: (38² − 36²)/(2·5) = 14.8 m/s² at node 20.
+        assert_eq!(pts.throttle_point_m, Some(20.0 * ds));
+        let time: f64 = (15..30).map(|k| ds / v[k]).sum();
+        assert!((pts.time_s - time).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sectors_file_is_versioned_and_ordered() {
+        let dir = std::env::temp_dir().join(format!("lapmcap-sectors-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("s.toml");
+        std::fs::write(&f, "version = 1\n[[sector]]\nname = \"A\"\nstart_m = 0\n[[sector]]\nname = \"B\"\nstart_m = 900\n").unwrap();
+        assert_eq!(read_sectors(&f).unwrap().len(), 2);
+        std::fs::write(&f, "version = 2\n[[sector]]\nname = \"A\"\nstart_m = 0\n").unwrap();
+        assert!(read_sectors(&f)
+            .unwrap_err()
+            .to_string()
+            .contains("version 2"));
+        std::fs::write(&f, "version = 1\n[[sector]]\nname = \"A\"\nstart_m = 10\n[[sector]]\nname = \"B\"\nstart_m = 5\n").unwrap();
+        assert!(read_sectors(&f)
+            .unwrap_err()
+            .to_string()
+            .contains("sector[1].start_m"));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

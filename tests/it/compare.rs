@@ -506,3 +506,59 @@ fn ci_script_gates_the_fixtures_and_writes_the_job_summary() {
     let xml = std::fs::read_to_string(dir.join("out/compare.xml")).unwrap();
     assert_eq!(xml.matches("<testcase ").count(), 14);
 }
+
+#[test]
+fn given_sectors_replace_the_curvature_split() {
+    let dir = common::tmp("compare_sectors");
+    let f = dir.join("sectors.toml");
+    std::fs::write(
+        &f,
+        "version = 1\n[[sector]]\nname = \"Sector 1\"\nstart_m = 0\n[[sector]]\nname = \"Sector 2\"\nstart_m = 500\n[[sector]]\nname = \"Sector 3\"\nstart_m = 1000\n",
+    )
+    .unwrap();
+    let o = run(&[
+        "compare",
+        s(&fixture("oval.mcap")),
+        "--sectors",
+        s(&f),
+        "--max-lap-time-delta",
+        "5",
+        "--json",
+    ]);
+    assert_eq!(code(&o), 0, "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let lap = &r["laps"][0];
+    let segs = lap["segments"]["segments"].as_array().unwrap();
+    let names: Vec<&str> = segs.iter().map(|x| x["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["Sector 1", "Sector 2", "Sector 3"]);
+    assert_eq!(lap["segments"]["source"], s(&f));
+    // The sector times add up to the lap's Euler times.
+    for (k, side) in [("measured", "measured"), ("p1", "p1"), ("p3", "p3")] {
+        let sum: f64 = segs
+            .iter()
+            .map(|x| x[side]["time_s"].as_f64().unwrap())
+            .sum();
+        let lap_t = lap["lap_time_s"][k].as_f64().unwrap();
+        assert!((sum - lap_t).abs() < 1e-6 * lap_t, "{k}: {sum} vs {lap_t}");
+    }
+    // A sector beyond the lap is refused, naming the file.
+    std::fs::write(
+        &f,
+        "version = 1\n[[sector]]\nname = \"far\"\nstart_m = 9000\n",
+    )
+    .unwrap();
+    let o = run(&[
+        "compare",
+        s(&fixture("oval.mcap")),
+        "--sectors",
+        s(&f),
+        "--max-lap-time-delta",
+        "5",
+    ]);
+    assert_eq!(code(&o), 2);
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("sectors.toml"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
