@@ -28,6 +28,7 @@ pub struct BaselineSummary {
     pub schema_version: String,
     pub input: String,
     pub lap: i64,
+    pub ds_m: f64,
     pub lap_time_s: BaselineTimes,
     pub envelope: Envelope,
     pub segments: SegmentTable,
@@ -115,6 +116,11 @@ impl Change {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BaselineDiff {
     pub file: PathBuf,
+    /// The baseline's input and lap (a single baseline file is used for every lap).
+    pub baseline_input: String,
+    pub baseline_lap: i64,
+    /// Set when the baseline is of another input file or lap than this one.
+    pub other_lap: bool,
     pub lap_times: Vec<Change>,
     pub envelope: Vec<Change>,
     /// Problem 1 time per segment matched by name [s].
@@ -175,8 +181,16 @@ pub fn diff(
     .collect();
     let mut segments = Vec::new();
     let mut unmatched = Vec::new();
+    // Segments match by name and place (within two grid steps), so a baseline of another
+    // lap or split does not compare unrelated stretches.
+    let place = 2.0 * study.table.ds.max(base.ds_m);
+    let same = |a: &crate::study::Segment, b: &crate::study::Segment| {
+        a.name == b.name
+            && (a.s_start_m - b.s_start_m).abs() <= place
+            && (a.s_end_m - b.s_end_m).abs() <= place
+    };
     for s in &study.segments.segments {
-        let b = base.segments.segments.iter().find(|b| b.name == s.name);
+        let b = base.segments.segments.iter().find(|b| same(s, b));
         match (b.and_then(|b| b.p1), s.p1) {
             (Some(bp), Some(sp)) => segments.push(Change {
                 name: s.name.clone(),
@@ -187,12 +201,17 @@ pub fn diff(
         }
     }
     for b in &base.segments.segments {
-        if !study.segments.segments.iter().any(|s| s.name == b.name) {
-            unmatched.push(b.name.clone());
+        if !study.segments.segments.iter().any(|s| same(s, b)) {
+            unmatched.push(format!("{} (baseline)", b.name));
         }
     }
+    let name = |p: &Path| p.file_name().map(|n| n.to_os_string());
     let d = BaselineDiff {
         file: file.to_path_buf(),
+        baseline_input: base.input.clone(),
+        baseline_lap: base.lap,
+        other_lap: name(Path::new(&base.input)) != name(&study.input)
+            || base.lap != study.lap.number,
         lap_times,
         envelope,
         segments,
@@ -224,6 +243,18 @@ impl BaselineDiff {
         }
     }
 
+    /// A note when the baseline is of another input or lap.
+    fn other(&self) -> String {
+        if self.other_lap {
+            format!(
+                " [baseline is {} lap {}]",
+                self.baseline_input, self.baseline_lap
+            )
+        } else {
+            String::new()
+        }
+    }
+
     fn checks(&self, tol: &BaselineTolerances) -> Vec<CheckOutcome> {
         let mut out = Vec::new();
         for c in &self.lap_times {
@@ -244,7 +275,7 @@ impl BaselineDiff {
                     } else {
                         String::new()
                     }
-                ),
+                ) + &self.other(),
             ));
         }
         let rel = |c: &Change| 100.0 * c.delta() / c.baseline.abs().max(1e-12);
