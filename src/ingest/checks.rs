@@ -7,6 +7,8 @@
 
 use serde::Serialize;
 
+use std::collections::BTreeMap;
+
 use super::map::{ChannelMap, Signal};
 use super::Telemetry;
 
@@ -79,15 +81,21 @@ fn share(hits: usize, n: usize) -> Option<f64> {
 
 /// Measures the consistency ratios of a session's telemetry.
 pub fn consistency(tel: &Telemetry) -> Consistency {
-    let t = &tel.t;
-    let v = tel.req(Signal::Speed);
-    let n = t.len();
+    consistency_of(&tel.t, &tel.cols)
+}
+
+/// Measures the consistency ratios of aligned columns (times `t` [s], SI values per
+/// signal, each of the length of `t`): a session's telemetry or one lap cut from it.
+pub fn consistency_of(t: &[f64], cols: &BTreeMap<Signal, Vec<f64>>) -> Consistency {
+    let col = |s: Signal| cols.get(&s).map(|v| v.as_slice());
+    let v = col(Signal::Speed).unwrap_or(&[]);
+    let n = t.len().min(v.len());
     let mut c = Consistency {
         negative_speed_share: v.iter().filter(|x| **x < -0.5).count() as f64 / n.max(1) as f64,
         ..Consistency::default()
     };
     // Δv against ∫a_long dt over ½-s windows of moving samples.
-    if let Some(al) = tel.col(Signal::AccelLong) {
+    if let Some(al) = col(Signal::AccelLong) {
         let (mut sxy, mut sxx) = (0.0, 0.0);
         let mut i = 0;
         while i + 1 < n {
@@ -105,10 +113,10 @@ pub fn consistency(tel: &Telemetry) -> Consistency {
         }
         c.dv_per_along = (sxx > 0.0).then(|| sxy / sxx);
     }
-    let yaw = tel.col(Signal::YawRate);
-    let alat = tel.col(Signal::AccelLat);
+    let yaw = col(Signal::YawRate);
+    let alat = col(Signal::AccelLat);
     // The x/y path's turning rate, from headings ½ s apart.
-    let path_turn: Option<Vec<f64>> = match (tel.col(Signal::X), tel.col(Signal::Y)) {
+    let path_turn: Option<Vec<f64>> = match (col(Signal::X), col(Signal::Y)) {
         (Some(x), Some(y)) => {
             let k = ((0.25 / median_step(t)).round() as usize).max(1);
             let heading = |i: usize| {
@@ -170,7 +178,7 @@ pub fn consistency(tel: &Telemetry) -> Consistency {
             c.alat_path_sign_agreement = share(agree, m);
         }
     }
-    if let Some(th) = tel.col(Signal::Throttle) {
+    if let Some(th) = col(Signal::Throttle) {
         let mut s: Vec<f64> = th.iter().copied().filter(|x| x.is_finite()).collect();
         s.sort_by(f64::total_cmp);
         c.throttle_p99 = s.get(((s.len() as f64 - 1.0) * 0.99) as usize).copied();
@@ -191,6 +199,13 @@ fn median_step(t: &[f64]) -> f64 {
 /// The conventions the telemetry read through `map` breaks (empty: none).
 pub fn check(tel: &Telemetry, map: &ChannelMap) -> (Consistency, Vec<Finding>) {
     let c = consistency(tel);
+    let out = findings(&c, map);
+    (c, out)
+}
+
+/// The conventions that measured ratios `c` show broken, each with the fix to put in
+/// `map` (empty: none).
+pub fn findings(c: &Consistency, map: &ChannelMap) -> Vec<Finding> {
     let mut out = Vec::new();
     let mut add = |signal: Signal, problem: String, fix: String| {
         out.push(Finding {
@@ -293,5 +308,5 @@ pub fn check(tel: &Telemetry, map: &ChannelMap) -> (Consistency, Vec<Finding>) {
             rescale(Signal::Throttle, 0.01),
         );
     }
-    (c, out)
+    out
 }

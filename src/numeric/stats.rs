@@ -1,0 +1,147 @@
+//! Small statistics of measured samples: quantiles (NaN-free, nearest rank on the
+//! sorted values), the local least-squares slope of a time series (a derivative that
+//! averages out sample noise), and dense linear least squares with optional weights
+//! (normal equations, Gaussian elimination with partial pivoting) for the few-parameter
+//! models of the pipeline.
+
+/// The `q`-quantile (0 ≤ q ≤ 1) of the finite values, by linear interpolation between
+/// the order statistics; `None` when there is none.
+pub fn quantile(values: impl IntoIterator<Item = f64>, q: f64) -> Option<f64> {
+    let mut v: Vec<f64> = values.into_iter().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    Some(quantile_sorted(&v, q))
+}
+
+/// The `q`-quantile of values sorted ascending (non-empty).
+pub fn quantile_sorted(sorted: &[f64], q: f64) -> f64 {
+    let pos = q.clamp(0.0, 1.0) * (sorted.len() - 1) as f64;
+    let (i, f) = (pos.floor() as usize, pos - pos.floor());
+    match sorted.get(i + 1) {
+        Some(next) => sorted[i] + f * (next - sorted[i]),
+        None => sorted[i],
+    }
+}
+
+/// The median of the finite values.
+pub fn median(values: impl IntoIterator<Item = f64>) -> Option<f64> {
+    quantile(values, 0.5)
+}
+
+/// dy/dt at every sample: the least-squares slope of y over the samples within
+/// ±`half_width` of it (times `t` non-decreasing). NaN where the window holds fewer than
+/// two distinct times.
+pub fn window_slope(t: &[f64], y: &[f64], half_width: f64) -> Vec<f64> {
+    let n = t.len().min(y.len());
+    let (mut lo, mut hi) = (0, 0);
+    (0..n)
+        .map(|i| {
+            while t[i] - t[lo] > half_width {
+                lo += 1;
+            }
+            while hi + 1 < n && t[hi + 1] - t[i] <= half_width {
+                hi += 1;
+            }
+            let w = lo..=hi;
+            let m = (hi - lo + 1) as f64;
+            let tm = t[w.clone()].iter().sum::<f64>() / m;
+            let ym = y[w.clone()].iter().sum::<f64>() / m;
+            let (mut sxy, mut sxx) = (0.0, 0.0);
+            for j in w {
+                sxy += (t[j] - tm) * (y[j] - ym);
+                sxx += (t[j] - tm) * (t[j] - tm);
+            }
+            if sxx > 0.0 {
+                sxy / sxx
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
+}
+
+/// Least-squares x of rows·x ≈ b with weights w (all 1 when `None`): the normal
+/// equations solved by Gaussian elimination with partial pivoting. `None` when the rows
+/// do not determine x (a singular or non-finite system).
+pub fn least_squares(rows: &[Vec<f64>], b: &[f64], w: Option<&[f64]>) -> Option<Vec<f64>> {
+    let p = rows.first()?.len();
+    let mut m = vec![vec![0.0; p + 1]; p];
+    for (i, r) in rows.iter().enumerate() {
+        let wi = w.map_or(1.0, |w| w[i]);
+        for j in 0..p {
+            for k in 0..p {
+                m[j][k] += wi * r[j] * r[k];
+            }
+            m[j][p] += wi * r[j] * b[i];
+        }
+    }
+    let scale = (0..p).map(|j| m[j][j].abs()).fold(0.0, f64::max);
+    for c in 0..p {
+        let piv = (c..p).max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))?;
+        if m[piv][c].is_nan() || m[piv][c].abs() <= 1e-13 * scale {
+            return None;
+        }
+        m.swap(c, piv);
+        let pivot = m[c].clone();
+        for (r, row) in m.iter_mut().enumerate() {
+            if r != c {
+                let f = row[c] / pivot[c];
+                for (x, q) in row.iter_mut().zip(&pivot).skip(c) {
+                    *x -= f * q;
+                }
+            }
+        }
+    }
+    let x: Vec<f64> = (0..p).map(|j| m[j][p] / m[j][j]).collect();
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_interpolate_between_order_statistics() {
+        let v = [3.0, 1.0, f64::NAN, 2.0, 4.0];
+        assert_eq!(quantile(v, 0.0), Some(1.0));
+        assert_eq!(quantile(v, 1.0), Some(4.0));
+        assert_eq!(quantile(v, 0.5), Some(2.5));
+        assert!((quantile(v, 0.9).unwrap() - 3.7).abs() < 1e-12);
+        assert_eq!(quantile([f64::NAN], 0.5), None);
+        assert_eq!(median([5.0]), Some(5.0));
+    }
+
+    #[test]
+    fn window_slope_of_a_parabola_is_its_derivative() {
+        let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.01).collect();
+        let y: Vec<f64> = t.iter().map(|t| 3.0 * t * t + 2.0 * t).collect();
+        let d = window_slope(&t, &y, 0.105);
+        // A symmetric window is exact for a parabola; the ends are one-sided.
+        for i in 10..190 {
+            assert!((d[i] - (6.0 * t[i] + 2.0)).abs() < 1e-9, "{i}: {}", d[i]);
+        }
+        assert!(window_slope(&[1.0], &[2.0], 0.1)[0].is_nan());
+    }
+
+    #[test]
+    fn least_squares_recovers_a_model_and_refuses_a_singular_one() {
+        let rows: Vec<Vec<f64>> = (1..20)
+            .map(|i| vec![1.0 / i as f64, (i * i) as f64, 1.0])
+            .collect();
+        let b: Vec<f64> = rows
+            .iter()
+            .map(|r| 4.0 * r[0] - 0.5 * r[1] + 2.0 * r[2])
+            .collect();
+        let x = least_squares(&rows, &b, None).unwrap();
+        for (a, e) in x.iter().zip([4.0, -0.5, 2.0]) {
+            assert!((a - e).abs() < 1e-9, "{x:?}");
+        }
+        let w = vec![2.0; rows.len()];
+        let xw = least_squares(&rows, &b, Some(&w)).unwrap();
+        assert!((xw[1] + 0.5).abs() < 1e-9);
+        let same: Vec<Vec<f64>> = (0..5).map(|_| vec![1.0, 2.0]).collect();
+        assert!(least_squares(&same, &[1.0; 5], None).is_none());
+    }
+}
