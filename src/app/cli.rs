@@ -9,7 +9,11 @@ use std::str::FromStr;
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 
-use lapmcap::lap::{CurvatureOptions, CurvatureSource, GripOptions, TableOptions};
+use lapmcap::envelope::fit::DEFAULT_INSIDE_WEIGHT;
+use lapmcap::envelope::FitBounds;
+use lapmcap::lap::{
+    AccelLongSource, CurvatureOptions, CurvatureSource, GripOptions, GripRule, TableOptions,
+};
 use lapmcap::logger::GeoPoint;
 use lapmcap::ocp::ProblemKind;
 use lapmcap::outputs::OutputEncoding;
@@ -51,6 +55,34 @@ pub enum Command {
     /// channel at its own rate, names, units and header metadata kept, the logger's lap
     /// timing as /logger/laps.
     Convert(ConvertArgs),
+    /// Identify the car from its own log (power at the wheels, drag and rolling
+    /// resistance per mass, from full-throttle and coasting samples) and write it as a
+    /// vehicle TOML.
+    Identify(IdentifyArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct IdentifyArgs {
+    /// The logged session (MCAP, or a logger file).
+    #[arg(value_name = "LAP")]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub map: MapArg,
+    /// The car's mass [kg]; lap times depend only on the per-mass values, so without it
+    /// a stated default is written.
+    #[arg(long, value_name = "KG")]
+    pub mass: Option<f64>,
+    /// Write the vehicle TOML here (default: print it).
+    #[arg(long, short, value_name = "V.toml")]
+    pub output: Option<PathBuf>,
+    #[command(flatten)]
+    pub lap_args: LapArgs,
+    /// Go on when the data break a units or sign check (the findings become warnings).
+    #[arg(long)]
+    pub accept_warnings: bool,
+    /// Print the identification report as JSON.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -123,7 +155,8 @@ pub struct GridArg {
 /// How a measured lap is rebuilt on the grid: curvature and grip-limited settings.
 #[derive(Debug, Args)]
 pub struct LapArgs {
-    /// How to reconstruct the path curvature.
+    /// How to reconstruct the path curvature; auto: the source whose heading closes best
+    /// over the lap.
     #[arg(long, default_value_t = CurvatureOptions::default().source,
           value_parser = choice::<CurvatureSource>(&CurvatureSource::NAMES))]
     pub curvature_source: CurvatureSource,
@@ -133,17 +166,60 @@ pub struct LapArgs {
     /// Samples below this speed do not contribute to the curvature [m/s].
     #[arg(long, default_value_t = CurvatureOptions::default().min_speed_mps)]
     pub curvature_min_speed: f64,
-    /// Grip-limited when throttle is below this fraction.
+    /// Scale the curvature so that the lap's heading closes on a whole turn exactly.
+    #[arg(long)]
+    pub close_heading: bool,
+    /// Grip-limited when throttle is below this fraction of the full-throttle level.
     #[arg(long, default_value_t = GripOptions::default().throttle_threshold)]
     pub throttle_threshold: f64,
+    /// The full-throttle (wide-open) throttle reading as a fraction; default: calibrated
+    /// from the lap (the top of its throttle distribution). 1 with --throttle-threshold
+    /// 0.99 is the paper's rule as printed.
+    #[arg(long, value_name = "FRACTION")]
+    pub full_throttle: Option<f64>,
     /// Grip-limited only above this speed [m/s].
     #[arg(long, default_value_t = GripOptions::default().min_speed_mps)]
     pub gl_min_speed: f64,
+    /// Which samples are grip-limited: the paper's throttle rule, or combined (throttle
+    /// rule, transients dropped, only samples near their speed band's g-g boundary).
+    #[arg(long, default_value_t = GripOptions::default().rule,
+          value_parser = choice::<GripRule>(&GripRule::NAMES))]
+    pub gl_rule: GripRule,
+    /// Combined rule: keep samples within this share of their band's g-g boundary.
+    #[arg(long, default_value_t = GripOptions::default().boundary_margin)]
+    pub gl_boundary_margin: f64,
+    /// The longitudinal acceleration of the g-g plane; auto: the accelerometer unless it
+    /// disagrees with dv/dt of the speed in a speed band.
+    #[arg(long, default_value_t = AccelLongSource::Auto,
+          value_parser = choice::<AccelLongSource>(&AccelLongSource::NAMES))]
+    pub accel_long_source: AccelLongSource,
+}
+
+/// How Problem 2 fits an envelope: its loss and its bounds.
+#[derive(Debug, Args)]
+pub struct FitSettings {
+    /// The loss: the paper's distance Σδ, or asymmetric (points inside the envelope
+    /// weigh --fit-inside-weight, so samples below the limit pull less).
+    #[arg(long, default_value = "asymmetric", value_parser = ["distance", "asymmetric"])]
+    pub fit_loss: String,
+    /// Weight of the points inside the envelope with --fit-loss asymmetric.
+    #[arg(long, default_value_t = DEFAULT_INSIDE_WEIGHT, value_name = "W")]
+    pub fit_inside_weight: f64,
+    /// Bounds of the fit: physical (a_lat,max non-decreasing with speed, and never more
+    /// than --fit-margin below a speed band's 95th-percentile cornering and braking) or
+    /// none (the paper's Problem 2 as printed).
+    #[arg(long, default_value = "physical", value_parser = ["physical", "none"])]
+    pub fit_bounds: String,
+    /// Margin of the percentile floors of the physical bounds (fraction).
+    #[arg(long, default_value_t = FitBounds::default().percentile_margin.unwrap_or(0.1))]
+    pub fit_margin: f64,
 }
 
 /// Which envelope Problem 1 uses on a measured lap.
 #[derive(Debug, Args)]
 pub struct EnvelopeArgs {
+    #[command(flatten)]
+    pub fit: FitSettings,
     /// Use this envelope (envelope JSON) instead of fitting one to the lap.
     #[arg(long, value_name = "E.json")]
     pub envelope: Option<PathBuf>,
@@ -184,6 +260,8 @@ pub struct FitArgs {
     /// CSV with columns a_lat_mps2, a_p_mps2, v_mps.
     #[arg(value_name = "GL.csv")]
     pub csv: PathBuf,
+    #[command(flatten)]
+    pub fit: FitSettings,
     /// Print only the envelope JSON {"c1","c2","c3","r_pos","r_neg"}.
     #[arg(long)]
     pub json: bool,
@@ -198,6 +276,13 @@ pub struct IngestArgs {
     pub map: MapArg,
     #[command(flatten)]
     pub vehicle: VehicleArg,
+    /// Identify the car from the log (as `lapmcap identify` does) and use it instead of
+    /// a vehicle file.
+    #[arg(long, conflicts_with = "vehicle")]
+    pub identify_vehicle: bool,
+    /// The car's mass with --identify-vehicle [kg] (lap times do not depend on it).
+    #[arg(long, value_name = "KG", requires = "identify_vehicle")]
+    pub mass: Option<f64>,
     #[command(flatten)]
     pub grid: GridArg,
     /// Lap number to study; default: the fastest complete lap.

@@ -4,19 +4,22 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use lapmcap::envelope::{fit_gl_file, read_envelope_json, EnvelopeRequest};
+use lapmcap::envelope::{
+    fit_gl_file, read_envelope_json, EnvelopeRequest, FitBounds, FitOptions, Loss,
+};
 use lapmcap::ingest::ChannelMap;
 use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
 use lapmcap::logger::ConvertOptions;
 use lapmcap::outputs::{atomic::write_bytes_atomic, OutputOptions};
 use lapmcap::sim::{self, SimOptions, SimTrack};
 use lapmcap::study::{self, Progress, SolveRequest, StudyOptions};
+use lapmcap::vehicle::identify::IdentifyOptions;
 use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 
 use crate::cli::{
-    Cli, Command, ConvertArgs, EnvelopeArgs, FitArgs, GridArg, IngestArgs, InspectArgs, LapArgs,
-    MapArg, SimulateArgs, SolveArgs, VehicleArg,
+    Cli, Command, ConvertArgs, EnvelopeArgs, FitArgs, FitSettings, GridArg, IdentifyArgs,
+    IngestArgs, InspectArgs, LapArgs, MapArg, SimulateArgs, SolveArgs, VehicleArg,
 };
 use crate::render;
 
@@ -29,7 +32,36 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Solve(a) => solve(a),
         Command::Simulate(a) => simulate(a),
         Command::Convert(a) => convert(a),
+        Command::Identify(a) => identify(a),
     }
+}
+
+fn identify(a: IdentifyArgs) -> Result<u8> {
+    let study = StudyOptions {
+        table: table_options(
+            &GridArg {
+                ds: TableOptions::default().ds,
+            },
+            &a.lap_args,
+        ),
+        accept_warnings: a.accept_warnings,
+        ..StudyOptions::default()
+    };
+    let opts = IdentifyOptions {
+        mass_kg: a.mass,
+        ..IdentifyOptions::default()
+    };
+    let r = study::identify_file(&a.input, map(&a.map)?.as_ref(), &study, &opts)?;
+    let toml = r.identified.to_toml(&a.input);
+    if let Some(p) = &a.output {
+        write_bytes_atomic(p, toml.as_bytes())?;
+    }
+    if a.json {
+        render::emit(&render::to_json(&r)?);
+    } else {
+        render::emit(&render::identify_text(&r, a.output.as_deref(), &toml));
+    }
+    Ok(0)
 }
 
 fn convert(a: ConvertArgs) -> Result<u8> {
@@ -68,11 +100,36 @@ fn table_options(grid: &GridArg, lap: &LapArgs) -> TableOptions {
             source: lap.curvature_source,
             smoothing_m: lap.curvature_smoothing,
             min_speed_mps: lap.curvature_min_speed,
+            close_heading: lap.close_heading,
         },
         grip: GripOptions {
+            rule: lap.gl_rule,
             throttle_threshold: lap.throttle_threshold,
+            full_throttle: lap.full_throttle,
             min_speed_mps: lap.gl_min_speed,
+            boundary_margin: lap.gl_boundary_margin,
+            ..GripOptions::default()
         },
+        accel_long: lap.accel_long_source,
+    }
+}
+
+fn fit_options(a: &FitSettings) -> FitOptions {
+    FitOptions {
+        loss: match a.fit_loss.as_str() {
+            "asymmetric" => Loss::Asymmetric {
+                inside_weight: a.fit_inside_weight,
+            },
+            _ => Loss::Distance,
+        },
+        bounds: match a.fit_bounds.as_str() {
+            "none" => FitBounds::none(),
+            _ => FitBounds {
+                percentile_margin: Some(a.fit_margin),
+                ..FitBounds::default()
+            },
+        },
+        ..FitOptions::default()
     }
 }
 
@@ -82,6 +139,7 @@ fn envelope_request(a: &EnvelopeArgs) -> Result<EnvelopeRequest> {
         None => None,
     };
     Ok(EnvelopeRequest {
+        fit: fit_options(&a.fit),
         given,
         kappa: a.kappa,
         identify_kappa: a.identify_kappa,
@@ -126,6 +184,10 @@ fn ingest(a: IngestArgs) -> Result<u8> {
     let opts = StudyOptions {
         map: map(&a.map)?,
         vehicle: vehicle(&a.vehicle)?,
+        identify: a.identify_vehicle.then(|| IdentifyOptions {
+            mass_kg: a.mass,
+            ..IdentifyOptions::default()
+        }),
         lap: a.lap,
         table: table_options(&a.grid, &a.lap_args),
         envelope: envelope_request(&a.envelope)?,
@@ -162,11 +224,11 @@ fn inspect(a: InspectArgs) -> Result<u8> {
 }
 
 fn fit(a: FitArgs) -> Result<u8> {
-    let report = fit_gl_file(&a.csv)?;
+    let (report, check) = fit_gl_file(&a.csv, &fit_options(&a.fit))?;
     if a.json {
         render::emit(&(lapmcap::envelope::envelope_json(&report.envelope) + "\n"));
     } else {
-        render::emit(&render::fit_text(&a.csv, &report));
+        render::emit(&render::fit_text(&a.csv, &report, &check));
     }
     Ok(0)
 }
@@ -208,6 +270,7 @@ fn simulate(a: SimulateArgs) -> Result<u8> {
         noise: !a.no_noise,
         seed: a.seed,
         grip_spread: a.grip_spread,
+        ..SimOptions::default()
     };
     let session = sim::simulate(&track, &vehicle, &opts)?;
     sim::write::write_session(&a.output, a.truth.as_deref(), &session, a.layout)?;

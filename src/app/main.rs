@@ -1,11 +1,13 @@
 //! The `lapmcap` binary: parses the flags (`cli`), makes one library call per subcommand
-//! (`commands`), renders the result (`render`), and maps errors to the exit codes of the
+//! (`commands`), renders the result (`render`, the envelope stage's text in
+//! `render_envelope`), and maps errors to the exit codes of the
 //! CLI contract (0 ok, 1 a check failed, 2 bad input or usage, 3 solver failure or
 //! infeasible problem).
 
 mod cli;
 mod commands;
 mod render;
+mod render_envelope;
 
 use std::process::ExitCode;
 

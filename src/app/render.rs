@@ -7,12 +7,16 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use lapmcap::envelope::{envelope_json, EnvelopeChoice, FitReport};
+use lapmcap::envelope::EnvelopeChoice;
 use lapmcap::lap::{LapInfo, LapTiming};
 use lapmcap::logger::{BuiltinMap, ConvertReport, Crossing};
 use lapmcap::sim::write::Layout;
 use lapmcap::sim::{Session, SimTrack};
 use lapmcap::study::{Ingested, InspectReport, MeasuredReport, Optimal};
+use lapmcap::vehicle::identify::Identified;
+
+pub use crate::render_envelope::{fit_text, identify_text};
+use crate::render_envelope::{render_envelope, render_identified};
 use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 
@@ -35,6 +39,7 @@ pub fn to_json<T: Serialize>(v: &T) -> Result<String> {
 pub struct IngestReport<'a> {
     measured: MeasuredReport,
     envelope: &'a EnvelopeChoice,
+    identified_vehicle: Option<&'a Identified>,
     optimal: Option<&'a Optimal>,
     outputs: &'a [PathBuf],
     /// Wall time of each stage [s].
@@ -47,6 +52,7 @@ impl<'a> IngestReport<'a> {
         IngestReport {
             measured: done.study.measured_report(),
             envelope: &done.study.envelope,
+            identified_vehicle: done.study.identified.as_ref(),
             optimal: done.study.optimal.as_ref(),
             outputs: &done.outputs.outputs,
             timings_s: &done.study.timings.stages,
@@ -58,7 +64,10 @@ impl<'a> IngestReport<'a> {
 pub fn ingest_text(done: &Ingested) -> String {
     let report = IngestReport::of(done);
     let mut o = render_measured(&report.measured, done.outputs.table.as_deref());
-    render_envelope(&mut o, &report.envelope);
+    if let Some(id) = &done.study.identified {
+        render_identified(&mut o, id);
+    }
+    render_envelope(&mut o, report.envelope);
     if let Some(opt) = &report.optimal {
         render_optimal(&mut o, report.measured.measured_euler_time_s, opt);
     }
@@ -96,44 +105,6 @@ fn render_optimal(o: &mut String, measured: f64, opt: &Optimal) {
             } else {
                 format!("; stage 2 ({})", s.second_stage_trigger.join(", "))
             }
-        );
-    }
-}
-
-fn render_envelope(o: &mut String, c: &EnvelopeChoice) {
-    let e = &c.envelope;
-    let _ =
-        writeln!(
-        o,
-        "envelope {}: c1 = {:.4e} 1/m, c2 = {:.4e} 1/s, c3 = {:.4} m/s², r+ = {:.4}, r- = {:.4}{}",
-        c.source,
-        e.c1,
-        e.c2,
-        e.c3,
-        e.r_pos,
-        e.r_neg,
-        if c.kappa != 1.0 { format!(" (κ = {:.4})", c.kappa) } else { String::new() }
-    );
-    if let Some(f) = &c.fit {
-        let _ = writeln!(
-            o,
-            "fit      {} points, Σδ = {:.4} m/s² (rms δ {:.4}), {} iterations, {}",
-            f.n_points,
-            f.objective,
-            f.rms_distance,
-            f.iterations,
-            if f.converged {
-                "converged"
-            } else {
-                "NOT converged"
-            }
-        );
-    }
-    if let Some(k) = &c.kappa_fit {
-        let _ = writeln!(
-            o,
-            "kappa    κ = {:.4}: Σδ {:.4} (base {:.4})",
-            k.kappa, k.objective, k.base_objective
         );
     }
 }
@@ -220,19 +191,50 @@ fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {
         "time     {:.3} s clock, {:.3} s Euler sum on the grid",
         r.measured_clock_time_s, r.measured_euler_time_s
     );
+    let c = &r.curvature;
     let _ = writeln!(
         o,
-        "gamma    source {}, smoothing σ = {} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m",
-        r.curvature.source,
-        r.curvature.smoothing_m,
-        r.curvature.min_speed_mps,
-        r.curvature.excluded_samples,
-        r.curvature.rms_1pm
+        "gamma    source {} ({}), smoothing σ = {} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m{}",
+        c.source,
+        c.choice,
+        c.smoothing_m,
+        c.min_speed_mps,
+        c.excluded_samples,
+        c.rms_1pm,
+        if c.heading_scale != 1.0 {
+            format!(", scaled by {:.4} to close the lap", c.heading_scale)
+        } else {
+            String::new()
+        }
+    );
+    for h in &c.closures {
+        let _ = writeln!(
+            o,
+            "heading  {:<9} ∫γ ds = {:+8.1}°, {:+.2} % from {} turn(s)",
+            h.source.to_string(),
+            h.heading_change_deg,
+            100.0 * h.closure_error,
+            h.turns
+        );
+    }
+    if let Some(a) = r.lap_consistency.alat_yaw_sign_agreement {
+        let _ = writeln!(
+            o,
+            "signs    a_lat and v·yaw_rate agree in sign in {:.1} % of the lap's cornering samples",
+            100.0 * a
+        );
+    }
+    let _ = writeln!(
+        o,
+        "g-g      lateral: {}; longitudinal: {} ({})",
+        r.gl_lateral, r.accel_long.source, r.accel_long.choice
     );
     let _ = writeln!(
         o,
-        "grip     {} of {} nodes grip-limited, {} samples",
-        r.grip_limited_nodes, r.nodes, r.grip_limited_samples
+        "grip     {} of {} nodes grip-limited; {}",
+        r.grip_limited_nodes,
+        r.nodes,
+        r.grip.summary()
     );
     if let Some(t) = table {
         let _ = writeln!(o, "table    {}", t.display());
@@ -272,8 +274,8 @@ pub fn inspect_text(r: &InspectReport) -> String {
         );
         let _ = writeln!(
             o,
-            "  {:<28} {:<10} {:>9}  {}",
-            "channel", "unit", "rate [Hz]", "topic:field"
+            "  {:<28} {:<10} {:>9}  topic:field",
+            "channel", "unit", "rate [Hz]"
         );
         for ch in &c.channels {
             let _ = writeln!(
@@ -444,60 +446,4 @@ fn render_builtin(o: &mut String, b: &BuiltinMap) {
     for (s, why) in &b.missing {
         let _ = writeln!(o, "  {:<11} not found: {why}", s.key());
     }
-}
-
-/// The human-readable summary of a fit.
-pub fn fit_text(csv: &Path, r: &FitReport) -> String {
-    let e = &r.envelope;
-    let mut s = String::new();
-    let vm = 0.5 * (r.v_min + r.v_max);
-    let _ = writeln!(
-        s,
-        "envelope fit of {}: {} points, v {:.1}..{:.1} m/s ({} a_lat,max)",
-        csv.display(),
-        r.n_points,
-        r.v_min,
-        r.v_max,
-        r.speed_model
-    );
-    let _ = writeln!(
-        s,
-        "  c1 = {:.6e} 1/m   c2 = {:.6e} 1/s   c3 = {:.6} m/s²   r+ = {:.6}   r- = {:.6}",
-        e.c1, e.c2, e.c3, e.r_pos, e.r_neg
-    );
-    let _ = writeln!(
-        s,
-        "  a_lat,max = {:.3} / {:.3} / {:.3} m/s² at {:.1} / {:.1} / {:.1} m/s",
-        e.a_lat_max(r.v_min),
-        e.a_lat_max(vm),
-        e.a_lat_max(r.v_max),
-        r.v_min,
-        vm,
-        r.v_max
-    );
-    let _ = writeln!(
-        s,
-        "  objective Σδ = {:.6} m/s² (initial guess {:.6}); δ mean {:.4}, rms {:.4}, max {:.4} m/s²; {:.1} % of points outside",
-        r.objective,
-        r.initial_objective,
-        r.mean_distance,
-        r.rms_distance,
-        r.max_distance,
-        100.0 * r.fraction_outside
-    );
-    let _ = writeln!(
-        s,
-        "  Nelder–Mead: {} runs, {} iterations, {} evaluations, last run: {}; {}",
-        r.starts.len(),
-        r.iterations,
-        r.evaluations,
-        r.termination,
-        if r.converged {
-            "converged"
-        } else {
-            "NOT converged (restarts still improving or iteration cap)"
-        }
-    );
-    let _ = writeln!(s, "envelope JSON: {}", envelope_json(e));
-    s
 }

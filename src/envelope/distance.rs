@@ -12,7 +12,7 @@
 //! Points on the axes, on the curve, inside and outside, and near-degenerate ellipses are
 //! handled explicitly.
 
-use super::Envelope;
+use super::{Envelope, GlPoint};
 
 /// Below this minor/major axis ratio the ellipse is treated as the segment on its major
 /// axis; the distance error is then at most the minor half-axis, i.e. < 1e-12 · major.
@@ -63,6 +63,17 @@ pub fn gg_distance(env: &Envelope, a_lat: f64, a_p: f64, v: f64) -> f64 {
     }
     let r = if a_p >= 0.0 { env.r_pos } else { env.r_neg };
     ellipse_distance(a, r * a, a_lat, a_p)
+}
+
+/// ρ = √((a_lat/A)² + (a_p/(r·A))²) of a point at its speed's half-ellipse: < 1 inside,
+/// > 1 outside (infinite where a_lat,max(v) ≤ 0).
+pub fn normalised_radius(env: &Envelope, p: &GlPoint) -> f64 {
+    let a = env.a_lat_max(p.v);
+    let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
+    if a <= 0.0 {
+        return f64::INFINITY;
+    }
+    (p.a_lat / a).hypot(p.a_p / (r * a))
 }
 
 /// First-quadrant closest point for e0 ≥ e1 ≥ 0 and y0, y1 ≥ 0.

@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use super::check::{check_envelope, CheckOptions, EnvelopeCheck};
 use super::fit::{fit, FitOptions, FitReport};
 use super::{Envelope, EnvelopeFault, GlPoint};
 use crate::csvio::{to_csv_text, CsvTable};
@@ -51,11 +52,14 @@ fn gl_points(table: &CsvTable) -> Result<Vec<GlPoint>> {
     Ok(points)
 }
 
-/// `lapmcap fit`: the Problem 2 fit of a GL table with the default options. Faults of
-/// the points (too few in a half, no lateral acceleration) name the file.
-pub fn fit_gl_file(path: &Path) -> Result<FitReport> {
+/// `lapmcap fit`: the Problem 2 fit of a GL table with `opts`, and the check of the
+/// fitted envelope against the table. Faults of the points (too few in a half, no
+/// lateral acceleration) name the file.
+pub fn fit_gl_file(path: &Path, opts: &FitOptions) -> Result<(FitReport, EnvelopeCheck)> {
     let points = read_gl_csv(path)?;
-    fit(&points, &FitOptions::default()).map_err(|e| e.in_file(path))
+    let report = fit(&points, opts).map_err(|e| e.in_file(path))?;
+    let check = check_envelope(&report.envelope, &points, &CheckOptions::default());
+    Ok((report, check))
 }
 
 /// Write a GL table that [`read_gl_csv`] reads back exactly (shortest round-trip floats).

@@ -3,10 +3,13 @@
 //! (a_lat,max, r⁺·a_lat,max) for a_p ≥ 0 and lower half with r⁻ for a_p < 0.
 //!
 //! Submodules: [`distance`] (exact δ to a half-ellipse), [`fit`] (Problem 2 by
-//! Nelder–Mead), [`kappa`] (1-D grip scaling κ of eq. 65), [`evidence`] (tables behind the
-//! paper's Figs. 7 and 8), [`io`] (GL CSV, envelope JSON), [`choice`] (which envelope a study uses: fitted, read, κ-scaled) and
-//! [`synth`] (deterministic synthetic g-g samples for tests and benchmarks).
+//! Nelder–Mead, with bounds and an optional robust loss), [`check`] (does an envelope
+//! describe its data, band by band), [`kappa`] (1-D grip scaling κ of eq. 65),
+//! [`evidence`] (tables behind the paper's Figs. 7 and 8), [`io`] (GL CSV, envelope
+//! JSON), [`choice`] (which envelope a study uses: fitted, read, κ-scaled) and [`synth`]
+//! (deterministic synthetic g-g samples for tests and benchmarks).
 
+pub mod check;
 pub mod choice;
 pub mod distance;
 pub mod evidence;
@@ -15,10 +18,11 @@ pub mod io;
 pub mod kappa;
 pub mod synth;
 
+pub use check::{check_envelope, BandCheck, CheckOptions, EnvelopeCheck};
 pub use choice::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
-pub use distance::{ellipse_distance, gg_distance};
+pub use distance::{ellipse_distance, gg_distance, normalised_radius};
 pub use evidence::{fit_evidence, EvidenceOptions, FitEvidence};
-pub use fit::{fit, objective, FitOptions, FitReport};
+pub use fit::{fit, objective, FitBounds, FitOptions, FitReport, FitVerdict, Loss};
 pub use io::{
     envelope_json, fit_gl_file, read_envelope_json, read_gl_csv, write_envelope_json, write_gl_csv,
 };

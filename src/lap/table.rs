@@ -2,14 +2,24 @@
 //! (s_m, t_s, v_mps, a_long_mps2, a_lat_mps2, a_p_mps2, gamma_1pm, throttle, grip_limited,
 //! and the optional signals), its lap length, clock and Euler lap times, the grip-limited
 //! samples at full rate for the envelope fit, and export to Parquet or CSV with polars.
+//!
+//! The g-g plane of the grip-limited samples uses the accelerations the optimal-control
+//! problems use: a_p from the longitudinal acceleration [`super::accel`] chose, and
+//! a_lat = v²·γ of the curvature source used — the accelerometer's own a_lat when that
+//! source is a_lat and γ was not rescaled (then the two are the same signal, unsmoothed).
+//! A node is grip-limited (Problem 3 holds its measured speed) when most of the samples
+//! within Δs/2 of it are off full throttle by the paper's rule (the nearest sample
+//! decides where none is that close): the driver chose the speed there, whether at the
+//! limit or not — the combined rule's narrower set is for the envelope fit.
 
 use std::path::Path;
 
 use polars::prelude::*;
 use serde::Serialize;
 
-use super::curvature::{lap_curvature, CurvatureOptions, CurvatureReport};
-use super::grip::{propulsive_accel, GripOptions};
+use super::accel::{longitudinal, AccelLongReport, AccelLongSource};
+use super::curvature::{lap_curvature, CurvatureOptions, CurvatureReport, CurvatureSource};
+use super::grip::{classify, propulsive_accel, GripInput, GripOptions, GripReport};
 use super::profile::{check_ds, grid, GridProfile};
 use super::segment::LapSamples;
 use crate::envelope::GlPoint;
@@ -26,6 +36,8 @@ pub struct TableOptions {
     pub ds: f64,
     pub curvature: CurvatureOptions,
     pub grip: GripOptions,
+    /// Where the longitudinal acceleration of the g-g plane comes from.
+    pub accel_long: AccelLongSource,
 }
 
 impl Default for TableOptions {
@@ -34,8 +46,33 @@ impl Default for TableOptions {
             ds: 5.0,
             curvature: CurvatureOptions::default(),
             grip: GripOptions::default(),
+            accel_long: AccelLongSource::Auto,
         }
     }
+}
+
+/// Per node: whether most samples within Δs/2 of it are flagged (the nearest sample
+/// decides where none is that close). `s` sorted, within [0, lap length).
+fn node_flags(s: &[f64], flags: &[bool], grid_s: &[f64], ds: f64) -> Vec<bool> {
+    grid_s
+        .iter()
+        .map(|&q| {
+            let lo = s.partition_point(|x| *x < q - 0.5 * ds);
+            let hi = s.partition_point(|x| *x < q + 0.5 * ds);
+            if hi > lo {
+                let yes = flags[lo..hi].iter().filter(|f| **f).count();
+                2 * yes > hi - lo
+            } else {
+                let j = s.partition_point(|x| *x < q);
+                let near = match (j.checked_sub(1), s.get(j)) {
+                    (Some(a), Some(b)) if q - s[a] <= b - q => a,
+                    (Some(a), None) => a,
+                    _ => j.min(s.len().saturating_sub(1)),
+                };
+                flags.get(near).copied().unwrap_or(false)
+            }
+        })
+        .collect()
 }
 
 /// One lap on the distance grid.
@@ -58,6 +95,7 @@ pub struct LapTable {
     pub a_p_mps2: Vec<f64>,
     pub gamma_1pm: Vec<f64>,
     pub throttle: Vec<f64>,
+    /// Off full throttle by the paper's rule (the nodes Problem 3 bounds).
     pub grip_limited: Vec<bool>,
     pub slope_rad: Vec<f64>,
     pub brake: Option<Vec<f64>>,
@@ -65,6 +103,12 @@ pub struct LapTable {
     pub x_m: Option<Vec<f64>>,
     pub y_m: Option<Vec<f64>>,
     pub curvature: CurvatureReport,
+    /// Which longitudinal acceleration places the samples in the g-g plane.
+    pub accel_long: AccelLongReport,
+    /// What the lateral axis of the g-g plane is, in words.
+    pub gl_lateral: String,
+    /// How the grip-limited samples were chosen.
+    pub grip: GripReport,
     /// Grip-limited samples at the logged rate (the envelope fit's input).
     #[serde(skip)]
     pub gl_samples: Vec<GlPoint>,
@@ -91,7 +135,7 @@ impl LapTable {
         }
         let (n, ds) = grid(lap.length_m, opts.ds);
         let s_m: Vec<f64> = (0..n).map(|k| k as f64 * ds).collect();
-        let (gamma, report) = lap_curvature(lap, &s_m, &opts.curvature, path)?;
+        let (gamma, report) = lap_curvature(lap, &s_m, ds, &opts.curvature, path)?;
         let at = |sig: Signal| lap.col(sig).map(|c| lap.at_s(c, &s_m));
         let v = at(Signal::Speed).unwrap_or_default();
         if let Some(k) = v.iter().position(|v| v.is_nan() || *v <= 0.0) {
@@ -104,47 +148,87 @@ impl LapTable {
                 ),
             ));
         }
+        let (long, accel_long) = longitudinal(lap, opts.accel_long);
         let a_long = at(Signal::AccelLong).unwrap_or_default();
+        let a_long_gg = lap.at_s(&long, &s_m);
         let a_lat = at(Signal::AccelLat).unwrap_or_default();
         let throttle = at(Signal::Throttle).unwrap_or_default();
         let slope = at(Signal::Slope).unwrap_or_else(|| vec![0.0; n]);
         let t_s = lap.at_s(&lap.t, &s_m);
         let a_p: Vec<f64> = (0..n)
-            .map(|k| propulsive_accel(vehicle, a_long[k], v[k], gamma[k], slope[k]))
-            .collect();
-        let grip_limited: Vec<bool> = (0..n)
-            .map(|k| opts.grip.is_grip_limited(throttle[k], v[k]))
+            .map(|k| propulsive_accel(vehicle, a_long_gg[k], v[k], gamma[k], slope[k]))
             .collect();
         let euler_time_s = v.iter().map(|v| ds / v).sum();
 
-        // Full-rate grip-limited samples (without the closing sample).
+        // The samples at the logged rate (without the closing sample) in the g-g plane.
         let m = lap.s.len().saturating_sub(1);
         let gamma_at_samples: Vec<f64> = lap.s[..m]
             .iter()
             .map(|&q| interp::periodic(&s_m, &gamma, lap.length_m, q))
             .collect();
         let col = |sig: Signal| lap.col(sig).unwrap_or(&[]);
-        let (sv, sal, sat, sth) = (
+        let (sv, sat, sth) = (
             col(Signal::Speed),
-            col(Signal::AccelLong),
             col(Signal::AccelLat),
             col(Signal::Throttle),
         );
         let ssl = lap.col(Signal::Slope);
-        let gl_samples = (0..m)
-            .filter(|&i| opts.grip.is_grip_limited(sth[i], sv[i]))
-            .map(|i| GlPoint {
-                v: sv[i],
-                a_lat: sat[i],
-                a_p: propulsive_accel(
+        let measured_lateral =
+            report.source == CurvatureSource::ALat && report.heading_scale == 1.0;
+        let gl_lateral = if measured_lateral {
+            "a_lat as measured (the curvature source)".to_string()
+        } else {
+            format!(
+                "v²·γ from {}{}",
+                report.source,
+                if report.heading_scale != 1.0 {
+                    format!(" rescaled by {:.4} to close the lap", report.heading_scale)
+                } else {
+                    String::new()
+                }
+            )
+        };
+        let g_lat: Vec<f64> = (0..m)
+            .map(|i| {
+                if measured_lateral {
+                    sat[i]
+                } else {
+                    sv[i] * sv[i] * gamma_at_samples[i]
+                }
+            })
+            .collect();
+        let g_p: Vec<f64> = (0..m)
+            .map(|i| {
+                propulsive_accel(
                     vehicle,
-                    sal[i],
+                    long[i],
                     sv[i],
                     gamma_at_samples[i],
                     ssl.map_or(0.0, |s| s[i]),
-                ),
+                )
             })
             .collect();
+        let sel = classify(
+            &GripInput {
+                t: &lap.t[..m],
+                v: &sv[..m],
+                a_lat: &g_lat,
+                a_p: &g_p,
+                throttle: &sth[..m],
+            },
+            &opts.grip,
+        )?;
+        let gl_samples = (0..m)
+            .filter(|&i| sel.keep[i])
+            .map(|i| GlPoint {
+                v: sv[i],
+                a_lat: g_lat[i],
+                a_p: g_p[i],
+            })
+            .collect();
+        // Problem 3 holds the measured speed where the driver chose it: off full throttle.
+        let grip_limited = node_flags(&lap.s[..m], &sel.throttle_rule, &s_m, ds);
+        let grip = sel.report;
 
         let (brake, yaw_rate_radps, x_m, y_m) = (
             at(Signal::Brake),
@@ -173,6 +257,9 @@ impl LapTable {
             x_m,
             y_m,
             curvature: report,
+            accel_long,
+            gl_lateral,
+            grip,
             gl_samples,
         })
     }

@@ -62,6 +62,12 @@ pub struct SummaryDoc {
     pub envelope_source: String,
     pub kappa: f64,
     pub envelope_fit: Option<crate::envelope::FitReport>,
+    /// The envelope against the grip-limited samples, band by band.
+    pub envelope_check: crate::envelope::EnvelopeCheck,
+    /// How the grip-limited samples were chosen: how many each rule kept and why.
+    pub grip: crate::lap::GripReport,
+    /// The car identified from the log, when it was.
+    pub identified_vehicle: Option<crate::vehicle::identify::Identified>,
     pub curvature: crate::lap::CurvatureReport,
     /// `solver` of the contract, per problem.
     pub solver: std::collections::BTreeMap<String, SolverSummary>,
@@ -124,6 +130,9 @@ pub fn summary(study: &Study) -> SummaryDoc {
         envelope_source: study.envelope.source.clone(),
         kappa: study.envelope.kappa,
         envelope_fit: study.envelope.fit.clone(),
+        envelope_check: study.envelope.check.clone(),
+        grip: t.grip.clone(),
+        identified_vehicle: study.identified.clone(),
         curvature: t.curvature.clone(),
         solver,
         p1,

@@ -1,10 +1,13 @@
 //! `lapmcap simulate`: a quasi-steady-state lap simulator that makes realistic telemetry.
 //! A session (out-lap from the pit exit, several flying laps with slightly different
 //! grip, an in-lap to the pit entry) is solved as one forward–backward profile on a fine
-//! grid ([`qss`]), sampled in time at a fixed rate with optional sensor noise, and
+//! grid ([`qss`]), optionally with a driver who is not always at the limit ([`driver`]:
+//! stretches inside it, lift-and-coast, a saturating throttle sensor), sampled in time at
+//! a fixed rate with optional sensor noise, and
 //! written as MCAP in the canonical, a split multi-topic, a ROS 2 or a protobuf layout
 //! ([`write`], [`ros2`], [`foxglove`]).
 
+pub mod driver;
 pub mod foxglove;
 pub mod qss;
 pub mod ros2;
@@ -17,6 +20,7 @@ use crate::envelope::Envelope;
 use crate::error::{Error, Result};
 use crate::numeric::rng::Rng;
 use crate::vehicle::Vehicle;
+pub use driver::DriverOptions;
 use qss::{forward_backward, Ends, QssInput, Regime};
 pub use track::SimTrack;
 
@@ -40,6 +44,8 @@ pub struct SimOptions {
     pub seed: u64,
     /// Lap-to-lap grip variation: lap κ drawn from [1 − spread, 1].
     pub grip_spread: f64,
+    /// How the driver departs from the limit (default: never).
+    pub driver: DriverOptions,
 }
 
 impl Default for SimOptions {
@@ -53,6 +59,7 @@ impl Default for SimOptions {
             noise: true,
             seed: 1,
             grip_spread: 0.02,
+            driver: DriverOptions::default(),
         }
     }
 }
@@ -101,6 +108,12 @@ pub struct Truth {
     pub rms_curvature_1pm: f64,
     pub envelope: Envelope,
     pub power_w: f64,
+    /// The driver's departures from the limit.
+    pub driver: DriverOptions,
+    /// Share of the samples on stretches driven inside the limit.
+    pub inside_share: f64,
+    /// Share of the samples coasting before a braking zone.
+    pub coast_share: f64,
     /// (lap number, κ, start time [s], lap time [s] or null for partial laps).
     pub laps: Vec<TruthLap>,
 }
@@ -130,6 +143,7 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
     if opts.laps == 0 {
         return Err(Error::Usage("--laps must be at least 1".into()));
     }
+    opts.driver.validate().map_err(Error::Usage)?;
     if !(opts.rate_hz > 0.0 && opts.rate_hz <= 10_000.0) {
         return Err(Error::Usage(format!(
             "--rate must be in (0, 10000] Hz, got {}",
@@ -215,15 +229,36 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
             v_end: p.v[0],
         }
     };
-    let inp = QssInput {
-        ds: track.step,
-        gamma: &gamma,
-        slope: &slope,
-        v_max: &vmax,
-        kappa: &kappa,
-        power_w: &pw,
+    // The driver: stretches inside the limit use less grip; coasting before braking
+    // zones (found on the profile at the limit) has no power.
+    let inside = driver::inside_stretches(m, track.step, &opts.driver, opts.seed);
+    for (k, i) in kappa.iter_mut().zip(&inside) {
+        if *i {
+            *k *= opts.driver.inside_grip;
+        }
+    }
+    let qss = |power_w: &[f64]| {
+        let inp = QssInput {
+            ds: track.step,
+            gamma: &gamma,
+            slope: &slope,
+            v_max: &vmax,
+            kappa: &kappa,
+            power_w,
+        };
+        forward_backward(&inp, vehicle, &opts.envelope, ends)
     };
-    let prof = forward_backward(&inp, vehicle, &opts.envelope, ends);
+    let mut prof = qss(&pw);
+    let coast_nodes = (opts.driver.lift_and_coast_m / track.step).round() as usize;
+    let coast = driver::coast_before_braking(&prof.regime, coast_nodes);
+    if coast.iter().any(|c| *c) {
+        for (p, c) in pw.iter_mut().zip(&coast) {
+            if *c {
+                *p = 0.0;
+            }
+        }
+        prof = qss(&pw);
+    }
 
     // Time at each node: explicit Euler in time consistent with dt = ds / v.
     let mut t = vec![0.0; m + 1];
@@ -259,6 +294,7 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
     let mut clean = Vec::with_capacity(count);
     let mut j = 0;
     let mut dist = 0.0;
+    let (mut inside_samples, mut coast_samples) = (0usize, 0usize);
     for i in 0..count {
         let ti = i as f64 * dt;
         while j + 1 < m && t[j + 1] <= ti {
@@ -275,7 +311,9 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
         let a_p = prof.a_p[j];
         let drag = vehicle.drag_force(v, g, sl) / c.mass_kg;
         let avail = pw[j] / (c.mass_kg * v.max(1.0));
+        let coasting = coast[j] && prof.regime[j] != Regime::Brake;
         let (throttle, brake) = match prof.regime[j] {
+            _ if coasting => (0.0, 0.0),
             Regime::Power => (1.0, 0.0),
             Regime::GripAccel => ((0.55 + 0.4 * a_p / avail).clamp(0.3, 0.95), 0.0),
             Regime::Corner => ((a_p / avail).clamp(0.05, 0.9), 0.0),
@@ -288,12 +326,14 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
         if i > 0 {
             dist += v * dt;
         }
+        inside_samples += usize::from(inside[j]);
+        coast_samples += usize::from(coasting);
         clean.push(Sample {
             t_s: ti,
             speed_mps: v,
             accel_long_mps2: a_p - drag,
             accel_lat_mps2: v * v * g,
-            throttle,
+            throttle: throttle.min(opts.driver.throttle_saturation),
             brake,
             yaw_rate_radps: v * g,
             x_m: x,
@@ -303,6 +343,8 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
             distance_m: dist,
         });
     }
+    // The throttle sensor's noise has its own generator: without it nothing else moves.
+    let mut th_rng = Rng::new(opts.seed ^ 0x0074_077e);
     let samples = if opts.noise {
         clean
             .iter()
@@ -313,6 +355,11 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
                 yaw_rate_radps: s.yaw_rate_radps + noise::YAW_RADPS * rng.normal(),
                 x_m: s.x_m + noise::POS_M * rng.normal(),
                 y_m: s.y_m + noise::POS_M * rng.normal(),
+                throttle: if opts.driver.throttle_noise > 0.0 {
+                    driver::throttle_reading(&opts.driver, s.throttle, th_rng.normal())
+                } else {
+                    s.throttle
+                },
                 ..*s
             })
             .collect()
@@ -328,6 +375,9 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
             rms_curvature_1pm: track.rms_curvature(),
             envelope: opts.envelope,
             power_w: power,
+            driver: opts.driver,
+            inside_share: inside_samples as f64 / count.max(1) as f64,
+            coast_share: coast_samples as f64 / count.max(1) as f64,
             laps: truth_laps,
         },
         crossings,

@@ -9,6 +9,7 @@
 //! [`delta`] (Δv, ΔT). [`ingest`] adds the outputs of `lapmcap ingest`.
 
 pub mod delta;
+pub mod identify;
 pub mod input;
 pub mod inspect;
 pub mod report;
@@ -20,6 +21,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 pub use delta::{Delta, Deltas};
+pub use identify::{identify_file, IdentifyReport};
 pub use input::{Converted, Input, MapChoice};
 pub use inspect::{inspect, InspectReport};
 pub use report::MeasuredReport;
@@ -29,10 +31,11 @@ pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
 use crate::envelope::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
 use crate::error::{Error, Result};
 use crate::ingest::checks::{self, Consistency};
-use crate::ingest::ChannelMap;
+use crate::ingest::{ChannelMap, Signal};
 use crate::lap::{LapInfo, LapTable, TableOptions};
 use crate::logger::BuiltinMap;
 use crate::outputs::{self, OutputOptions};
+use crate::vehicle::identify::{Identified, IdentifyOptions};
 use crate::vehicle::Vehicle;
 
 /// Everything a study needs besides its input.
@@ -42,6 +45,8 @@ pub struct StudyOptions {
     /// logger file, else the canonical layout.
     pub map: Option<(ChannelMap, String)>,
     pub vehicle: Vehicle,
+    /// Identify the car from the log's complete laps and use it instead of `vehicle`.
+    pub identify: Option<IdentifyOptions>,
     /// The lap to study by number; `None`: the fastest complete lap.
     pub lap: Option<i64>,
     /// Grid spacing, curvature and grip-limited settings.
@@ -60,6 +65,7 @@ impl Default for StudyOptions {
         StudyOptions {
             map: None,
             vehicle: Vehicle::f1_hybrid(),
+            identify: None,
             lap: None,
             table: TableOptions::default(),
             envelope: EnvelopeRequest::default(),
@@ -123,6 +129,8 @@ pub struct Study {
     /// What the input was converted from, when it was a logger file.
     pub converted: Option<Converted>,
     pub vehicle: Vehicle,
+    /// The identification, when the car was identified from the log.
+    pub identified: Option<Identified>,
     /// The session the lap was cut from.
     pub session: Session,
     /// The lap studied.
@@ -137,6 +145,8 @@ pub struct Study {
     pub deltas: Deltas,
     /// How the signals relate (units and signs check, 1 = consistent).
     pub consistency: Consistency,
+    /// The same ratios on the studied lap alone.
+    pub lap_consistency: Consistency,
     /// What the user should know: convention findings accepted with
     /// `accept_warnings`, lap-timing notes.
     pub warnings: Vec<String>,
@@ -155,22 +165,60 @@ impl Study {
         progress.finish("reading");
         let (consistency, findings) = checks::check(&session.telemetry, &choice.map);
         let mut warnings: Vec<String> = findings.iter().map(|f| f.to_string()).collect();
-        if !warnings.is_empty() && !opts.accept_warnings {
-            return Err(Error::Check(format!(
-                "{}: {} (pass --accept-warnings to go on anyway)",
-                input.path.display(),
-                warnings.join("; ")
-            )));
-        }
+        refuse_unless_accepted(&input.path, &warnings, opts.accept_warnings)?;
         warnings.extend(session.timing.note.iter().cloned());
         clock.lap("read");
-        let (lap, table) = session.table(opts.lap, &opts.vehicle, &opts.table)?;
+        let identified = match &opts.identify {
+            Some(id) => Some(identify::identify_session(&session, &opts.table, id)?.0),
+            None => None,
+        };
+        let vehicle = identified
+            .as_ref()
+            .map_or(&opts.vehicle, |i| &i.vehicle)
+            .clone();
+        let (lap, samples) = session.lap(opts.lap)?;
+        // The same conventions on the lap alone (a sign can flip within a session).
+        let lap_consistency = checks::consistency_of(&samples.t, &samples.cols);
+        let lap_findings: Vec<checks::Finding> = checks::findings(&lap_consistency, &choice.map)
+            .into_iter()
+            .filter(|f| {
+                !findings
+                    .iter()
+                    .any(|g| g.signal == f.signal && g.fix == f.fix)
+            })
+            .collect();
+        let lap_text: Vec<String> = lap_findings
+            .iter()
+            .map(|f| format!("lap {}: {f}", lap.number))
+            .collect();
+        refuse_unless_accepted(&input.path, &lap_text, opts.accept_warnings)?;
+        warnings.extend(lap_text);
+        let table = LapTable::build(&samples, &vehicle, &opts.table, &session.path)?;
+        // Curvature sources that turn the lap opposite ways with no sign finding above
+        // (too few cornering samples for the ratios): refused all the same.
+        let sign_found = findings
+            .iter()
+            .chain(&lap_findings)
+            .any(|f| matches!(f.signal, Signal::AccelLat | Signal::YawRate));
+        if let (Some(conflict), false) = (table.curvature.sign_conflict(), sign_found) {
+            let fix = format!(
+                "lap {}: {conflict}; fix: negate the scale of [accel_lat] or of [yaw_rate] in the map, whichever is not left-positive (ISO 8855: left-hand corners positive)",
+                lap.number
+            );
+            refuse_unless_accepted(
+                &input.path,
+                std::slice::from_ref(&fix),
+                opts.accept_warnings,
+            )?;
+            warnings.push(fix);
+        }
+        warnings.extend(table.curvature.notes.iter().cloned());
         clock.lap("lap table");
         let envelope = choose_envelope(&table.gl_samples, &opts.envelope)?;
         clock.lap("envelope");
         let optimal = if opts.solve {
             progress.update("solving", 0, 2);
-            let o = solve_lap(&table, &opts.vehicle, &envelope.envelope);
+            let o = solve_lap(&table, &vehicle, &envelope.envelope);
             progress.finish("solving");
             clock.lap("solve p1 + p3");
             Some(o?)
@@ -187,7 +235,8 @@ impl Study {
             map_name: choice.name,
             builtin_map: choice.builtin,
             converted: input.converted.clone(),
-            vehicle: opts.vehicle.clone(),
+            vehicle,
+            identified,
             session,
             lap,
             table,
@@ -195,6 +244,7 @@ impl Study {
             optimal,
             deltas,
             consistency,
+            lap_consistency,
             warnings,
             timings: clock,
         })
@@ -204,6 +254,19 @@ impl Study {
     pub fn measured_report(&self) -> MeasuredReport {
         MeasuredReport::of(self)
     }
+}
+
+/// The findings refuse the input (`Error::Check`) unless `accept` turns them into
+/// warnings.
+pub(crate) fn refuse_unless_accepted(path: &Path, findings: &[String], accept: bool) -> Result<()> {
+    if findings.is_empty() || accept {
+        return Ok(());
+    }
+    Err(Error::Check(format!(
+        "{}: {} (pass --accept-warnings to go on anyway)",
+        path.display(),
+        findings.join("; ")
+    )))
 }
 
 /// A study with the outputs `ingest` wrote.

@@ -9,7 +9,7 @@ use serde::Serialize;
 use super::Study;
 use crate::ingest::checks::Consistency;
 use crate::ingest::{ReadStats, Resolved};
-use crate::lap::{CurvatureReport, LapInfo, LapTiming};
+use crate::lap::{AccelLongReport, CurvatureReport, GripReport, LapInfo, LapTiming};
 
 /// What `ingest` reports about the measured lap.
 #[derive(Debug, Clone, Serialize)]
@@ -30,10 +30,18 @@ pub struct MeasuredReport {
     pub curvature: CurvatureReport,
     pub grip_limited_nodes: usize,
     pub grip_limited_samples: usize,
+    /// How the grip-limited samples were chosen: how many each rule kept and why.
+    pub grip: GripReport,
+    /// The longitudinal acceleration of the g-g plane and why.
+    pub accel_long: AccelLongReport,
+    /// The lateral acceleration of the g-g plane.
+    pub gl_lateral: String,
     /// The line crossings and their source.
     pub timing: LapTiming,
     /// Units and signs check (1 = consistent).
     pub consistency: Consistency,
+    /// The same ratios on the lap studied (e.g. its a_lat / v·yaw_rate sign agreement).
+    pub lap_consistency: Consistency,
     pub warnings: Vec<String>,
 }
 
@@ -58,8 +66,12 @@ impl MeasuredReport {
             curvature: table.curvature.clone(),
             grip_limited_nodes: table.grip_limited.iter().filter(|g| **g).count(),
             grip_limited_samples: table.gl_samples.len(),
+            grip: table.grip.clone(),
+            accel_long: table.accel_long.clone(),
+            gl_lateral: table.gl_lateral.clone(),
             timing: session.timing.clone(),
             consistency: study.consistency.clone(),
+            lap_consistency: study.lap_consistency.clone(),
             warnings: study.warnings.clone(),
         }
     }

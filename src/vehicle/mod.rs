@@ -1,6 +1,9 @@
 //! Vehicle parameter sets: TOML files with the keys of `fixtures/vehicles/*.toml`
 //! (chassis, power unit, per-lap energy targets). The F1 hybrid set is built in as the
-//! default. Unknown or missing keys are errors naming the file and the key.
+//! default. Unknown or missing keys are errors naming the file and the key. [`identify`]
+//! estimates a simple-power-unit car from its own log.
+
+pub mod identify;
 
 use std::path::Path;
 
@@ -11,8 +14,8 @@ use crate::error::{Error, Result};
 /// Standard gravity [m/s²].
 pub const G: f64 = 9.81;
 
-const BUILTIN_F1: &str = include_str!("../fixtures/vehicles/f1-hybrid.toml");
-const BUILTIN_GT: &str = include_str!("../fixtures/vehicles/simple-gt.toml");
+const BUILTIN_F1: &str = include_str!("../../fixtures/vehicles/f1-hybrid.toml");
+const BUILTIN_GT: &str = include_str!("../../fixtures/vehicles/simple-gt.toml");
 
 /// A complete vehicle description.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

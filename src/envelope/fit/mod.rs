@@ -1,0 +1,516 @@
+//! Envelope identification, the paper's Problem 2: minimise Σ_i δ_i over
+//! {c1, c2, c3, r⁺, r⁻} by Nelder–Mead (argmin), with δ_i the exact distance of
+//! [`super::distance::gg_distance`] — or, optionally, a robust loss that weighs points
+//! inside the envelope less ([`Loss::Asymmetric`], like a quantile regression, so that
+//! samples well inside the limit pull less).
+//!
+//! [`model`] holds the parametrisation (a_lat,max at three speeds of the data, r±), the
+//! admissible set — r± > 0, a_lat,max > 0, and the [`FitBounds`] that keep the model
+//! physical over the data's speed range — and the data-driven start; [`search`] runs
+//! Nelder–Mead over it, restarting from the best vertex with a fresh simplex until a
+//! restart stops improving; [`report`] says what came out, with one convergence verdict.
+//! Everything is deterministic for a given input.
+
+mod model;
+pub mod report;
+mod search;
+
+use std::cell::Cell;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::distance::gg_distance;
+pub use super::distance::normalised_radius;
+use super::{Envelope, GlPoint};
+use crate::{Error, Result};
+use model::{initial_guess, SpeedModel};
+pub use report::{FitReport, FitVerdict, StartReport};
+use search::{nelder_mead, Cost};
+
+/// Below this speed span [m/s] of the data a constant a_lat,max is fitted.
+pub const MIN_SPEED_SPAN: f64 = 1.0;
+
+/// Fewest points with a_p ≥ 0, and with a_p < 0, that identify r⁺ and r⁻.
+pub const MIN_POINTS_PER_HALF: usize = 3;
+
+/// The default weight of points inside the envelope: the boundary settles where about a
+/// third of the points lie outside it. Measured on simulated laps with 20 % of the
+/// samples inside the limit, this recovers r⁺ within 0.5 % where the distance loss misses
+/// by 2.5 %; on the real MoTeC laps it keeps r⁺ from sinking to the driver's gentler corner
+/// exits.
+pub const DEFAULT_INSIDE_WEIGHT: f64 = 0.5;
+
+/// What the fit minimises.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Loss {
+    /// Σ δ_i, the paper's Problem 2.
+    Distance,
+    /// Σ w_i·δ_i with w_i = `inside_weight` for points inside the envelope and 1 outside:
+    /// the fitted boundary settles where about inside_weight / (1 + inside_weight) of the
+    /// points lie outside it, so a cloud of points below the limit pulls less.
+    Asymmetric { inside_weight: f64 },
+}
+
+/// Bounds that keep the envelope physical over the data's speed range.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitBounds {
+    /// a_lat,max(v) non-decreasing over the data's speed range (grip does not fall with
+    /// speed on a car with downforce; a car without stays flat).
+    pub non_decreasing: bool,
+    /// In every speed band with enough points: a_lat,max ≥ (1 − margin)·(95th percentile
+    /// of |a_lat|) and r⁻·a_lat,max ≥ (1 − margin)·(95th percentile of −a_p), both at the
+    /// band's median speed. `None`: no such floors.
+    pub percentile_margin: Option<f64>,
+    /// Width of the speed bands of the floors [m/s].
+    pub band_mps: f64,
+    /// Fewest points of a band with floors.
+    pub min_band_points: usize,
+}
+
+impl Default for FitBounds {
+    fn default() -> Self {
+        FitBounds {
+            non_decreasing: true,
+            percentile_margin: Some(0.10),
+            band_mps: 10.0,
+            min_band_points: 50,
+        }
+    }
+}
+
+impl FitBounds {
+    /// No bounds beyond r± > 0 and a_lat,max > 0: the paper's Problem 2 as printed.
+    pub fn none() -> FitBounds {
+        FitBounds {
+            non_decreasing: false,
+            percentile_margin: None,
+            ..FitBounds::default()
+        }
+    }
+}
+
+/// Settings of the Problem 2 search. `Default` is what `lapmcap fit` and `ingest` use:
+/// the physical bounds and the asymmetric loss; [`FitOptions::paper`] is Problem 2 as
+/// printed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitOptions {
+    /// Iteration cap of one Nelder–Mead run.
+    pub max_iters: u64,
+    /// Nelder–Mead runs at most (the first plus restarts).
+    pub max_starts: usize,
+    /// A run has converged when the standard deviation of the simplex's objective values
+    /// falls below this fraction of the initial guess's mean distance.
+    pub sd_tolerance: f64,
+    /// Restarts stop when a run lowers the objective by less than this fraction.
+    pub restart_tolerance: f64,
+    /// Size of the first simplex, relative to each (normalised) coordinate.
+    pub initial_step: f64,
+    /// Size of the fresh simplex of a restart, relative to each coordinate.
+    pub restart_step: f64,
+    /// Start from this envelope instead of the data-driven guess.
+    pub initial: Option<Envelope>,
+    /// What is minimised.
+    pub loss: Loss,
+    /// Bounds of the admissible envelopes.
+    pub bounds: FitBounds,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            max_iters: 5000,
+            max_starts: 8,
+            sd_tolerance: 1e-11,
+            restart_tolerance: 1e-9,
+            initial_step: 0.1,
+            restart_step: 0.05,
+            initial: None,
+            loss: Loss::Asymmetric {
+                inside_weight: DEFAULT_INSIDE_WEIGHT,
+            },
+            bounds: FitBounds::default(),
+        }
+    }
+}
+
+impl FitOptions {
+    /// The paper's Problem 2 as printed: Σδ, no bounds beyond r± > 0, a_lat,max > 0.
+    pub fn paper() -> FitOptions {
+        FitOptions {
+            loss: Loss::Distance,
+            bounds: FitBounds::none(),
+            ..FitOptions::default()
+        }
+    }
+}
+
+/// Points per partial sum of [`objective`].
+const OBJECTIVE_CHUNK: usize = 1024;
+
+/// Problem 2 objective Σ δ_i of an envelope on a point set [m/s²].
+///
+/// Summed in fixed chunks of [`OBJECTIVE_CHUNK`] points, the chunks side by side on
+/// rayon's threads and their partial sums added in order: the value is the same
+/// whatever the number of threads (so the fit stays deterministic), and a lap's
+/// ~1000 evaluations of ~6000 distances use both cores.
+pub fn objective(env: &Envelope, points: &[GlPoint]) -> f64 {
+    loss_sum(env, points, Loss::Distance)
+}
+
+/// Σ of `loss` over the points, summed like [`objective`].
+pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
+    let one = |p: &GlPoint| {
+        let d = gg_distance(env, p.a_lat, p.a_p, p.v);
+        match loss {
+            Loss::Distance => d,
+            Loss::Asymmetric { inside_weight } if normalised_radius(env, p) < 1.0 => {
+                inside_weight * d
+            }
+            Loss::Asymmetric { .. } => d,
+        }
+    };
+    let chunk_sum = |c: &[GlPoint]| -> f64 { c.iter().map(one).sum() };
+    if points.len() <= OBJECTIVE_CHUNK {
+        return chunk_sum(points);
+    }
+    let partial: Vec<f64> = points.par_chunks(OBJECTIVE_CHUNK).map(chunk_sum).collect();
+    partial.iter().sum()
+}
+
+/// Identify the envelope of a grip-limited point set (Problem 2).
+///
+/// Errors (as [`Error::Model`]): non-finite values, negative speeds, fewer than
+/// [`MIN_POINTS_PER_HALF`] points in either half (a_p ≥ 0, a_p < 0), no lateral
+/// acceleration at all, or invalid options.
+pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
+    validate(points, opts)?;
+    let model = SpeedModel::new(points, &opts.bounds);
+    let guess = match &opts.initial {
+        Some(env) => model.theta(env),
+        None => initial_guess(points, &model),
+    };
+    if !model.admissible(&guess) {
+        return Err(Error::model(
+            "fit initial envelope",
+            "violates r± > 0, a_lat,max > 0 or the fit's bounds over the data's speed range",
+        ));
+    }
+    let initial_guess = model.envelope(&guess);
+    let n = points.len() as f64;
+    let initial_mean = loss_sum(&initial_guess, points, opts.loss) / n;
+    let z0 = model.search_of(&guess);
+    let scale = model.search_unit(&z0);
+    let cost = Cost {
+        points,
+        model: &model,
+        loss: opts.loss,
+        penalty: 1e3 * (1.0 + initial_mean),
+        evals: Cell::new(0),
+        scale: scale.clone(),
+    };
+    let sd_tol = opts.sd_tolerance * initial_mean.max(f64::MIN_POSITIVE);
+
+    let mut x: Vec<f64> = z0.iter().zip(&scale).map(|(z, s)| z / s).collect();
+    let mut f = initial_mean;
+    let mut starts = Vec::new();
+    let (mut done, mut last_converged, mut improvement) = (false, false, 0.0);
+    for k in 0..opts.max_starts {
+        let step = if k == 0 {
+            opts.initial_step
+        } else {
+            opts.restart_step
+        };
+        let before = cost.evals.get();
+        let run = nelder_mead(&cost, &x, step, opts.max_iters, sd_tol)?;
+        starts.push(StartReport {
+            iterations: run.iterations,
+            evaluations: cost.evals.get() - before,
+            objective: run.cost * n,
+            termination: run.termination.clone(),
+        });
+        let gain = f - run.cost;
+        improvement = gain / f.abs().max(f64::MIN_POSITIVE);
+        last_converged = run.converged;
+        if run.cost < f {
+            x = run.x;
+            f = run.cost;
+        }
+        if k > 0 && run.converged && gain <= opts.restart_tolerance * f + 1e-12 * initial_mean {
+            done = true;
+            break;
+        }
+    }
+    let (verdict, termination) = report::verdict(
+        starts.len(),
+        opts.max_starts,
+        opts.max_iters,
+        last_converged,
+        improvement.max(0.0),
+        done,
+    );
+
+    let theta = cost.theta(&x);
+    let envelope = model.envelope(&theta);
+    let d: Vec<f64> = points
+        .iter()
+        .map(|p| gg_distance(&envelope, p.a_lat, p.a_p, p.v))
+        .collect();
+    let objective: f64 = d.iter().sum();
+    let outside = points
+        .iter()
+        .filter(|p| normalised_radius(&envelope, p) > 1.0)
+        .count();
+    Ok(FitReport {
+        envelope,
+        objective,
+        loss_objective: loss_sum(&envelope, points, opts.loss),
+        mean_distance: objective / n,
+        rms_distance: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+        max_distance: d.iter().cloned().fold(0.0, f64::max),
+        fraction_outside: outside as f64 / n,
+        n_points: points.len(),
+        v_min: model.v_min,
+        v_max: model.v_max,
+        speed_model: if model.constant {
+            "constant"
+        } else {
+            "quadratic"
+        }
+        .into(),
+        loss: opts.loss,
+        bounds: opts.bounds.clone(),
+        active_bounds: model.active(&theta),
+        initial_guess,
+        initial_objective: self::objective(&initial_guess, points),
+        iterations: starts.iter().map(|s| s.iterations).sum(),
+        evaluations: cost.evals.get(),
+        starts,
+        converged: verdict == FitVerdict::Converged,
+        verdict,
+        termination,
+    })
+}
+
+fn validate(points: &[GlPoint], opts: &FitOptions) -> Result<()> {
+    for (i, p) in points.iter().enumerate() {
+        if !(p.a_lat.is_finite() && p.a_p.is_finite() && p.v.is_finite()) {
+            return Err(Error::model(
+                format!("grip-limited point {i}"),
+                format!("has a non-finite value ({p:?})"),
+            ));
+        }
+        if p.v < 0.0 {
+            return Err(Error::model(
+                format!("grip-limited point {i}"),
+                format!("has a negative speed {}", p.v),
+            ));
+        }
+    }
+    let upper = points.iter().filter(|p| p.a_p >= 0.0).count();
+    let lower = points.len() - upper;
+    if upper < MIN_POINTS_PER_HALF || lower < MIN_POINTS_PER_HALF {
+        return Err(Error::model(
+            "grip-limited points",
+            format!(
+                "need at least {MIN_POINTS_PER_HALF} points with a_p >= 0 and with a_p < 0 \
+                 to identify r_pos and r_neg, got {upper} and {lower}"
+            ),
+        ));
+    }
+    if points.iter().all(|p| p.a_lat == 0.0) {
+        return Err(Error::model(
+            "grip-limited points",
+            "every point has a_lat = 0; a_lat,max cannot be identified",
+        ));
+    }
+    let loss_ok = match opts.loss {
+        Loss::Distance => true,
+        Loss::Asymmetric { inside_weight } => inside_weight > 0.0 && inside_weight <= 1.0,
+    };
+    let b = &opts.bounds;
+    let bounds_ok = b.percentile_margin.is_none_or(|m| (0.0..1.0).contains(&m))
+        && b.band_mps > 0.0
+        && b.min_band_points >= 1;
+    let ok = opts.max_starts >= 1
+        && opts.max_iters >= 1
+        && opts.sd_tolerance >= 0.0
+        && opts.restart_tolerance >= 0.0
+        && opts.initial_step > 0.0
+        && opts.restart_step > 0.0
+        && loss_ok
+        && bounds_ok;
+    if !ok {
+        return Err(Error::model("fit options", format!("invalid: {opts:?}")));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envelope::synth::REFERENCE_ENVELOPE;
+    use crate::envelope::synth::{sample_points, SynthOptions};
+
+    #[test]
+    fn too_few_points_in_a_half_is_an_error() {
+        let pts: Vec<GlPoint> = (0..20)
+            .map(|i| GlPoint {
+                a_lat: 5.0,
+                a_p: 1.0 + i as f64,
+                v: 30.0 + i as f64,
+            })
+            .collect();
+        let e = fit(&pts, &FitOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("a_p < 0"), "{e}");
+        let bad = [GlPoint {
+            a_lat: f64::NAN,
+            a_p: 0.0,
+            v: 1.0,
+        }];
+        assert!(fit(&bad, &FitOptions::default()).is_err());
+    }
+
+    #[test]
+    fn constant_speed_fits_a_constant() {
+        let env = Envelope {
+            c1: 0.0,
+            c2: 0.0,
+            c3: 15.0,
+            r_pos: 0.6,
+            r_neg: 1.1,
+        };
+        let opts = SynthOptions {
+            v_min: 40.0,
+            v_max: 40.0,
+            n: 400,
+            ..SynthOptions::default()
+        };
+        let pts = sample_points(&env, &opts);
+        let r = fit(&pts, &FitOptions::default()).unwrap();
+        assert_eq!(r.speed_model, "constant");
+        assert!(
+            (r.envelope.c3 / 15.0 - 1.0).abs() < 1e-6,
+            "{:?}",
+            r.envelope
+        );
+        assert!((r.envelope.r_pos / 0.6 - 1.0).abs() < 1e-6);
+        assert!((r.envelope.r_neg / 1.1 - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_verdict_is_one_flag_and_one_message() {
+        let pts = sample_points(
+            &REFERENCE_ENVELOPE,
+            &SynthOptions {
+                n: 400,
+                noise_sigma: 0.3,
+                ..SynthOptions::default()
+            },
+        );
+        let capped = fit(
+            &pts,
+            &FitOptions {
+                max_iters: 5,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(capped.verdict, FitVerdict::IterationCap);
+        assert!(!capped.converged && capped.termination.starts_with("NOT converged"));
+        // argmin's own reason for the last run still says what the run did.
+        assert!(!capped.starts.last().unwrap().termination.is_empty());
+        let one = fit(
+            &pts,
+            &FitOptions {
+                max_starts: 1,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(one.verdict, FitVerdict::RestartsStillImproving);
+        assert!(!one.converged);
+        let full = fit(&pts, &FitOptions::default()).unwrap();
+        assert_eq!(full.verdict, FitVerdict::Converged);
+        assert!(full.converged && full.termination.starts_with("converged"));
+    }
+
+    #[test]
+    fn the_bounds_keep_a_falling_cloud_physical() {
+        // Points of an envelope that falls with speed (no corner at high speed): the
+        // non-decreasing bound holds the fit flat, and says so.
+        let falling = Envelope {
+            c1: -1.5e-3,
+            c2: 0.0,
+            c3: 14.0,
+            r_pos: 0.5,
+            r_neg: 0.9,
+        };
+        let pts = sample_points(&falling, &SynthOptions::default());
+        let free = fit(&pts, &FitOptions::paper()).unwrap();
+        let bounded = fit(&pts, &FitOptions::default()).unwrap();
+        let e = bounded.envelope;
+        let (lo, hi) = (bounded.v_min, bounded.v_max);
+        assert!(free.envelope.a_lat_max(hi) < 0.8 * free.envelope.a_lat_max(lo));
+        assert!(e.a_lat_max(hi) >= e.a_lat_max(lo) * (1.0 - 1e-9), "{e:?}");
+        assert!(
+            bounded
+                .active_bounds
+                .iter()
+                .any(|b| b.contains("non-decreasing")),
+            "{:?}",
+            bounded.active_bounds
+        );
+    }
+
+    #[test]
+    fn fit_is_deterministic() {
+        let pts = sample_points(
+            &REFERENCE_ENVELOPE,
+            &SynthOptions {
+                n: 500,
+                noise_sigma: 0.3,
+                ..SynthOptions::default()
+            },
+        );
+        let a = fit(&pts, &FitOptions::default()).unwrap();
+        let b = fit(&pts, &FitOptions::default()).unwrap();
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn objective_is_the_same_on_any_number_of_threads() {
+        // Many chunks, so the parallel reduction has room to reorder.
+        let pts = sample_points(
+            &REFERENCE_ENVELOPE,
+            &SynthOptions {
+                n: 20 * OBJECTIVE_CHUNK + 17,
+                noise_sigma: 0.3,
+                ..SynthOptions::default()
+            },
+        );
+        let env = REFERENCE_ENVELOPE.scaled(0.97);
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| objective(&env, &pts))
+        };
+        let one = on(1);
+        // The chunks' sums in order, written out: what every thread count must give.
+        let expected: f64 = pts
+            .chunks(OBJECTIVE_CHUNK)
+            .map(|c| {
+                c.iter()
+                    .map(|p| gg_distance(&env, p.a_lat, p.a_p, p.v))
+                    .sum::<f64>()
+            })
+            .sum();
+        assert_eq!(one.to_bits(), expected.to_bits());
+        for threads in [2, 3, 8] {
+            assert_eq!(on(threads).to_bits(), one.to_bits(), "{threads} threads");
+        }
+    }
+}

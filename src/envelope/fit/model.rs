@@ -1,0 +1,393 @@
+//! The parametrisation Nelder–Mead searches, its admissible set and the data-driven
+//! start.
+//!
+//! Nelder–Mead does not search (c1, c2, c3) directly: those are strongly correlated over
+//! a speed range far from v = 0. It searches a_lat,max at three speeds of the data (its
+//! lowest, middle and highest), which determine the quadratic exactly and are of one
+//! order of magnitude, plus r⁺ and r⁻ (θ = [A_lo, A_mid, A_hi, r⁺, r⁻]); a speed span under
+//! [`MIN_SPEED_SPAN`] leaves the quadratic unidentifiable, and a constant a_lat,max is
+//! fitted then (θ = [A, r⁺, r⁻]).
+//!
+//! Admissible: r± > 0 and a_lat,max(v) > 0 over the data's speed range, and the
+//! [`FitBounds`] asked for — a_lat,max non-decreasing over that range, and in every speed
+//! band with enough points a_lat,max and the braking limit r⁻·a_lat,max at least
+//! (1 − margin) of the band's own 95th percentiles of |a_lat| and of braking. The
+//! violation is graded, so a penalised trial point still tells the simplex which way
+//! to go.
+
+use super::{FitBounds, MIN_SPEED_SPAN};
+use crate::envelope::check::{band_stats, BandStats};
+use crate::envelope::{Envelope, GlPoint};
+use crate::numeric::stats::{least_squares, quantile};
+
+/// a_lat,max as a quadratic through its values at the data's lowest, middle and highest
+/// speed, or a constant; and the floors of the bounds.
+pub(super) struct SpeedModel {
+    pub v_min: f64,
+    pub v_max: f64,
+    mid: f64,
+    half: f64,
+    pub constant: bool,
+    non_decreasing: bool,
+    /// (speed, a_lat,max floor, braking floor) per band of the bounds.
+    floors: Vec<(f64, f64, f64)>,
+}
+
+impl SpeedModel {
+    pub fn new(points: &[GlPoint], bounds: &FitBounds) -> Self {
+        let v_min = points.iter().map(|p| p.v).fold(f64::INFINITY, f64::min);
+        let v_max = points.iter().map(|p| p.v).fold(f64::NEG_INFINITY, f64::max);
+        let floors = match bounds.percentile_margin {
+            Some(m) => band_stats(points, bounds.band_mps, bounds.min_band_points)
+                .iter()
+                .map(|b: &BandStats| {
+                    (
+                        b.v_median_mps,
+                        (1.0 - m) * b.a_lat_q95_mps2,
+                        (1.0 - m) * b.braking_q95_mps2,
+                    )
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        SpeedModel {
+            v_min,
+            v_max,
+            mid: 0.5 * (v_min + v_max),
+            half: 0.5 * (v_max - v_min),
+            constant: v_max - v_min < MIN_SPEED_SPAN,
+            non_decreasing: bounds.non_decreasing,
+            floors,
+        }
+    }
+
+    /// Normalised speed u ∈ [−1, 1] over the data.
+    pub fn u(&self, v: f64) -> f64 {
+        (v - self.mid) / self.half
+    }
+
+    pub fn envelope(&self, th: &[f64]) -> Envelope {
+        if self.constant {
+            return Envelope {
+                c1: 0.0,
+                c2: 0.0,
+                c3: th[0],
+                r_pos: th[1],
+                r_neg: th[2],
+            };
+        }
+        // A(u) = α u² + β u + γ through (−1, A_lo), (0, A_mid), (1, A_hi), u = (v − m)/h.
+        let (alpha, beta) = quad(th);
+        let (m, h) = (self.mid, self.half);
+        Envelope {
+            c1: alpha / (h * h),
+            c2: -2.0 * alpha * m / (h * h) + beta / h,
+            c3: alpha * m * m / (h * h) - beta * m / h + th[1],
+            r_pos: th[3],
+            r_neg: th[4],
+        }
+    }
+
+    pub fn theta(&self, env: &Envelope) -> Vec<f64> {
+        if self.constant {
+            vec![env.a_lat_max(self.mid), env.r_pos, env.r_neg]
+        } else {
+            vec![
+                env.a_lat_max(self.v_min),
+                env.a_lat_max(self.mid),
+                env.a_lat_max(self.v_max),
+                env.r_pos,
+                env.r_neg,
+            ]
+        }
+    }
+
+    /// The search coordinates of θ. With the non-decreasing bound the quadratic is
+    /// searched as (A_mid, σ_lo, σ_hi) with the slopes dA/du = σ² at u = −1 and u = 1, so
+    /// that bound holds by construction instead of as a wall the simplex runs into.
+    /// Needs θ non-decreasing (as every admissible θ is).
+    pub fn search_of(&self, th: &[f64]) -> Vec<f64> {
+        if !self.non_decreasing || self.constant {
+            return th.to_vec();
+        }
+        let (alpha, beta) = quad(th);
+        let (s_lo, s_hi) = (beta - 2.0 * alpha, beta + 2.0 * alpha);
+        vec![
+            th[1],
+            s_lo.max(0.0).sqrt(),
+            s_hi.max(0.0).sqrt(),
+            th[3],
+            th[4],
+        ]
+    }
+
+    /// θ of search coordinates (see [`SpeedModel::search_of`]).
+    pub fn theta_of_search(&self, z: &[f64]) -> Vec<f64> {
+        if !self.non_decreasing || self.constant {
+            return z.to_vec();
+        }
+        let (s_lo, s_hi) = (z[1] * z[1], z[2] * z[2]);
+        let beta = 0.5 * (s_lo + s_hi);
+        let alpha = 0.25 * (s_hi - s_lo);
+        vec![z[0] - beta + alpha, z[0], z[0] + beta + alpha, z[3], z[4]]
+    }
+
+    /// The unit of each search coordinate: its start value, or for a slope coordinate
+    /// that starts at zero the slope of 5 % of a_lat,max per half speed range.
+    pub fn search_unit(&self, z0: &[f64]) -> Vec<f64> {
+        let slope_unit = (0.05 * z0[0].abs()).sqrt();
+        z0.iter()
+            .enumerate()
+            .map(|(j, z)| {
+                let slope = self.non_decreasing && !self.constant && (j == 1 || j == 2);
+                if slope {
+                    z.abs().max(slope_unit).max(f64::MIN_POSITIVE)
+                } else {
+                    *z
+                }
+            })
+            .collect()
+    }
+
+    /// Smallest a_lat,max over the data's speed range.
+    pub fn min_a_lat(&self, th: &[f64]) -> f64 {
+        if self.constant {
+            return th[0];
+        }
+        let (alpha, beta) = quad(th);
+        let mut m = th[0].min(th[2]);
+        if alpha > 0.0 {
+            let u = -beta / (2.0 * alpha);
+            if u.abs() < 1.0 {
+                m = m.min(th[1] - beta * beta / (4.0 * alpha));
+            }
+        }
+        m
+    }
+
+    /// How far θ is from admissible (0 when it is).
+    pub fn violation(&self, th: &[f64]) -> f64 {
+        let n = th.len();
+        let (rp, rn) = (th[n - 2], th[n - 1]);
+        let a = self.min_a_lat(th);
+        let mut v = 0.0;
+        for x in [rp, rn, a] {
+            if x <= 0.0 {
+                v += 1.0 - x;
+            }
+        }
+        if self.non_decreasing && !self.constant {
+            // A'(u) = 2αu + β is linear in u: non-negative at both ends is enough.
+            let (alpha, beta) = quad(th);
+            let scale = th[1].abs().max(1e-9);
+            v += ((2.0 * alpha - beta).max(0.0) + (-2.0 * alpha - beta).max(0.0)) / scale;
+        }
+        if !self.floors.is_empty() && a > 0.0 {
+            let env = self.envelope(th);
+            for &(speed, a_floor, b_floor) in &self.floors {
+                let am = env.a_lat_max(speed);
+                if am < a_floor {
+                    v += (a_floor - am) / a_floor;
+                }
+                let brake = rn * am;
+                if b_floor > 0.0 && brake < b_floor {
+                    v += (b_floor - brake) / b_floor;
+                }
+            }
+        }
+        v
+    }
+
+    /// The bounds that hold θ (within 0.1 % of binding), in words.
+    pub fn active(&self, th: &[f64]) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.non_decreasing && !self.constant {
+            let (alpha, beta) = quad(th);
+            let tol = 1e-3 * th[1].abs();
+            for (end, slope, v) in [
+                ("lowest", beta - 2.0 * alpha, self.v_min),
+                ("highest", beta + 2.0 * alpha, self.v_max),
+            ] {
+                if slope <= tol {
+                    out.push(format!(
+                        "a_lat,max non-decreasing: flat at the {end} speed ({v:.1} m/s)"
+                    ));
+                }
+            }
+        }
+        let env = self.envelope(th);
+        let rn = th[th.len() - 1];
+        for &(speed, a_floor, b_floor) in &self.floors {
+            let am = env.a_lat_max(speed);
+            if am <= a_floor * 1.001 {
+                out.push(format!(
+                    "a_lat,max floor {a_floor:.2} m/s² at {speed:.1} m/s"
+                ));
+            }
+            if b_floor > 0.0 && rn * am <= b_floor * 1.001 {
+                out.push(format!("braking floor {b_floor:.2} m/s² at {speed:.1} m/s"));
+            }
+        }
+        out
+    }
+
+    pub fn admissible(&self, th: &[f64]) -> bool {
+        th.iter().all(|x| x.is_finite()) && self.violation(th) == 0.0
+    }
+
+    /// A constant a_lat,max above every floor and the hull, with r± from `th`, raised to
+    /// the braking floors: admissible whenever the floors are finite.
+    fn constant_start(&self, th: &[f64], hull_max: f64) -> Vec<f64> {
+        let n = th.len();
+        let a = self
+            .floors
+            .iter()
+            .map(|f| f.1)
+            .fold(hull_max, f64::max)
+            .max(f64::MIN_POSITIVE);
+        let rn = self
+            .floors
+            .iter()
+            .map(|f| f.2 / a)
+            .fold(th[n - 1], f64::max);
+        let mut out = vec![a; n - 2];
+        out.push(th[n - 2]);
+        out.push(rn * (1.0 + 1e-9));
+        out
+    }
+}
+
+/// (α, β) of A(u) = α u² + β u + A_mid through the three nodes of θ.
+fn quad(th: &[f64]) -> (f64, f64) {
+    let (lo, mid, hi) = (th[0], th[1], th[2]);
+    (0.5 * (hi + lo) - mid, 0.5 * (hi - lo))
+}
+
+/// Data-driven start: per speed bin the sample of largest |a_lat| (the outer hull), a
+/// least-squares quadratic through those, and r± as an outer quantile of
+/// a_p / a_lat,max(v) over each half. Moved to a constant start when that breaks a bound.
+pub(super) fn initial_guess(points: &[GlPoint], model: &SpeedModel) -> Vec<f64> {
+    let hull_max = points.iter().map(|p| p.a_lat.abs()).fold(0.0, f64::max);
+    let floor = 0.2 * hull_max;
+    let a_nodes: Vec<f64> = if model.constant {
+        vec![hull_max]
+    } else {
+        let nb = (points.len() / 40).clamp(3, 16);
+        let mut hull: Vec<Option<(f64, f64)>> = vec![None; nb];
+        for p in points {
+            let k = (((model.u(p.v) + 1.0) * 0.5 * nb as f64) as usize).min(nb - 1);
+            let a = p.a_lat.abs();
+            if hull[k].is_none_or(|(_, best)| a > best) {
+                hull[k] = Some((model.u(p.v), a));
+            }
+        }
+        let hull: Vec<(f64, f64)> = hull.into_iter().flatten().collect();
+        let rows: Vec<Vec<f64>> = hull.iter().map(|(u, _)| vec![u * u, *u, 1.0]).collect();
+        let ys: Vec<f64> = hull.iter().map(|(_, a)| *a).collect();
+        let q = if hull.len() >= 3 {
+            least_squares(&rows, &ys, None)
+        } else {
+            None
+        };
+        match q {
+            Some(c) => {
+                let at = |u: f64| (c[0] * u * u + c[1] * u + c[2]).max(floor);
+                vec![at(-1.0), at(0.0), at(1.0)]
+            }
+            None => vec![hull_max; 3],
+        }
+    };
+    let mut th = a_nodes;
+    th.push(0.0);
+    th.push(0.0);
+    let base = model.envelope(&th);
+    let ratio = |upper: bool| {
+        let r = points
+            .iter()
+            .filter(|p| (p.a_p >= 0.0) == upper)
+            .map(|p| p.a_p.abs() / base.a_lat_max(p.v).max(floor));
+        quantile(r, 0.99).unwrap_or(0.0).max(0.05)
+    };
+    let n = th.len();
+    th[n - 2] = ratio(true);
+    th[n - 1] = ratio(false);
+    if !model.admissible(&th) {
+        th = model.constant_start(&th, hull_max);
+    }
+    th
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::envelope::synth::{sample_points, SynthOptions, REFERENCE_ENVELOPE};
+
+    fn free() -> FitBounds {
+        FitBounds::none()
+    }
+
+    #[test]
+    fn speed_model_round_trips_the_quadratic() {
+        let pts = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default());
+        let m = SpeedModel::new(&pts, &free());
+        let e = m.envelope(&m.theta(&REFERENCE_ENVELOPE));
+        for (a, b) in [
+            (e.c1, 1.2e-3),
+            (e.c2, 0.02),
+            (e.c3, 12.0),
+            (e.r_pos, 0.55),
+            (e.r_neg, 1.05),
+        ] {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn min_a_lat_sees_a_dip_between_the_nodes() {
+        let pts = [
+            GlPoint {
+                a_lat: 1.0,
+                a_p: 1.0,
+                v: 10.0,
+            },
+            GlPoint {
+                a_lat: 1.0,
+                a_p: -1.0,
+                v: 30.0,
+            },
+        ];
+        let m = SpeedModel::new(&pts, &free());
+        // Values 4, 0.5, 4 at u = −1, 0, 1: the minimum is the middle node.
+        assert!((m.min_a_lat(&[4.0, 0.5, 4.0, 1.0, 1.0]) - 0.5).abs() < 1e-12);
+        // Values 4, −0.1 (dip), 3: inadmissible.
+        assert!(!m.admissible(&[4.0, -0.1, 3.0, 1.0, 1.0]));
+        assert!(!m.admissible(&[4.0, 1.0, 3.0, 0.0, 1.0]));
+        // Falling with speed is admissible only without the non-decreasing bound.
+        assert!(m.admissible(&[4.0, 3.5, 3.0, 1.0, 1.0]));
+        let bounded = SpeedModel::new(
+            &pts,
+            &FitBounds {
+                non_decreasing: true,
+                ..free()
+            },
+        );
+        assert!(!bounded.admissible(&[4.0, 3.5, 3.0, 1.0, 1.0]));
+        assert!(bounded.admissible(&[3.0, 3.4, 4.0, 1.0, 1.0]));
+        // Rising at one end only (a maximum inside the range) is not non-decreasing.
+        assert!(!bounded.admissible(&[3.0, 4.0, 3.9, 1.0, 1.0]));
+    }
+
+    #[test]
+    fn initial_guess_is_near_the_truth() {
+        let pts = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default());
+        let m = SpeedModel::new(&pts, &FitBounds::default());
+        let th = initial_guess(&pts, &m);
+        assert!(m.admissible(&th));
+        let g = m.envelope(&th);
+        for v in [20.0, 50.0, 85.0] {
+            let rel = g.a_lat_max(v) / REFERENCE_ENVELOPE.a_lat_max(v) - 1.0;
+            assert!(rel.abs() < 0.1, "v={v}: {rel}");
+        }
+        assert!((g.r_pos / 0.55 - 1.0).abs() < 0.1 && (g.r_neg / 1.05 - 1.0).abs() < 0.1);
+    }
+}

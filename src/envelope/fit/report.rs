@@ -1,0 +1,113 @@
+//! What a Problem 2 fit reports: the envelope, the statistics of the fit, the search's
+//! runs, and one convergence verdict ([`FitVerdict`]) that the text report, the JSON and
+//! the summary all show (its `converged` flag and its message are made together).
+
+use serde::{Deserialize, Serialize};
+
+use super::{FitBounds, Loss};
+use crate::envelope::Envelope;
+
+/// One Nelder–Mead run of the fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartReport {
+    /// Iterations of this run.
+    pub iterations: u64,
+    /// Objective evaluations of this run.
+    pub evaluations: u64,
+    /// The loss summed over the points at the run's best vertex [m/s²].
+    pub objective: f64,
+    /// argmin's termination reason of this run alone.
+    pub termination: String,
+}
+
+/// Whether the search as a whole converged.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FitVerdict {
+    /// A run converged and the restart after it no longer improved the objective.
+    Converged,
+    /// The last run stopped at the iteration cap.
+    IterationCap,
+    /// Every run converged, but the last restart still improved the objective.
+    RestartsStillImproving,
+}
+
+/// Result of [`super::fit`]: the envelope plus the statistics of the fit and of the search.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FitReport {
+    /// The identified envelope.
+    pub envelope: Envelope,
+    /// Σ δ_i at the envelope (the paper's Problem 2 objective) [m/s²].
+    pub objective: f64,
+    /// The loss minimised, summed over the points (Σ δ_i for the paper's loss) [m/s²].
+    pub loss_objective: f64,
+    /// Mean δ [m/s²].
+    pub mean_distance: f64,
+    /// Root mean square δ [m/s²].
+    pub rms_distance: f64,
+    /// Largest δ [m/s²].
+    pub max_distance: f64,
+    /// Fraction of the points outside the envelope.
+    pub fraction_outside: f64,
+    /// Number of points fitted.
+    pub n_points: usize,
+    /// Speed range of the data [m/s]; a_lat,max > 0 is enforced over it.
+    pub v_min: f64,
+    pub v_max: f64,
+    /// "quadratic", or "constant" when the speed span is below [`super::MIN_SPEED_SPAN`].
+    pub speed_model: String,
+    /// The loss minimised.
+    pub loss: Loss,
+    /// The bounds the fit kept.
+    pub bounds: FitBounds,
+    /// The bounds that hold the result (within 0.1 % of binding), in words.
+    pub active_bounds: Vec<String>,
+    /// Where the search started.
+    pub initial_guess: Envelope,
+    /// Σ δ_i at the initial guess [m/s²].
+    pub initial_objective: f64,
+    /// The Nelder–Mead runs in order.
+    pub starts: Vec<StartReport>,
+    /// Total iterations over all runs.
+    pub iterations: u64,
+    /// Total objective evaluations over all runs.
+    pub evaluations: u64,
+    /// The verdict of the whole search.
+    pub verdict: FitVerdict,
+    /// The verdict in words (what every report prints).
+    pub termination: String,
+    /// `verdict` is `Converged`.
+    pub converged: bool,
+}
+
+/// The verdict of a search that made `starts` runs, the last of which ended `last`
+/// (argmin converged or not) with the relative improvement `improvement` of its restart.
+pub(super) fn verdict(
+    starts: usize,
+    max_starts: usize,
+    max_iters: u64,
+    last_converged: bool,
+    improvement: f64,
+    done: bool,
+) -> (FitVerdict, String) {
+    if done {
+        return (
+            FitVerdict::Converged,
+            format!(
+                "converged: run {starts} of at most {max_starts} lowered the objective by {improvement:.1e} (relative), below the restart tolerance"
+            ),
+        );
+    }
+    if !last_converged {
+        return (
+            FitVerdict::IterationCap,
+            format!("NOT converged: run {starts} stopped at the iteration cap ({max_iters})"),
+        );
+    }
+    (
+        FitVerdict::RestartsStillImproving,
+        format!(
+            "NOT converged: after {starts} runs the last restart still lowered the objective by {improvement:.1e} (relative)"
+        ),
+    )
+}

@@ -1,0 +1,392 @@
+//! Path curvature γ(s) of a lap from one of three sources — a_lat/v², yaw_rate/v, and the
+//! x/y path ([`source`]) — smoothed over distance with a periodic Gaussian kernel (the lap
+//! is closed) and guarded at low speed, where a_lat/v² and yaw_rate/v are not trusted.
+//!
+//! A closed lap turns by a whole number of turns (±2π on an ordinary circuit): for every
+//! source the lap carries, the report gives the heading change ∫γ ds and how far it is
+//! from the nearest whole turn (the closure error). `auto` (the default) uses the source
+//! that closes best; `close_heading` rescales γ so that the lap closes exactly. What was
+//! chosen and why is in [`CurvatureReport`]. The curvature and length of closed x/y
+//! curves (circuit files) are in [`xy`].
+
+mod source;
+pub mod xy;
+
+use std::f64::consts::TAU;
+use std::fmt;
+
+use serde::{Deserialize, Serialize};
+
+use super::segment::LapSamples;
+use crate::error::{Error, Result};
+pub use xy::{xy_curve, Polyline, XyCurve};
+
+/// Where γ comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CurvatureSource {
+    /// The available source whose heading closes best over the lap.
+    Auto,
+    /// γ = a_lat / v².
+    ALat,
+    /// γ = yaw_rate / v.
+    YawRate,
+    /// γ from the x/y path.
+    Xy,
+}
+
+impl fmt::Display for CurvatureSource {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            CurvatureSource::Auto => "auto",
+            CurvatureSource::ALat => "a-lat",
+            CurvatureSource::YawRate => "yaw-rate",
+            CurvatureSource::Xy => "xy",
+        })
+    }
+}
+
+impl std::str::FromStr for CurvatureSource {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "auto" => Ok(CurvatureSource::Auto),
+            "a-lat" => Ok(CurvatureSource::ALat),
+            "yaw-rate" => Ok(CurvatureSource::YawRate),
+            "xy" => Ok(CurvatureSource::Xy),
+            _ => Err(format!(
+                "unknown curvature source '{s}' (expected auto, a-lat, yaw-rate or xy)"
+            )),
+        }
+    }
+}
+
+impl CurvatureSource {
+    /// The names on the command line and in reports.
+    pub const NAMES: [&'static str; 4] = ["auto", "a-lat", "yaw-rate", "xy"];
+
+    /// The measured sources, in the order `auto` prefers them on a tie.
+    pub const MEASURED: [CurvatureSource; 3] = [
+        CurvatureSource::Xy,
+        CurvatureSource::YawRate,
+        CurvatureSource::ALat,
+    ];
+
+    /// Default smoothing σ [m]: positions need more than accelerations.
+    pub fn default_smoothing_m(self) -> f64 {
+        match self {
+            CurvatureSource::Xy => 8.0,
+            _ => 4.0,
+        }
+    }
+}
+
+/// σ of the light smoothing used to measure the length of an x/y path [m].
+pub const XY_LENGTH_SIGMA_M: f64 = 2.0;
+
+/// A chosen source whose heading misses a whole turn by more than this share gets a
+/// note (the lap's curvature is then scaled wrong, or a sensor reads wrong).
+pub const CLOSURE_NOTE: f64 = 0.03;
+
+/// Closure errors this close count as a tie, broken by [`CurvatureSource::MEASURED`].
+const CLOSURE_TIE: f64 = 0.002;
+
+/// Settings of the curvature reconstruction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CurvatureOptions {
+    pub source: CurvatureSource,
+    /// σ of the Gaussian smoothing kernel [m]; `None` = the source's default.
+    pub smoothing_m: Option<f64>,
+    /// Samples below this speed do not contribute (a_lat and yaw-rate methods) [m/s].
+    pub min_speed_mps: f64,
+    /// Scale γ so that ∫γ ds over the lap is a whole number of turns exactly.
+    pub close_heading: bool,
+}
+
+impl Default for CurvatureOptions {
+    fn default() -> Self {
+        CurvatureOptions {
+            source: CurvatureSource::Auto,
+            smoothing_m: None,
+            min_speed_mps: 10.0,
+            close_heading: false,
+        }
+    }
+}
+
+/// How one source's heading closes over the lap.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HeadingClosure {
+    pub source: CurvatureSource,
+    /// ∫γ ds over the lap [deg] (−360 for one clockwise turn).
+    pub heading_change_deg: f64,
+    /// The nearest whole number of turns (±1 on an ordinary circuit, 0 on a figure eight).
+    pub turns: i64,
+    /// ∫γ ds / (2π·turns) − 1, or ∫γ ds / 2π when `turns` is 0.
+    pub closure_error: f64,
+}
+
+impl HeadingClosure {
+    fn of(source: CurvatureSource, gamma: &[f64], ds: f64) -> HeadingClosure {
+        let total: f64 = gamma.iter().sum::<f64>() * ds;
+        let turns = (total / TAU).round() as i64;
+        let closure_error = if turns == 0 {
+            total / TAU
+        } else {
+            total / (TAU * turns as f64) - 1.0
+        };
+        HeadingClosure {
+            source,
+            heading_change_deg: total.to_degrees(),
+            turns,
+            closure_error,
+        }
+    }
+}
+
+/// What was done, for the report.
+#[derive(Debug, Clone, Serialize)]
+pub struct CurvatureReport {
+    /// The source γ came from (never `auto`).
+    pub source: CurvatureSource,
+    /// The source asked for (`auto` or the same as `source`).
+    pub requested: CurvatureSource,
+    pub smoothing_m: f64,
+    pub min_speed_mps: f64,
+    /// Samples not used (below the speed floor).
+    pub excluded_samples: usize,
+    /// RMS of γ on the grid [1/m].
+    pub rms_1pm: f64,
+    /// Length of the smoothed x/y path (x/y method only) [m].
+    pub xy_length_m: Option<f64>,
+    /// The heading closure of every source the lap carries.
+    pub closures: Vec<HeadingClosure>,
+    /// The factor γ was scaled by so that the lap closes (1 without `close_heading`).
+    pub heading_scale: f64,
+    /// Why this source, in words.
+    pub choice: String,
+    /// What the user should know (a heading that does not close, sources that turn
+    /// opposite ways).
+    pub notes: Vec<String>,
+}
+
+impl CurvatureReport {
+    /// The closure of the source used.
+    pub fn chosen_closure(&self) -> Option<&HeadingClosure> {
+        self.closures.iter().find(|c| c.source == self.source)
+    }
+
+    /// Sources that turn the lap opposite ways (e.g. a_lat against the yaw rate): a sign
+    /// convention is broken in the map. The message lists their heading changes.
+    pub fn sign_conflict(&self) -> Option<String> {
+        let turning: Vec<&HeadingClosure> = self.closures.iter().filter(|c| c.turns != 0).collect();
+        let pos = turning.iter().any(|c| c.turns > 0);
+        let neg = turning.iter().any(|c| c.turns < 0);
+        (pos && neg).then(|| {
+            let list: Vec<String> = turning
+                .iter()
+                .map(|c| format!("{} {:+.0}°", c.source, c.heading_change_deg))
+                .collect();
+            format!(
+                "the curvature sources turn the lap opposite ways ({}): a sign is flipped in the map",
+                list.join(", ")
+            )
+        })
+    }
+}
+
+/// γ at the grid positions `grid_s` (spacing `ds`) of a lap, from the source `opts` asks
+/// for (or the best-closing one), and the report.
+pub fn lap_curvature(
+    lap: &LapSamples,
+    grid_s: &[f64],
+    ds: f64,
+    opts: &CurvatureOptions,
+    path: &std::path::Path,
+) -> Result<(Vec<f64>, CurvatureReport)> {
+    if let Some(h) = opts.smoothing_m {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::Usage(format!(
+                "curvature smoothing must be > 0 m, got {h}"
+            )));
+        }
+    }
+    let sigma = |s: CurvatureSource| opts.smoothing_m.unwrap_or(s.default_smoothing_m());
+    // Every source the lap carries (the one asked for must be among them).
+    let mut candidates = Vec::new();
+    for s in CurvatureSource::MEASURED {
+        let g = || source::gamma(lap, grid_s, s, sigma(s), opts.min_speed_mps, path);
+        if opts.source == s {
+            // The source asked for fails here, naming its missing signal.
+            candidates.push(g()?);
+        } else if source::available(lap, s) {
+            // Another source only adds to the comparison when it has usable samples.
+            if let Ok(c) = g() {
+                candidates.push(c);
+            }
+        }
+    }
+    if candidates.is_empty() {
+        return Err(Error::input(
+            path,
+            "accel_lat",
+            "no curvature source: the lap has neither accel_lat, yaw_rate nor x/y",
+        ));
+    }
+    let closures: Vec<HeadingClosure> = candidates
+        .iter()
+        .map(|c| HeadingClosure::of(c.source, &c.gamma, ds))
+        .collect();
+    let (pick, choice) = if opts.source == CurvatureSource::Auto {
+        let best = (0..closures.len())
+            .min_by(|&a, &b| {
+                closures[a]
+                    .closure_error
+                    .abs()
+                    .total_cmp(&closures[b].closure_error.abs())
+            })
+            .unwrap_or(0);
+        // A near tie goes to the first in preference order (x/y, yaw rate, a_lat).
+        let e = closures[best].closure_error.abs();
+        let pick = (0..closures.len())
+            .find(|&i| closures[i].closure_error.abs() <= e + CLOSURE_TIE)
+            .unwrap_or(best);
+        let others: Vec<String> = closures
+            .iter()
+            .filter(|c| c.source != closures[pick].source)
+            .map(|c| format!("{} {:+.1} %", c.source, 100.0 * c.closure_error))
+            .collect();
+        let why = format!(
+            "auto: {} closes best ({:+.1} % of {} turn(s){})",
+            closures[pick].source,
+            100.0 * closures[pick].closure_error,
+            closures[pick].turns,
+            if others.is_empty() {
+                ", the only source".to_string()
+            } else {
+                format!("; {}", others.join(", "))
+            }
+        );
+        (pick, why)
+    } else {
+        let pick = closures
+            .iter()
+            .position(|c| c.source == opts.source)
+            .unwrap_or(0);
+        (pick, format!("{} as asked", opts.source))
+    };
+    let chosen = candidates.swap_remove(pick);
+    let closure = &closures[pick];
+    let mut gamma = chosen.gamma;
+    let mut notes = Vec::new();
+    let mut heading_scale = 1.0;
+    if opts.close_heading {
+        if closure.turns == 0 {
+            notes.push(format!(
+                "--close-heading: {} turns the lap by {:+.1}°, no whole turn to close onto; γ left unscaled",
+                closure.source, closure.heading_change_deg
+            ));
+        } else {
+            heading_scale = 1.0 / (1.0 + closure.closure_error);
+            for g in gamma.iter_mut() {
+                *g *= heading_scale;
+            }
+        }
+    } else if closure.closure_error.abs() > CLOSURE_NOTE {
+        notes.push(format!(
+            "the heading from {} misses {} whole turn(s) by {:+.1} % ({:+.1}°): the curvature and the lap's lateral accelerations are scaled that much off (pass --close-heading to rescale γ, or use another --curvature-source)",
+            closure.source,
+            closure.turns,
+            100.0 * closure.closure_error,
+            closure.heading_change_deg
+        ));
+    }
+    let rms = (gamma.iter().map(|g| g * g).sum::<f64>() / gamma.len().max(1) as f64).sqrt();
+    let mut report = CurvatureReport {
+        source: chosen.source,
+        requested: opts.source,
+        smoothing_m: chosen.smoothing_m,
+        min_speed_mps: opts.min_speed_mps,
+        excluded_samples: chosen.excluded,
+        rms_1pm: rms,
+        xy_length_m: chosen.xy_length_m,
+        closures,
+        heading_scale,
+        choice,
+        notes,
+    };
+    if let Some(conflict) = report.sign_conflict() {
+        report.notes.push(conflict);
+    }
+    Ok((gamma, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closure_of_one_clockwise_turn_and_of_a_figure_eight() {
+        let n = 1000;
+        let ds = 2.0;
+        // One clockwise turn, 2 % short.
+        let g = vec![-0.98 * TAU / (n as f64 * ds); n];
+        let c = HeadingClosure::of(CurvatureSource::YawRate, &g, ds);
+        assert_eq!(c.turns, -1);
+        assert!(
+            (c.closure_error + 0.02).abs() < 1e-12,
+            "{}",
+            c.closure_error
+        );
+        assert!((c.heading_change_deg + 0.98 * 360.0).abs() < 1e-9);
+        // A figure eight: one turn each way, 5° left over.
+        let mut g = vec![TAU / (500.0 * ds); 500];
+        g.extend(vec![-TAU / (500.0 * ds); 500]);
+        g[0] += 5f64.to_radians() / ds;
+        let c = HeadingClosure::of(CurvatureSource::Xy, &g, ds);
+        assert_eq!(c.turns, 0);
+        assert!((c.closure_error - 5.0 / 360.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn sources_turning_opposite_ways_are_a_sign_conflict() {
+        let c = |source, deg: f64| HeadingClosure {
+            source,
+            heading_change_deg: deg,
+            turns: (deg / 360.0).round() as i64,
+            closure_error: 0.0,
+        };
+        let mut r = CurvatureReport {
+            source: CurvatureSource::YawRate,
+            requested: CurvatureSource::Auto,
+            smoothing_m: 4.0,
+            min_speed_mps: 10.0,
+            excluded_samples: 0,
+            rms_1pm: 0.01,
+            xy_length_m: None,
+            closures: vec![
+                c(CurvatureSource::YawRate, -362.0),
+                c(CurvatureSource::ALat, -300.0),
+            ],
+            heading_scale: 1.0,
+            choice: String::new(),
+            notes: vec![],
+        };
+        assert_eq!(r.sign_conflict(), None);
+        r.closures[1] = c(CurvatureSource::ALat, 300.0);
+        let m = r.sign_conflict().unwrap();
+        assert!(
+            m.contains("yaw-rate -362°") && m.contains("a-lat +300°"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for name in CurvatureSource::NAMES {
+            let s: CurvatureSource = name.parse().unwrap();
+            assert_eq!(s.to_string(), name);
+        }
+        assert!("yaw".parse::<CurvatureSource>().is_err());
+    }
+}

@@ -1,0 +1,124 @@
+//! γ on the grid from one measured source: a_lat/v² or yaw_rate/v (samples below the
+//! speed floor left out) smoothed over distance, or the curvature of the smoothed x/y
+//! path with its small start/finish gap closed.
+
+use super::xy::xy_curve;
+use super::{CurvatureSource, XY_LENGTH_SIGMA_M};
+use crate::error::{Error, Result};
+use crate::ingest::Signal;
+use crate::lap::segment::LapSamples;
+use crate::numeric::{interp, smooth};
+
+/// γ of one source on the grid.
+pub(super) struct SourceGamma {
+    pub source: CurvatureSource,
+    pub gamma: Vec<f64>,
+    pub smoothing_m: f64,
+    /// Samples below the speed floor.
+    pub excluded: usize,
+    /// Length of the smoothed x/y path (x/y only) [m].
+    pub xy_length_m: Option<f64>,
+}
+
+/// The signals a source needs.
+fn needs(source: CurvatureSource) -> &'static [Signal] {
+    match source {
+        CurvatureSource::ALat => &[Signal::AccelLat],
+        CurvatureSource::YawRate => &[Signal::YawRate],
+        CurvatureSource::Xy => &[Signal::X, Signal::Y],
+        CurvatureSource::Auto => &[],
+    }
+}
+
+/// Whether the lap carries the signals of `source`.
+pub(super) fn available(lap: &LapSamples, source: CurvatureSource) -> bool {
+    source != CurvatureSource::Auto && needs(source).iter().all(|s| lap.col(*s).is_some())
+}
+
+/// γ from `source` at `grid_s`, smoothed with σ = `h` [m].
+pub(super) fn gamma(
+    lap: &LapSamples,
+    grid_s: &[f64],
+    source: CurvatureSource,
+    h: f64,
+    min_speed_mps: f64,
+    path: &std::path::Path,
+) -> Result<SourceGamma> {
+    let period = lap.length_m;
+    let v = lap.col(Signal::Speed).unwrap_or(&[]);
+    // The closing sample repeats the start of the next lap: leave it out.
+    let n = lap.s.len().saturating_sub(1);
+    let need = |sig: Signal| {
+        lap.col(sig).ok_or_else(|| {
+            Error::input(
+                path,
+                sig.key(),
+                format!(
+                    "--curvature-source {source} needs the {} signal, which is not mapped/present",
+                    sig.key()
+                ),
+            )
+        })
+    };
+    let mut excluded = 0;
+    let mut xy_length_m = None;
+    let gamma = match source {
+        CurvatureSource::ALat | CurvatureSource::YawRate => {
+            let (num, pow) = match source {
+                CurvatureSource::ALat => (need(Signal::AccelLat)?, 2),
+                _ => (need(Signal::YawRate)?, 1),
+            };
+            let raw: Vec<f64> = (0..n)
+                .map(|i| {
+                    if v[i] >= min_speed_mps {
+                        num[i] / v[i].powi(pow)
+                    } else {
+                        excluded += 1;
+                        f64::NAN
+                    }
+                })
+                .collect();
+            smooth::periodic(&lap.s[..n], &raw, period, grid_s, h)
+        }
+        CurvatureSource::Xy => {
+            let x = need(Signal::X)?;
+            let y = need(Signal::Y)?;
+            // Close the small gap between the lap's end and start positions.
+            let gx = x[n] - x[0];
+            let gy = y[n] - y[0];
+            let xc: Vec<f64> = (0..n).map(|i| x[i] - gx * lap.s[i] / period).collect();
+            let yc: Vec<f64> = (0..n).map(|i| y[i] - gy * lap.s[i] / period).collect();
+            let curve = xy_curve(&lap.s[..n], &xc, &yc, period, h, 1.0);
+            // Smoothing shortens a curve by about σ²γ²/2: measure the length on a lightly
+            // smoothed copy, which still averages out the position noise.
+            xy_length_m = Some(
+                xy_curve(&lap.s[..n], &xc, &yc, period, h.min(XY_LENGTH_SIGMA_M), 1.0).length_m,
+            );
+            grid_s
+                .iter()
+                .map(|&q| interp::periodic(&curve.s, &curve.gamma, period, q))
+                .collect()
+        }
+        CurvatureSource::Auto => {
+            return Err(Error::Usage(
+                "curvature source auto is a choice among sources, not a source".into(),
+            ))
+        }
+    };
+    if gamma.iter().all(|g: &f64| g.is_nan()) {
+        return Err(Error::input(
+            path,
+            source.to_string(),
+            format!(
+                "no sample above the {min_speed_mps} m/s speed floor to compute curvature from"
+            ),
+        ));
+    }
+    Ok(SourceGamma {
+        source,
+        gamma,
+        smoothing_m: h,
+        excluded,
+        xy_length_m,
+    })
+}

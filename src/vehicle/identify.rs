@@ -1,0 +1,583 @@
+//! The car identified from its own log: the simple power unit (paper eq. 40) and the
+//! resistances, per unit mass, by least squares on the samples where the car's
+//! longitudinal acceleration is known physics —
+//!
+//! - full throttle (held at least [`IdentifyOptions::hold_s`] on both sides):
+//!   a + g·sin θ = p/v − d·v² − c_roll·g·cos θ, with p = P/m the power at the wheels per
+//!   mass and d = c_d0/m;
+//! - coasting (off both pedals, held likewise): a + g·sin θ = −d·v² − c_roll·g·cos θ.
+//!
+//! Rows more than [`IdentifyOptions::trim_sigma`] robust standard deviations off the fit
+//! are trimmed, the fit repeated until no row leaves (gear shifts, traction-limited
+//! launches, pedal and acceleration out of step). Braking needs no model: the envelope
+//! bounds it. A coasting car in gear also brakes on its engine, which the simple power
+//! unit (P_min = 0) does not have: when the fitted rolling resistance leaves the
+//! plausible [0, [`IdentifyOptions::max_roll_coeff`]], the coasting rows are left out and
+//! c_roll is the stated default, and the report says so.
+//!
+//! Lap times depend only on p, d and c_roll (every force of the optimal-control problems
+//! scales with the mass), so the mass written is the one given or [`DEFAULT_MASS_KG`]; the
+//! written car has c_s = 1 (p is already at the wheels), c_d1 = 0 and P_min = 0.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use super::{Vehicle, G};
+use crate::error::{Error, Result};
+use crate::numeric::stats::{least_squares, median};
+
+/// The mass written when none is given [kg]. Lap times do not depend on it.
+pub const DEFAULT_MASS_KG: f64 = 1000.0;
+
+/// Fewest full-throttle rows that identify the power.
+pub const MIN_FULL_THROTTLE_ROWS: usize = 40;
+
+/// Settings of the identification.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IdentifyOptions {
+    /// The car's mass [kg]; `None`: [`DEFAULT_MASS_KG`].
+    pub mass_kg: Option<f64>,
+    /// Only samples faster than this [m/s].
+    pub min_speed_mps: f64,
+    /// A pedal state counts when held this long before and after the sample [s].
+    pub hold_s: f64,
+    /// Coasting: throttle at most this fraction of full throttle ...
+    pub coast_throttle: f64,
+    /// ... and brake at most this fraction.
+    pub coast_brake: f64,
+    /// Trim rows farther than this many robust standard deviations from the fit.
+    pub trim_sigma: f64,
+    /// Largest plausible rolling-resistance coefficient.
+    pub max_roll_coeff: f64,
+    /// c_roll used when coasting does not identify it.
+    pub default_roll_coeff: f64,
+}
+
+impl Default for IdentifyOptions {
+    fn default() -> Self {
+        IdentifyOptions {
+            mass_kg: None,
+            min_speed_mps: 15.0,
+            hold_s: 0.3,
+            coast_throttle: 0.03,
+            coast_brake: 0.03,
+            trim_sigma: 3.0,
+            max_roll_coeff: 0.03,
+            default_roll_coeff: 0.015,
+        }
+    }
+}
+
+/// One stretch of samples (a lap), every slice of one length.
+#[derive(Debug, Clone, Copy)]
+pub struct IdentifyInput<'a> {
+    /// Time [s], non-decreasing.
+    pub t: &'a [f64],
+    pub v: &'a [f64],
+    /// Longitudinal acceleration (dv/dt, or an accelerometer that matches it) [m/s²].
+    pub a_long: &'a [f64],
+    pub throttle: &'a [f64],
+    /// Brake (fraction), when logged: without it coasting cannot be told from braking.
+    pub brake: Option<&'a [f64]>,
+    pub slope: Option<&'a [f64]>,
+    /// The calibrated full-throttle reading.
+    pub full_throttle: f64,
+    /// At full throttle from this reading up.
+    pub full_throttle_limit: f64,
+}
+
+/// One group of rows and how it fitted.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RowGroup {
+    /// Samples that qualified.
+    pub samples: usize,
+    /// Kept after trimming (the fit's rows).
+    pub used: usize,
+    /// Speed range of the rows used [m/s].
+    pub v_min_mps: f64,
+    pub v_max_mps: f64,
+    /// RMS and mean of the residuals of the rows used [m/s²].
+    pub residual_rms_mps2: f64,
+    pub residual_mean_mps2: f64,
+}
+
+/// The identified car.
+#[derive(Debug, Clone, Serialize)]
+pub struct Identified {
+    /// The vehicle (simple power unit) as written.
+    pub vehicle: Vehicle,
+    /// Power at the wheels per mass p = P/m [W/kg].
+    pub power_per_mass_wpkg: f64,
+    /// Aerodynamic drag per mass d = c_d0/m [1/m].
+    pub drag_per_mass_1pm: f64,
+    /// Rolling-resistance coefficient.
+    pub roll_coeff: f64,
+    /// Whether c_roll came from the data or is the default (and why), in words.
+    pub roll_source: String,
+    pub mass_kg: f64,
+    /// "given", or the default and why it does not matter.
+    pub mass_source: String,
+    pub full_throttle: RowGroup,
+    pub coasting: RowGroup,
+    /// Top speed of the identified car on the flat, p/v = d·v² + c_roll·g [m/s].
+    pub top_speed_mps: f64,
+    pub notes: Vec<String>,
+}
+
+/// Whether every sample within ±`hold` of sample i satisfies `ok`.
+fn held(t: &[f64], i: usize, hold: f64, ok: &dyn Fn(usize) -> bool) -> bool {
+    let n = t.len();
+    if t[i] - t[0] < hold || t[n - 1] - t[i] < hold {
+        return false;
+    }
+    let lo = t.partition_point(|x| *x < t[i] - hold);
+    let hi = t.partition_point(|x| *x <= t[i] + hold);
+    (lo..hi).all(ok)
+}
+
+/// One row of the least squares: basis (1/v or 0, −v², −g·cos θ), target a + g·sin θ.
+struct Row {
+    basis: [f64; 3],
+    y: f64,
+    v: f64,
+    full: bool,
+}
+
+fn rows(inputs: &[IdentifyInput], opts: &IdentifyOptions) -> Vec<Row> {
+    let mut out = Vec::new();
+    for inp in inputs {
+        let n = inp.t.len();
+        for i in 0..n {
+            let v = inp.v[i];
+            if v.is_nan() || v <= opts.min_speed_mps || !inp.a_long[i].is_finite() {
+                continue;
+            }
+            let full = |j: usize| inp.throttle[j] >= inp.full_throttle_limit;
+            let coast = |j: usize| {
+                inp.throttle[j] <= opts.coast_throttle * inp.full_throttle
+                    && inp.brake.is_some_and(|b| b[j] <= opts.coast_brake)
+            };
+            let is_full = held(inp.t, i, opts.hold_s, &full);
+            if !is_full && !held(inp.t, i, opts.hold_s, &coast) {
+                continue;
+            }
+            let th = inp.slope.map_or(0.0, |s| s[i]);
+            out.push(Row {
+                basis: [if is_full { 1.0 / v } else { 0.0 }, -v * v, -G * th.cos()],
+                y: inp.a_long[i] + G * th.sin(),
+                v,
+                full: is_full,
+            });
+        }
+    }
+    out
+}
+
+/// Least squares over the `eligible` rows, `fixed_roll` moved to the target when given,
+/// trimmed (each group of rows against its own robust spread; a trimmed row may come
+/// back) until no row changes. Returns (p, d, c_roll) and the rows used.
+fn trimmed_fit(
+    rows: &[Row],
+    eligible: &[bool],
+    fixed_roll: Option<f64>,
+    trim: f64,
+) -> Option<([f64; 3], Vec<bool>)> {
+    let mut keep = eligible.to_vec();
+    let mut x = [0.0; 3];
+    for _ in 0..30 {
+        let (a, b): (Vec<Vec<f64>>, Vec<f64>) = (0..rows.len())
+            .filter(|&i| keep[i])
+            .map(|i| {
+                let r = &rows[i];
+                match fixed_roll {
+                    Some(c) => (vec![r.basis[0], r.basis[1]], r.y - c * r.basis[2]),
+                    None => (r.basis.to_vec(), r.y),
+                }
+            })
+            .unzip();
+        let sol = least_squares(&a, &b, None)?;
+        x = [sol[0], sol[1], fixed_roll.unwrap_or_else(|| sol[2])];
+        let mut changed = false;
+        for full in [true, false] {
+            let members: Vec<usize> = (0..rows.len())
+                .filter(|&i| eligible[i] && rows[i].full == full)
+                .collect();
+            let kept_res = members
+                .iter()
+                .filter(|&&i| keep[i])
+                .map(|&i| residual(&rows[i], &x));
+            let Some(med) = median(kept_res.clone()) else {
+                continue;
+            };
+            let mad = median(kept_res.map(|r| (r - med).abs())).unwrap_or(0.0);
+            let sigma = (1.4826 * mad).max(1e-3);
+            for &i in &members {
+                let k = (residual(&rows[i], &x) - med).abs() <= trim * sigma;
+                if k != keep[i] {
+                    keep[i] = k;
+                    changed = true;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    Some((x, keep))
+}
+
+fn residual(r: &Row, x: &[f64; 3]) -> f64 {
+    r.y - (r.basis[0] * x[0] + r.basis[1] * x[1] + r.basis[2] * x[2])
+}
+
+fn group(rows: &[Row], keep: &[bool], x: &[f64; 3], full: bool) -> RowGroup {
+    let members: Vec<usize> = (0..rows.len()).filter(|&i| rows[i].full == full).collect();
+    let used: Vec<usize> = members.iter().copied().filter(|&i| keep[i]).collect();
+    let res: Vec<f64> = used.iter().map(|&i| residual(&rows[i], x)).collect();
+    let n = res.len().max(1) as f64;
+    RowGroup {
+        samples: members.len(),
+        used: used.len(),
+        v_min_mps: used
+            .iter()
+            .map(|&i| rows[i].v)
+            .fold(f64::INFINITY, f64::min),
+        v_max_mps: used.iter().map(|&i| rows[i].v).fold(0.0, f64::max),
+        residual_rms_mps2: (res.iter().map(|r| r * r).sum::<f64>() / n).sqrt(),
+        residual_mean_mps2: res.iter().sum::<f64>() / n,
+    }
+}
+
+/// Identifies the car from `inputs` (`name` names it; `source` names the log in errors).
+pub fn identify(
+    inputs: &[IdentifyInput],
+    opts: &IdentifyOptions,
+    name: &str,
+    source: &Path,
+) -> Result<Identified> {
+    if let Some(m) = opts.mass_kg {
+        if !(m.is_finite() && m > 0.0) {
+            return Err(Error::Usage(format!("--mass must be > 0 kg, got {m}")));
+        }
+    }
+    let rows = rows(inputs, opts);
+    let n_full = rows.iter().filter(|r| r.full).count();
+    if n_full < MIN_FULL_THROTTLE_ROWS {
+        return Err(Error::input(
+            source,
+            "throttle",
+            format!(
+                "{n_full} samples held at full throttle above {} m/s; the power needs at least {MIN_FULL_THROTTLE_ROWS}",
+                opts.min_speed_mps
+            ),
+        ));
+    }
+    let n_coast = rows.len() - n_full;
+    let unfit = || {
+        Error::input(
+            source,
+            "speed",
+            "the full-throttle and coasting samples do not determine power and drag (too narrow a speed range)",
+        )
+    };
+    let mut notes = Vec::new();
+    let all = vec![true; rows.len()];
+    // Free rolling resistance first; its plausibility decides whether coasting stays.
+    let free = if n_coast >= MIN_FULL_THROTTLE_ROWS / 2 {
+        trimmed_fit(&rows, &all, None, opts.trim_sigma)
+    } else {
+        None
+    };
+    let (x, keep, roll_source) = match free {
+        Some((x, keep)) if (0.0..=opts.max_roll_coeff).contains(&x[2]) => {
+            (x, keep, "identified from the coasting samples".to_string())
+        }
+        free => {
+            let fixed = opts.default_roll_coeff;
+            let full_only: Vec<bool> = rows.iter().map(|r| r.full).collect();
+            let (x, keep) =
+                trimmed_fit(&rows, &full_only, Some(fixed), opts.trim_sigma).ok_or_else(unfit)?;
+            let why = match free {
+                Some((xf, _)) => {
+                    // What coasting shows beyond drag and the default rolling resistance.
+                    let coast: Vec<f64> = rows
+                        .iter()
+                        .filter(|r| !r.full)
+                        .map(|r| residual(r, &x))
+                        .collect();
+                    let extra = -median(coast.iter().copied()).unwrap_or(0.0);
+                    format!(
+                        "coasting fits only with c_roll = {:.3}, outside the plausible 0..{}: off the throttle the car decelerates {extra:.2} m/s² (median of {} samples) more than drag and c_roll = {fixed} explain — engine braking in gear",
+                        xf[2],
+                        opts.max_roll_coeff,
+                        coast.len()
+                    )
+                }
+                None if inputs.iter().all(|i| i.brake.is_none()) => {
+                    "no brake signal: coasting cannot be told from braking".to_string()
+                }
+                None => format!("{n_coast} coasting samples are too few"),
+            };
+            notes.push(format!(
+                "rolling resistance fixed at the default c_roll = {fixed}: {why}; power and drag from the full-throttle samples alone"
+            ));
+            (x, keep, format!("default {fixed}: {why}"))
+        }
+    };
+    let (p, d, c_roll) = (x[0], x[1], x[2]);
+    if !(p.is_finite() && p > 0.0) {
+        return Err(Error::input(
+            source,
+            "throttle",
+            format!("the full-throttle samples give a power per mass of {p:.1} W/kg: not a power-limited car"),
+        ));
+    }
+    if !(d.is_finite() && d >= 0.0) {
+        return Err(Error::input(
+            source,
+            "speed",
+            format!(
+                "the full-throttle samples give a negative drag (c_d0/m = {d:.3e} 1/m): the acceleration does not fall with speed as drag predicts"
+            ),
+        ));
+    }
+    let (mass, mass_source) = match opts.mass_kg {
+        Some(m) => (m, "given".to_string()),
+        None => (
+            DEFAULT_MASS_KG,
+            format!(
+                "the stated default {DEFAULT_MASS_KG} kg: lap times depend only on the per-mass values P/m, c_d0/m and c_roll"
+            ),
+        ),
+    };
+    let text = vehicle_toml_text(name, mass, p, d, c_roll, &[]);
+    let vehicle = Vehicle::parse(&text, Path::new("<identified vehicle>"))?;
+    // Top speed: p/v = d v² + c_roll g, by bisection on the flat.
+    let (mut lo, mut hi) = (1.0, 400.0);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if p / mid > d * mid * mid + c_roll * G {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(Identified {
+        vehicle,
+        power_per_mass_wpkg: p,
+        drag_per_mass_1pm: d,
+        roll_coeff: c_roll,
+        roll_source,
+        mass_kg: mass,
+        mass_source,
+        full_throttle: group(&rows, &keep, &x, true),
+        coasting: group(&rows, &keep, &x, false),
+        top_speed_mps: lo,
+        notes,
+    })
+}
+
+/// The vehicle TOML of a simple power unit (the format of
+/// `fixtures/vehicles/simple-gt.toml`), `comments` written as `#` lines on top.
+fn vehicle_toml_text(
+    name: &str,
+    mass: f64,
+    p: f64,
+    d: f64,
+    c_roll: f64,
+    comments: &[String],
+) -> String {
+    let mut s = String::new();
+    for c in comments {
+        let _ = writeln!(s, "# {c}");
+    }
+    let _ = writeln!(s, "name = {}", toml_string(name));
+    let _ = writeln!(s, "\n[chassis]");
+    let _ = writeln!(s, "mass_kg = {mass:?}");
+    let _ = writeln!(s, "drag_c0_ns2pm2 = {:?}", d * mass);
+    let _ = writeln!(s, "drag_c1_ns2pm = 0.0");
+    let _ = writeln!(s, "roll_coeff = {c_roll:?}");
+    let _ = writeln!(
+        s,
+        "wheel_slip_coeff = 1.0   # the power below is already at the wheels"
+    );
+    let _ = writeln!(s, "\n[powertrain]");
+    let _ = writeln!(s, "kind = \"simple\"");
+    let _ = writeln!(s, "power_max_w = {:?}", p * mass);
+    let _ = writeln!(s, "power_min_w = 0.0        # braking is the envelope's");
+    s
+}
+
+fn toml_string(s: &str) -> String {
+    let escaped: String = s
+        .chars()
+        .flat_map(|c| match c {
+            '"' => vec!['\\', '"'],
+            '\\' => vec!['\\', '\\'],
+            c if c.is_control() => vec![' '],
+            c => vec![c],
+        })
+        .collect();
+    format!("\"{escaped}\"")
+}
+
+impl Identified {
+    /// The vehicle TOML with the identification on top as comments: the per-mass
+    /// values, the samples used and the residuals.
+    pub fn to_toml(&self, log: &Path) -> String {
+        let g = |name: &str, r: &RowGroup| {
+            if r.used == 0 {
+                return format!("{name}: {} samples, none used", r.samples);
+            }
+            format!(
+                "{name}: {} samples, {} used after trimming, {:.1}–{:.1} m/s, residual RMS {:.3} m/s² (mean {:+.3})",
+                r.samples, r.used, r.v_min_mps, r.v_max_mps, r.residual_rms_mps2, r.residual_mean_mps2
+            )
+        };
+        let mut c = vec![
+            format!("Identified by lapmcap from {}.", log.display()),
+            format!(
+                "Per mass: P/m = {:.2} W/kg at the wheels, c_d0/m = {:.4e} 1/m, c_roll = {:.4} ({}).",
+                self.power_per_mass_wpkg, self.drag_per_mass_1pm, self.roll_coeff, self.roll_source
+            ),
+            format!("Mass: {} kg, {}.", self.mass_kg, self.mass_source),
+            g("Full throttle", &self.full_throttle),
+            g("Coasting", &self.coasting),
+            format!("Top speed on the flat: {:.1} m/s.", self.top_speed_mps),
+        ];
+        c.extend(self.notes.iter().cloned());
+        vehicle_toml_text(
+            &self.vehicle.name,
+            self.mass_kg,
+            self.power_per_mass_wpkg,
+            self.drag_per_mass_1pm,
+            self.roll_coeff,
+            &c,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stretch of `n` samples at 20 Hz: full throttle accelerating from 20 m/s, then
+    /// coasting (optionally with engine braking), exact physics.
+    fn stretch(
+        p: f64,
+        d: f64,
+        c: f64,
+        engine_brake: f64,
+    ) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (mut t, mut v, mut a, mut th, mut br) = (vec![], vec![], vec![], vec![], vec![]);
+        let dt = 0.05;
+        let mut vel: f64 = 20.0;
+        for i in 0..3000 {
+            let full = i < 1800;
+            let acc = if full {
+                p / vel - d * vel * vel - c * G
+            } else {
+                -d * vel * vel - c * G - engine_brake
+            };
+            t.push(i as f64 * dt);
+            v.push(vel);
+            a.push(acc);
+            th.push(if full { 0.985 } else { 0.0 });
+            br.push(0.0);
+            vel += acc * dt;
+        }
+        (t, v, a, th, br)
+    }
+
+    fn input<'a>(s: &'a (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)) -> IdentifyInput<'a> {
+        IdentifyInput {
+            t: &s.0,
+            v: &s.1,
+            a_long: &s.2,
+            throttle: &s.3,
+            brake: Some(&s.4),
+            slope: None,
+            full_throttle: 0.985,
+            full_throttle_limit: 0.955,
+        }
+    }
+
+    #[test]
+    fn exact_samples_give_back_the_car() {
+        let s = stretch(300.0, 3.5e-4, 0.012, 0.0);
+        let id = identify(
+            &[input(&s)],
+            &IdentifyOptions::default(),
+            "t",
+            Path::new("x"),
+        )
+        .unwrap();
+        assert!(
+            (id.power_per_mass_wpkg / 300.0 - 1.0).abs() < 1e-6,
+            "{id:?}"
+        );
+        assert!((id.drag_per_mass_1pm / 3.5e-4 - 1.0).abs() < 1e-6);
+        assert!((id.roll_coeff - 0.012).abs() < 1e-6);
+        assert_eq!(id.mass_kg, DEFAULT_MASS_KG);
+        assert!((id.vehicle.peak_power_w() - 300.0 * DEFAULT_MASS_KG).abs() < 1e-6);
+        let toml = id.to_toml(Path::new("log.mcap"));
+        let back = Vehicle::parse(&toml, Path::new("back.toml")).unwrap();
+        assert_eq!(back, id.vehicle);
+        let heavy = identify(
+            &[input(&s)],
+            &IdentifyOptions {
+                mass_kg: Some(1500.0),
+                ..IdentifyOptions::default()
+            },
+            "t",
+            Path::new("x"),
+        )
+        .unwrap();
+        assert_eq!(heavy.vehicle.chassis.mass_kg, 1500.0);
+        assert!((heavy.vehicle.chassis.drag_c0_ns2pm2 / 1500.0 - 3.5e-4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn engine_braking_leaves_the_rolling_resistance_at_its_default() {
+        let s = stretch(300.0, 3.5e-4, 0.012, 1.5);
+        let id = identify(
+            &[input(&s)],
+            &IdentifyOptions::default(),
+            "t",
+            Path::new("x"),
+        )
+        .unwrap();
+        assert_eq!(id.roll_coeff, 0.015);
+        assert!(
+            id.roll_source.contains("engine braking"),
+            "{}",
+            id.roll_source
+        );
+        // The power and drag still describe the full-throttle rows.
+        assert!(
+            id.full_throttle.residual_rms_mps2 < 0.05,
+            "{:?}",
+            id.full_throttle
+        );
+        assert!((id.power_per_mass_wpkg / 300.0 - 1.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn too_little_full_throttle_is_an_error_naming_the_field() {
+        let mut s = stretch(300.0, 3.5e-4, 0.012, 0.0);
+        for th in s.3.iter_mut() {
+            *th = 0.5;
+        }
+        let e = identify(
+            &[input(&s)],
+            &IdentifyOptions::default(),
+            "t",
+            Path::new("x.mcap"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("x.mcap: throttle:"), "{e}");
+    }
+}
