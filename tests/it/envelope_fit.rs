@@ -91,7 +91,7 @@ fn a_lat_max_error(got: &Envelope, want: &Envelope) -> f64 {
 #[test]
 fn noisy_points_with_fast_transitions_recover_within_five_percent() {
     let pts = noisy_points(5000, 7);
-    let r = fit(&pts, &FitOptions::default()).unwrap();
+    let r = fit(&pts, &FitOptions::paper()).unwrap();
     let at_truth = objective(&REFERENCE_ENVELOPE, &pts);
     print_report("noisy", &r);
     println!("noisy: objective at the true parameters {at_truth:.9}");
@@ -114,7 +114,7 @@ fn noisy_points_with_fast_transitions_recover_within_five_percent() {
 #[test]
 fn many_noisy_points_recover_every_parameter_within_five_percent() {
     let pts = noisy_points(100_000, 3);
-    let r = fit(&pts, &FitOptions::default()).unwrap();
+    let r = fit(&pts, &FitOptions::paper()).unwrap();
     let at_truth = objective(&REFERENCE_ENVELOPE, &pts);
     print_report("noisy 100k", &r);
     println!("noisy 100k: objective at the true parameters {at_truth:.6}");
@@ -129,7 +129,7 @@ fn many_noisy_points_recover_every_parameter_within_five_percent() {
 #[test]
 fn fit_starting_from_a_far_guess_finds_the_same_optimum() {
     let pts = noisy_points(1500, 11);
-    let base = fit(&pts, &FitOptions::default()).unwrap();
+    let base = fit(&pts, &FitOptions::paper()).unwrap();
     let far = Envelope {
         c1: 0.0,
         c2: 0.0,
@@ -141,7 +141,7 @@ fn fit_starting_from_a_far_guess_finds_the_same_optimum() {
         &pts,
         &FitOptions {
             initial: Some(far),
-            ..FitOptions::default()
+            ..FitOptions::paper()
         },
     )
     .unwrap();
@@ -163,7 +163,7 @@ fn objective_matches_the_scipy_reference() {
     let pts = noisy_points(2000, 7);
     let csv = dir.join("gl.csv");
     write_gl_csv(&csv, &pts).unwrap();
-    let rust = fit(&pts, &FitOptions::default()).unwrap();
+    let rust = fit(&pts, &FitOptions::paper()).unwrap();
     let out = Command::new(&py)
         .arg(common::repo().join("scripts").join("ref_fit.py"))
         .arg(&csv)
@@ -385,7 +385,7 @@ fn simulated_session_with_fast_transitions_recovers_within_five_percent() {
             a_p,
         });
     }
-    let report = fit(&points, &FitOptions::default()).unwrap();
+    let report = fit(&points, &FitOptions::paper()).unwrap();
     print_report("simulated session", &report);
     let e = errors("simulated session", &report.envelope, &truth);
     let at_truth = objective(&truth, &points);

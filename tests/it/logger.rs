@@ -14,47 +14,12 @@
 
 use crate::common;
 
-use std::path::PathBuf;
 use std::process::Command;
 
-use crate::logger_util::{distance, series};
+use crate::logger_util::{distance, sample1, series};
 use lapmcap::ingest::Signal;
 use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
 use lapmcap::Error;
-
-/// `Sample1.ld` inside the motec-i2 package, located through `cargo metadata`.
-fn sample1() -> PathBuf {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .args([
-            "metadata",
-            "--format-version",
-            "1",
-            "--offline",
-            "--manifest-path",
-        ])
-        .arg(common::repo().join("Cargo.toml"))
-        .output()
-        .expect("run cargo metadata");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let pkg = v["packages"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "motec-i2" && p["version"] == "0.2.0")
-        .expect("motec-i2 0.2.0 in the dependency graph");
-    let manifest = PathBuf::from(pkg["manifest_path"].as_str().unwrap());
-    manifest
-        .parent()
-        .unwrap()
-        .join("samples")
-        .join("Sample1.ld")
-}
 
 const LOGGED_LAPS: [f64; 4] = [65.15, 63.68, 65.18, 63.75];
 

@@ -22,4 +22,5 @@ mod ocp_sweep;
 mod ocp_tightness;
 mod outputs_mcap;
 mod outputs_rrd;
+mod real_driving;
 mod sim_layouts;

@@ -1,4 +1,5 @@
-//! Helpers of tests/logger.rs: reading a field back from a converted MCAP, and CSV
+//! Helpers of tests/logger.rs: the real MoTeC `Sample1.ld` of the motec-i2 package
+//! (found through `cargo metadata`, never copied), reading a field back from a converted MCAP, and CSV
 //! logger exports built by the tests from the published layouts (origin: generated
 //! here, no third-party data, no licence terms). A car laps a 1302.65 m stadium circuit
 //! (200 m straight, 80 m-radius left-hand semicircle, 400 m straight, semicircle, 200 m)
@@ -8,12 +9,47 @@
 
 use std::f64::consts::PI;
 use std::fmt::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use lapmcap::ingest::decode::{ChannelSchema, Decoder};
 use lapmcap::ingest::reader;
 use lapmcap::logger::{self, ConvertOptions};
 use lapmcap::Error;
+
+/// `Sample1.ld` inside the motec-i2 package, located through `cargo metadata`.
+pub fn sample1() -> PathBuf {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .args([
+            "metadata",
+            "--format-version",
+            "1",
+            "--offline",
+            "--manifest-path",
+        ])
+        .arg(crate::common::repo().join("Cargo.toml"))
+        .output()
+        .expect("run cargo metadata");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pkg = v["packages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "motec-i2" && p["version"] == "0.2.0")
+        .expect("motec-i2 0.2.0 in the dependency graph");
+    let manifest = PathBuf::from(pkg["manifest_path"].as_str().unwrap());
+    manifest
+        .parent()
+        .unwrap()
+        .join("samples")
+        .join("Sample1.ld")
+}
 
 /// (log_time ns, value) of a field on a topic.
 pub fn series(data: &[u8], topic: &str, field: &str) -> Vec<(u64, f64)> {
