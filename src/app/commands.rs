@@ -4,13 +4,14 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use lapmcap::atomic::write_bytes_atomic;
 use lapmcap::envelope::{
     fit_gl_file, read_envelope_json, EnvelopeRequest, FitBounds, FitOptions, Loss,
 };
 use lapmcap::ingest::ChannelMap;
 use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
 use lapmcap::logger::ConvertOptions;
-use lapmcap::outputs::{atomic::write_bytes_atomic, OutputOptions};
+use lapmcap::outputs::OutputOptions;
 use lapmcap::sim::{self, SimOptions, SimTrack};
 use lapmcap::study::{self, Progress, SolveRequest, StudyOptions};
 use lapmcap::vehicle::identify::IdentifyOptions;
@@ -204,7 +205,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         export_evidence: a.export_evidence.clone(),
     };
     let bar = Bar::new(a.json || a.quiet);
-    let done = study::ingest(&a.input, &opts, &out, &bar)?;
+    let done = lapmcap::outputs::ingest(&a.input, &opts, &out, &bar)?;
     if a.json {
         render::emit(&render::to_json(&render::IngestReport::of(&done))?);
     } else {

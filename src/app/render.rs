@@ -10,9 +10,10 @@ use serde::Serialize;
 use lapmcap::envelope::EnvelopeChoice;
 use lapmcap::lap::{LapInfo, LapTiming};
 use lapmcap::logger::{BuiltinMap, ConvertReport, Crossing};
+use lapmcap::outputs::Ingested;
 use lapmcap::sim::write::Layout;
 use lapmcap::sim::{Session, SimTrack};
-use lapmcap::study::{Ingested, InspectReport, MeasuredReport, Optimal};
+use lapmcap::study::{InspectReport, MeasuredReport, Optimal};
 use lapmcap::vehicle::identify::Identified;
 
 pub use crate::render_envelope::{fit_text, identify_text};

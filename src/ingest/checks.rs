@@ -186,6 +186,13 @@ pub fn consistency_of(t: &[f64], cols: &BTreeMap<Signal, Vec<f64>>) -> Consisten
     c
 }
 
+/// A scale as a user would write it: up to 10 significant digits, no trailing zeros.
+fn short(x: f64) -> String {
+    let s = format!("{x:.10}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    s.to_string()
+}
+
 fn median_step(t: &[f64]) -> f64 {
     let mut d: Vec<f64> = t
         .windows(2)
@@ -216,7 +223,21 @@ pub fn findings(c: &Consistency, map: &ChannelMap) -> Vec<Finding> {
         })
     };
     let rescale = |sig: Signal, by: f64| {
-        format!("scale = {:.10} in [{}]", scale_of(map, sig) * by, sig.key())
+        format!(
+            "scale = {} in [{}]",
+            short(scale_of(map, sig) * by),
+            sig.key()
+        )
+    };
+    let or_unit = |sig: Signal, by: f64, unit: &str| {
+        if scale_of(map, sig) == 1.0 {
+            format!("unit = \"{unit}\" in [{}]", sig.key())
+        } else {
+            format!(
+                "{} (or unit = \"{unit}\" with the scale removed)",
+                rescale(sig, by)
+            )
+        }
     };
     if c.negative_speed_share > 0.5 {
         add(
@@ -245,7 +266,7 @@ pub fn findings(c: &Consistency, map: &ChannelMap) -> Vec<Finding> {
             add(
                 Signal::Speed,
                 format!("speed changes {k:.2} times faster than accel_long integrates: it looks like {unit} read as m/s"),
-                rescale(Signal::Speed, 1.0 / f),
+                or_unit(Signal::Speed, 1.0 / f, unit),
             );
         }
         // Accelerations too small by g.
@@ -254,7 +275,7 @@ pub fn findings(c: &Consistency, map: &ChannelMap) -> Vec<Finding> {
                 add(
                     sig,
                     format!("speed changes {k:.2} times faster than accel_long integrates: the accelerations look like g read as m/s²"),
-                    rescale(sig, g),
+                    or_unit(sig, g, "g"),
                 );
             }
         }
@@ -305,7 +326,7 @@ pub fn findings(c: &Consistency, map: &ChannelMap) -> Vec<Finding> {
         add(
             Signal::Throttle,
             format!("throttle reaches {p:.1}: it looks like percent read as a fraction"),
-            rescale(Signal::Throttle, 0.01),
+            or_unit(Signal::Throttle, 0.01, "%"),
         );
     }
     out

@@ -22,11 +22,11 @@ use super::curvature::{lap_curvature, CurvatureOptions, CurvatureReport, Curvatu
 use super::grip::{classify, propulsive_accel, GripInput, GripOptions, GripReport};
 use super::profile::{check_ds, grid, GridProfile};
 use super::segment::LapSamples;
+use crate::atomic::write_atomic;
 use crate::envelope::GlPoint;
 use crate::error::{Error, Result};
 use crate::ingest::Signal;
 use crate::numeric::interp;
-use crate::outputs::atomic::write_atomic;
 use crate::vehicle::Vehicle;
 
 /// Settings of the distance-domain reconstruction.

@@ -6,7 +6,7 @@
 //!
 //! Stages: [`session`] (read and split into laps) → [`crate::lap`] (the grid table) →
 //! [`crate::envelope`] (fit or choose the envelope) → [`solve`] (Problems 1 and 3) →
-//! [`delta`] (Δv, ΔT). [`ingest`] adds the outputs of `lapmcap ingest`.
+//! [`delta`] (Δv, ΔT). `outputs::ingest` adds the outputs of `lapmcap ingest`.
 
 pub mod delta;
 pub mod identify;
@@ -34,7 +34,6 @@ use crate::ingest::checks::{self, Consistency};
 use crate::ingest::{ChannelMap, Signal};
 use crate::lap::{LapInfo, LapTable, TableOptions};
 use crate::logger::BuiltinMap;
-use crate::outputs::{self, OutputOptions};
 use crate::vehicle::identify::{Identified, IdentifyOptions};
 use crate::vehicle::Vehicle;
 
@@ -267,29 +266,4 @@ pub(crate) fn refuse_unless_accepted(path: &Path, findings: &[String], accept: b
         path.display(),
         findings.join("; ")
     )))
-}
-
-/// A study with the outputs `ingest` wrote.
-#[derive(Debug, Clone)]
-pub struct Ingested {
-    pub study: Study,
-    /// Every file written, in order.
-    pub outputs: outputs::Written,
-}
-
-/// `lapmcap ingest`: studies `path` and writes its outputs.
-pub fn ingest(
-    path: &Path,
-    opts: &StudyOptions,
-    out: &OutputOptions,
-    progress: &dyn Progress,
-) -> Result<Ingested> {
-    let input = Input::open(path)?;
-    let mut study = Study::run(&input, opts, progress)?;
-    let written = outputs::write_all(&study, &input, out)?;
-    study.timings.stages.extend(written.timings.iter().cloned());
-    Ok(Ingested {
-        study,
-        outputs: written,
-    })
 }
