@@ -463,15 +463,25 @@ impl Identified {
 mod tests {
     use super::*;
 
-    /// A stretch of `n` samples at 20 Hz: full throttle accelerating from 20 m/s, then
-    /// coasting (optionally with engine braking), exact physics.
-    fn stretch(
-        p: f64,
-        d: f64,
-        c: f64,
-        engine_brake: f64,
-    ) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-        let (mut t, mut v, mut a, mut th, mut br) = (vec![], vec![], vec![], vec![], vec![]);
+    /// Samples of a stretch at 20 Hz (times, speed, acceleration, throttle, brake).
+    struct Stretch {
+        t: Vec<f64>,
+        v: Vec<f64>,
+        a: Vec<f64>,
+        throttle: Vec<f64>,
+        brake: Vec<f64>,
+    }
+
+    /// Full throttle accelerating from 20 m/s for 90 s, then coasting (optionally with
+    /// engine braking): exact physics of the per-mass model.
+    fn stretch(p: f64, d: f64, c: f64, engine_brake: f64) -> Stretch {
+        let mut s = Stretch {
+            t: vec![],
+            v: vec![],
+            a: vec![],
+            throttle: vec![],
+            brake: vec![],
+        };
         let dt = 0.05;
         let mut vel: f64 = 20.0;
         for i in 0..3000 {
@@ -481,39 +491,38 @@ mod tests {
             } else {
                 -d * vel * vel - c * G - engine_brake
             };
-            t.push(i as f64 * dt);
-            v.push(vel);
-            a.push(acc);
-            th.push(if full { 0.985 } else { 0.0 });
-            br.push(0.0);
+            s.t.push(i as f64 * dt);
+            s.v.push(vel);
+            s.a.push(acc);
+            s.throttle.push(if full { 0.985 } else { 0.0 });
+            s.brake.push(0.0);
             vel += acc * dt;
         }
-        (t, v, a, th, br)
+        s
     }
 
-    fn input<'a>(s: &'a (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)) -> IdentifyInput<'a> {
-        IdentifyInput {
-            t: &s.0,
-            v: &s.1,
-            a_long: &s.2,
-            throttle: &s.3,
-            brake: Some(&s.4),
+    fn run(s: &Stretch, mass_kg: Option<f64>) -> Result<Identified> {
+        let inp = IdentifyInput {
+            t: &s.t,
+            v: &s.v,
+            a_long: &s.a,
+            throttle: &s.throttle,
+            brake: Some(&s.brake),
             slope: None,
             full_throttle: 0.985,
             full_throttle_limit: 0.955,
-        }
+        };
+        let opts = IdentifyOptions {
+            mass_kg,
+            ..IdentifyOptions::default()
+        };
+        identify(&[inp], &opts, "t", Path::new("x.mcap"))
     }
 
     #[test]
     fn exact_samples_give_back_the_car() {
         let s = stretch(300.0, 3.5e-4, 0.012, 0.0);
-        let id = identify(
-            &[input(&s)],
-            &IdentifyOptions::default(),
-            "t",
-            Path::new("x"),
-        )
-        .unwrap();
+        let id = run(&s, None).unwrap();
         assert!(
             (id.power_per_mass_wpkg / 300.0 - 1.0).abs() < 1e-6,
             "{id:?}"
@@ -525,30 +534,15 @@ mod tests {
         let toml = id.to_toml(Path::new("log.mcap"));
         let back = Vehicle::parse(&toml, Path::new("back.toml")).unwrap();
         assert_eq!(back, id.vehicle);
-        let heavy = identify(
-            &[input(&s)],
-            &IdentifyOptions {
-                mass_kg: Some(1500.0),
-                ..IdentifyOptions::default()
-            },
-            "t",
-            Path::new("x"),
-        )
-        .unwrap();
+        let heavy = run(&s, Some(1500.0)).unwrap();
         assert_eq!(heavy.vehicle.chassis.mass_kg, 1500.0);
         assert!((heavy.vehicle.chassis.drag_c0_ns2pm2 / 1500.0 - 3.5e-4).abs() < 1e-9);
+        assert!(run(&s, Some(-1.0)).is_err());
     }
 
     #[test]
     fn engine_braking_leaves_the_rolling_resistance_at_its_default() {
-        let s = stretch(300.0, 3.5e-4, 0.012, 1.5);
-        let id = identify(
-            &[input(&s)],
-            &IdentifyOptions::default(),
-            "t",
-            Path::new("x"),
-        )
-        .unwrap();
+        let id = run(&stretch(300.0, 3.5e-4, 0.012, 1.5), None).unwrap();
         assert_eq!(id.roll_coeff, 0.015);
         assert!(
             id.roll_source.contains("engine braking"),
@@ -567,17 +561,8 @@ mod tests {
     #[test]
     fn too_little_full_throttle_is_an_error_naming_the_field() {
         let mut s = stretch(300.0, 3.5e-4, 0.012, 0.0);
-        for th in s.3.iter_mut() {
-            *th = 0.5;
-        }
-        let e = identify(
-            &[input(&s)],
-            &IdentifyOptions::default(),
-            "t",
-            Path::new("x.mcap"),
-        )
-        .unwrap_err()
-        .to_string();
+        s.throttle.iter_mut().for_each(|th| *th = 0.5);
+        let e = run(&s, None).unwrap_err().to_string();
         assert!(e.starts_with("x.mcap: throttle:"), "{e}");
     }
 }

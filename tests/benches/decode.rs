@@ -68,17 +68,17 @@ fn decode(bencher: Bencher, enc: &str) {
     let (data, map) = case(enc);
     let msgs = payloads(&data, &map);
     let mut v = vec![None; 16];
-    bencher.counter(ItemsCount::new(msgs.len())).bench_local(|| {
-        for (ex, p) in &msgs {
-            ex.extract(p, &mut v[..ex.len()]).expect("decode");
-        }
-    });
+    bencher
+        .counter(ItemsCount::new(msgs.len()))
+        .bench_local(|| {
+            for (ex, p) in &msgs {
+                ex.extract(p, &mut v[..ex.len()]).expect("decode");
+            }
+        });
 }
 
 #[divan::bench(args = ENCODINGS)]
 fn read(bencher: Bencher, enc: &str) {
     let (data, map) = case(enc);
-    bencher.bench(|| {
-        read_telemetry_bytes(Path::new(enc), &data, &map, &|_, _| {}).expect("read")
-    });
+    bencher.bench(|| read_telemetry_bytes(Path::new(enc), &data, &map, &|_, _| {}).expect("read"));
 }

@@ -5,11 +5,10 @@
 //! finds the logger's four complete laps at its own lap times and distances; a malformed
 //! CSV export is an exit-2 error naming the row and column; `--out-dir` is created.
 
-use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use crate::common;
-use crate::logger_util;
+use crate::logger_util::{self, sample1};
 
 /// The logger's own lap times [s] and lap distances [m] (`Lap Time`, `Lap Distance`).
 const LOGGED: [(f64, f64); 4] = [
@@ -18,32 +17,6 @@ const LOGGED: [(f64, f64); 4] = [
     (65.18, 2258.2),
     (63.75, 2257.2),
 ];
-
-fn sample1() -> PathBuf {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .args([
-            "metadata",
-            "--format-version",
-            "1",
-            "--offline",
-            "--manifest-path",
-        ])
-        .arg(common::repo().join("Cargo.toml"))
-        .output()
-        .expect("run cargo metadata");
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let pkg = v["packages"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .find(|p| p["name"] == "motec-i2" && p["version"] == "0.2.0")
-        .expect("motec-i2 0.2.0 in the dependency graph");
-    Path::new(pkg["manifest_path"].as_str().unwrap())
-        .parent()
-        .unwrap()
-        .join("samples/Sample1.ld")
-}
 
 fn lapmcap(args: &[&str]) -> Output {
     Command::new(common::bin()).args(args).output().unwrap()
