@@ -271,10 +271,7 @@ fn a_flipped_lateral_acceleration_is_refused_with_the_fix() {
         Err(Error::Check(msg)) => {
             println!("session: {msg}");
             // The map reads a_lat with scale −1: the fix puts it back to 1.
-            assert!(
-                msg.contains("fix: scale = 1.0000000000 in [accel_lat]"),
-                "{msg}"
-            );
+            assert!(msg.contains("fix: scale = 1 in [accel_lat]"), "{msg}");
         }
         other => panic!("not refused: {:?}", other.map(|s| s.lap.number)),
     }
@@ -310,10 +307,7 @@ fn a_flipped_lateral_acceleration_is_refused_with_the_fix() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("fix: scale = 1.0000000000 in [accel_lat]"),
-        "{err}"
-    );
+    assert!(err.contains("fix: scale = 1 in [accel_lat]"), "{err}");
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
 
     // One lap flipped in the data: the session still passes, the lap does not.

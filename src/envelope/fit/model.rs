@@ -235,6 +235,40 @@ impl SpeedModel {
         th.iter().all(|x| x.is_finite()) && self.violation(th) == 0.0
     }
 
+    /// The hull start moved into the admissible set with little change: a_lat,max as the
+    /// straight line through its end values (non-decreasing), raised by the largest
+    /// deficit to the a_lat,max floors, and r⁻ raised to the braking floors. Starting here
+    /// rather than from a constant keeps Nelder–Mead near the data (from a constant at the
+    /// hull's maximum it can settle in a poor local minimum).
+    fn repaired_start(&self, th: &[f64]) -> Vec<f64> {
+        if self.constant {
+            return th.to_vec();
+        }
+        let lo = th[0];
+        let hi = th[2].max(lo);
+        let mut out = vec![lo, 0.5 * (lo + hi), hi, th[3], th[4]];
+        let env = self.envelope(&out);
+        let deficit = self
+            .floors
+            .iter()
+            .map(|f| f.1 - env.a_lat_max(f.0))
+            .fold(0.0, f64::max);
+        if deficit > 0.0 {
+            let up = deficit * (1.0 + 1e-9) + 1e-12;
+            for a in &mut out[..3] {
+                *a += up;
+            }
+        }
+        let env = self.envelope(&out);
+        let rn = self
+            .floors
+            .iter()
+            .map(|f| f.2 / env.a_lat_max(f.0).max(f64::MIN_POSITIVE))
+            .fold(out[4], f64::max);
+        out[4] = rn * (1.0 + 1e-9);
+        out
+    }
+
     /// A constant a_lat,max above every floor and the hull, with r± from `th`, raised to
     /// the braking floors: admissible whenever the floors are finite.
     fn constant_start(&self, th: &[f64], hull_max: f64) -> Vec<f64> {
@@ -311,6 +345,9 @@ pub(super) fn initial_guess(points: &[GlPoint], model: &SpeedModel) -> Vec<f64> 
     let n = th.len();
     th[n - 2] = ratio(true);
     th[n - 1] = ratio(false);
+    if !model.admissible(&th) {
+        th = model.repaired_start(&th);
+    }
     if !model.admissible(&th) {
         th = model.constant_start(&th, hull_max);
     }
