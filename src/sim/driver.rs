@@ -1,92 +1,139 @@
-//! Driver mistakes of the simulator, for tests of the where-the-time-went analysis: a
-//! driver who brakes `metres` early into the corner at `corner_s_m`. The nominal
-//! (minimum-time) profile's braking curve into that corner is moved back by `metres`, and
-//! the car then holds the corner's minimum speed up to where the nominal profile reaches
-//! it; the profile is solved again with that curve as a speed cap, so every other part of
-//! the lap stays as it was and the telemetry (a_long, throttle, brake) follows the cap.
-
-use std::str::FromStr;
+//! How the simulated driver departs from the limit, for testing the grip-limited set and
+//! the car identification on laps that look like real driving: stretches driven well
+//! inside the grip limit (the driver uses only part of the grip there, throttle and
+//! brake modulated accordingly), lift-and-coast before braking zones (off both pedals,
+//! the car slowing on its drag), and a throttle sensor that saturates below 1.
 
 use serde::{Deserialize, Serialize};
 
-use super::qss::{QssProfile, Regime};
+use super::qss::Regime;
+use crate::numeric::rng::Rng;
 
-/// Brake `metres` early into the corner at `corner_s_m` (distance from the line) on every
-/// flying lap.
+/// The driver's departures from the limit (all off by default).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct BrakeEarly {
-    pub corner_s_m: f64,
-    pub metres: f64,
+pub struct DriverOptions {
+    /// Share of the session's distance driven well inside the limit (stretches of
+    /// [`STRETCH_M`], drawn at random).
+    pub inside_fraction: f64,
+    /// Share of the grip the driver uses on those stretches.
+    pub inside_grip: f64,
+    /// Distance coasted (off both pedals) before each braking zone that follows full
+    /// throttle [m].
+    pub lift_and_coast_m: f64,
+    /// The throttle sensor reads at most this (its wide-open reading).
+    pub throttle_saturation: f64,
+    /// Standard deviation of the throttle sensor's noise (with sensor noise on).
+    pub throttle_noise: f64,
 }
 
-impl FromStr for BrakeEarly {
-    type Err = String;
-
-    /// `CORNER_S:METRES`, e.g. `2300:15`.
-    fn from_str(s: &str) -> Result<Self, String> {
-        let (a, b) = s
-            .split_once(':')
-            .ok_or_else(|| format!("expected CORNER_S:METRES, got '{s}'"))?;
-        let num = |x: &str, what: &str| {
-            x.trim()
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| format!("{what} '{x}' is not a number ≥ 0"))
-        };
-        let b = BrakeEarly {
-            corner_s_m: num(a, "corner distance")?,
-            metres: num(b, "metres")?,
-        };
-        if b.metres <= 0.0 {
-            return Err(format!("metres must be > 0 in '{s}'"));
+impl Default for DriverOptions {
+    fn default() -> Self {
+        DriverOptions {
+            inside_fraction: 0.0,
+            inside_grip: 0.75,
+            lift_and_coast_m: 0.0,
+            throttle_saturation: 1.0,
+            throttle_noise: 0.0,
         }
-        Ok(b)
     }
 }
 
-/// How far around `corner_s_m` the corner's minimum speed is looked for [m].
-const SEARCH_M: f64 = 150.0;
+/// Length of one stretch driven inside the limit [m].
+pub const STRETCH_M: f64 = 150.0;
 
-/// Speed caps (per node of the session profile) that make the driver brake early at
-/// `m` into the corner nearest `corner` on each lap that starts at one of `lap_starts`
-/// (node indices, each followed by `n` nodes of that lap); `None` when the profile does
-/// not brake for a corner there.
-pub fn brake_early_caps(
-    prof: &QssProfile,
-    step: f64,
-    n: usize,
-    lap_starts: &[usize],
-    m: &BrakeEarly,
-    caps: &mut [f64],
-) -> Result<(), String> {
-    let c = (m.corner_s_m / step).round() as usize;
-    let w = (SEARCH_M / step).round() as usize;
-    let dn = (m.metres / step).round().max(1.0) as usize;
-    for &start in lap_starts {
-        let lo = start + c.saturating_sub(w);
-        let hi = (start + c + w).min(start + n - 1);
-        let kmin = (lo..=hi)
-            .min_by(|&a, &b| prof.v[a].total_cmp(&prof.v[b]))
-            .ok_or("empty search window")?;
-        let mut kb = kmin;
-        while kb > start && prof.regime[kb - 1] != Regime::Brake && kmin - kb < w {
-            kb -= 1;
-        }
-        if kb == start || prof.regime[kb - 1] != Regime::Brake {
-            return Err(format!(
-                "the car does not brake for a corner within {SEARCH_M} m of s = {} m",
-                m.corner_s_m
-            ));
-        }
-        while kb > start && prof.regime[kb - 1] == Regime::Brake {
-            kb -= 1;
-        }
-        // The braking curve kb..kmin moved back by dn nodes, then the minimum speed held.
-        let first = kb.saturating_sub(dn).max(start);
-        for (j, cap) in caps.iter_mut().enumerate().take(kmin + 1).skip(first) {
-            *cap = cap.min(prof.v[(j + dn).min(kmin)]);
+impl DriverOptions {
+    /// Checks the ranges.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        let ok = (0.0..=1.0).contains(&self.inside_fraction)
+            && self.inside_grip > 0.0
+            && self.inside_grip <= 1.0
+            && self.lift_and_coast_m >= 0.0
+            && self.lift_and_coast_m.is_finite()
+            && self.throttle_saturation > 0.0
+            && self.throttle_saturation <= 1.0
+            && self.throttle_noise >= 0.0
+            && self.throttle_noise.is_finite();
+        if ok {
+            Ok(())
+        } else {
+            Err(format!("invalid driver options: {self:?}"))
         }
     }
-    Ok(())
+}
+
+/// Per node of the session (spacing `step`): whether it lies on a stretch driven inside
+/// the limit. Drawn with its own generator, so the rest of the session does not change.
+pub fn inside_stretches(n: usize, step: f64, opts: &DriverOptions, seed: u64) -> Vec<bool> {
+    if opts.inside_fraction <= 0.0 {
+        return vec![false; n];
+    }
+    let per = ((STRETCH_M / step).round() as usize).max(1);
+    let mut rng = Rng::new(seed ^ 0x5eed_1a5e);
+    let chunks: Vec<bool> = (0..n.div_ceil(per))
+        .map(|_| rng.uniform() < opts.inside_fraction)
+        .collect();
+    (0..n).map(|k| chunks[k / per]).collect()
+}
+
+/// Per node: whether the driver coasts there — the `coast_nodes` nodes right before each
+/// braking zone that is reached at full throttle (at most one corner-limited node between
+/// the full throttle and the brakes).
+pub fn coast_before_braking(regime: &[Regime], coast_nodes: usize) -> Vec<bool> {
+    let n = regime.len();
+    let mut coast = vec![false; n];
+    if coast_nodes == 0 {
+        return coast;
+    }
+    for k in 2..n {
+        let from_full = regime[k - 1] == Regime::Power
+            || (regime[k - 1] == Regime::Corner && regime[k - 2] == Regime::Power);
+        if regime[k] == Regime::Brake && regime[k - 1] != Regime::Brake && from_full {
+            for j in (k.saturating_sub(coast_nodes)..k).rev() {
+                if regime[j] == Regime::Brake {
+                    break;
+                }
+                coast[j] = true;
+            }
+        }
+    }
+    coast
+}
+
+/// The throttle sensor's reading of a true pedal position (noise `normal` × σ).
+pub fn throttle_reading(opts: &DriverOptions, throttle: f64, normal: f64) -> f64 {
+    let sat = opts.throttle_saturation;
+    (throttle.min(sat) + opts.throttle_noise * normal).clamp(0.0, sat)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inside_share_and_coasting() {
+        let o = DriverOptions {
+            inside_fraction: 0.2,
+            ..DriverOptions::default()
+        };
+        let inside = inside_stretches(200_000, 1.0, &o, 3);
+        let share = inside.iter().filter(|x| **x).count() as f64 / 2e5;
+        assert!((share - 0.2).abs() < 0.03, "{share}");
+        use Regime::*;
+        let r = [
+            Power, Power, Power, Corner, Brake, Brake, Corner, Corner, Brake, Power, Brake,
+        ];
+        let c = coast_before_braking(&r, 2);
+        assert_eq!(
+            c,
+            [false, false, true, true, false, false, false, false, false, true, false]
+        );
+        let o = DriverOptions {
+            throttle_saturation: 0.985,
+            throttle_noise: 0.01,
+            ..DriverOptions::default()
+        };
+        assert_eq!(throttle_reading(&o, 1.0, 0.0), 0.985);
+        assert_eq!(throttle_reading(&o, 1.0, 2.0), 0.985);
+        assert!((throttle_reading(&o, 0.5, -1.0) - 0.49).abs() < 1e-12);
+    }
 }

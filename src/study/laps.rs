@@ -9,11 +9,15 @@ use std::sync::Arc;
 use rayon::prelude::*;
 
 use super::segments::{segment_table, SegmentOptions};
+use super::{identify, refuse_unless_accepted};
 use super::{Deltas, Input, MapChoice, Progress, Session, Stopwatch, Study, StudyOptions};
 use crate::envelope::choose_envelope;
 use crate::error::{Error, Result};
 use crate::ingest::checks::{self, Consistency};
+use crate::ingest::Signal;
+use crate::lap::LapTable;
 use crate::study::solve::solve_lap;
+use crate::vehicle::identify::Identified;
 
 /// Which laps of a session to study.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,6 +34,10 @@ pub struct SessionRead {
     pub map: MapChoice,
     pub session: Arc<Session>,
     pub consistency: Consistency,
+    /// The session's convention findings (accepted with `accept_warnings`).
+    pub findings: Vec<checks::Finding>,
+    /// The car identified from the whole session, when asked for.
+    pub identified: Option<Identified>,
     pub warnings: Vec<String>,
     /// Wall time of the read [s].
     pub read_s: f64,
@@ -51,19 +59,19 @@ impl SessionRead {
         progress.finish("reading");
         let (consistency, findings) = checks::check(&session.telemetry, &choice.map);
         let mut warnings: Vec<String> = findings.iter().map(|f| f.to_string()).collect();
-        if !warnings.is_empty() && !opts.accept_warnings {
-            return Err(Error::Check(format!(
-                "{}: {} (pass --accept-warnings to go on anyway)",
-                input.path.display(),
-                warnings.join("; ")
-            )));
-        }
+        refuse_unless_accepted(&input.path, &warnings, opts.accept_warnings)?;
         warnings.extend(session.timing.note.iter().cloned());
         clock.lap("read");
+        let identified = match &opts.identify {
+            Some(id) => Some(identify::identify_session(&session, &opts.table, id)?.0),
+            None => None,
+        };
         Ok(SessionRead {
             map: choice,
             session: Arc::new(session),
             consistency,
+            findings,
+            identified,
             warnings,
             read_s: clock.stages[0].1,
         })
@@ -106,13 +114,57 @@ impl SessionRead {
     ) -> Result<Study> {
         let mut clock = Stopwatch::default();
         clock.stages.push(("read".to_string(), self.read_s));
-        let (lap, table) = self.session.table(lap, &opts.vehicle, &opts.table)?;
+        let vehicle = self
+            .identified
+            .as_ref()
+            .map_or(&opts.vehicle, |i| &i.vehicle)
+            .clone();
+        let mut warnings = self.warnings.clone();
+        let (lap, samples) = self.session.lap(lap)?;
+        // The same conventions on the lap alone (a sign can flip within a session).
+        let lap_consistency = checks::consistency_of(&samples.t, &samples.cols);
+        let lap_findings: Vec<checks::Finding> = checks::findings(&lap_consistency, &self.map.map)
+            .into_iter()
+            .filter(|f| {
+                !self
+                    .findings
+                    .iter()
+                    .any(|g| g.signal == f.signal && g.fix == f.fix)
+            })
+            .collect();
+        let lap_text: Vec<String> = lap_findings
+            .iter()
+            .map(|f| format!("lap {}: {f}", lap.number))
+            .collect();
+        refuse_unless_accepted(&input.path, &lap_text, opts.accept_warnings)?;
+        warnings.extend(lap_text);
+        let table = LapTable::build(&samples, &vehicle, &opts.table, &self.session.path)?;
+        // Curvature sources that turn the lap opposite ways with no sign finding above
+        // (too few cornering samples for the ratios): refused all the same.
+        let sign_found = self
+            .findings
+            .iter()
+            .chain(&lap_findings)
+            .any(|f| matches!(f.signal, Signal::AccelLat | Signal::YawRate));
+        if let (Some(conflict), false) = (table.curvature.sign_conflict(), sign_found) {
+            let fix = format!(
+                "lap {}: {conflict}; fix: negate the scale of [accel_lat] or of [yaw_rate] in the map, whichever is not left-positive (ISO 8855: left-hand corners positive)",
+                lap.number
+            );
+            refuse_unless_accepted(
+                &input.path,
+                std::slice::from_ref(&fix),
+                opts.accept_warnings,
+            )?;
+            warnings.push(fix);
+        }
+        warnings.extend(table.curvature.notes.iter().cloned());
         clock.lap("lap table");
         let envelope = choose_envelope(&table.gl_samples, &opts.envelope)?;
         clock.lap("envelope");
         let optimal = if opts.solve {
             progress.update("solving", 0, 2);
-            let o = solve_lap(&table, &opts.vehicle, &envelope.envelope);
+            let o = solve_lap(&table, &vehicle, &envelope.envelope);
             progress.finish("solving");
             clock.lap("solve p1 + p3");
             Some(o?)
@@ -130,7 +182,8 @@ impl SessionRead {
             map_name: self.map.name.clone(),
             builtin_map: self.map.builtin.clone(),
             converted: input.converted.clone(),
-            vehicle: opts.vehicle.clone(),
+            vehicle,
+            identified: self.identified.clone(),
             session: Arc::clone(&self.session),
             lap,
             table,
@@ -139,7 +192,8 @@ impl SessionRead {
             deltas,
             segments,
             consistency: self.consistency.clone(),
-            warnings: self.warnings.clone(),
+            lap_consistency,
+            warnings,
             timings: clock,
         })
     }

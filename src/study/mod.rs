@@ -9,6 +9,7 @@
 //! [`delta`] (Δv, ΔT). `outputs::ingest` adds the outputs of `lapmcap ingest`.
 
 pub mod delta;
+pub mod identify;
 pub mod input;
 pub mod inspect;
 pub mod laps;
@@ -18,11 +19,12 @@ pub mod session;
 pub mod solve;
 pub mod suggest;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
 pub use delta::{Delta, Deltas};
+pub use identify::{identify_file, IdentifyReport};
 pub use input::{Converted, Input, MapChoice};
 pub use inspect::{inspect, InspectReport};
 pub use laps::{study_laps, LapChoice, SessionRead};
@@ -32,11 +34,12 @@ pub use session::Session;
 pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
 
 use crate::envelope::{EnvelopeChoice, EnvelopeRequest};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::ingest::checks::Consistency;
 use crate::ingest::ChannelMap;
 use crate::lap::{LapInfo, LapTable, TableOptions};
 use crate::logger::BuiltinMap;
+use crate::vehicle::identify::{Identified, IdentifyOptions};
 use crate::vehicle::Vehicle;
 
 /// Everything a study needs besides its input.
@@ -46,6 +49,8 @@ pub struct StudyOptions {
     /// logger file, else the canonical layout.
     pub map: Option<(ChannelMap, String)>,
     pub vehicle: Vehicle,
+    /// Identify the car from the log's complete laps and use it instead of `vehicle`.
+    pub identify: Option<IdentifyOptions>,
     /// The lap to study by number; `None`: the fastest complete lap.
     pub lap: Option<i64>,
     /// Grid spacing, curvature and grip-limited settings.
@@ -64,6 +69,7 @@ impl Default for StudyOptions {
         StudyOptions {
             map: None,
             vehicle: Vehicle::f1_hybrid(),
+            identify: None,
             lap: None,
             table: TableOptions::default(),
             envelope: EnvelopeRequest::default(),
@@ -127,6 +133,8 @@ pub struct Study {
     /// What the input was converted from, when it was a logger file.
     pub converted: Option<Converted>,
     pub vehicle: Vehicle,
+    /// The identification, when the car was identified from the log.
+    pub identified: Option<Identified>,
     /// The session the lap was cut from (shared by the studies of its laps).
     pub session: Arc<Session>,
     /// The lap studied.
@@ -143,6 +151,8 @@ pub struct Study {
     pub segments: SegmentTable,
     /// How the signals relate (units and signs check, 1 = consistent).
     pub consistency: Consistency,
+    /// The same ratios on the studied lap alone.
+    pub lap_consistency: Consistency,
     /// What the user should know: convention findings accepted with
     /// `accept_warnings`, lap-timing notes.
     pub warnings: Vec<String>,
@@ -166,4 +176,17 @@ impl Study {
     pub fn measured_report(&self) -> MeasuredReport {
         MeasuredReport::of(self)
     }
+}
+
+/// The findings refuse the input (`Error::Check`) unless `accept` turns them into
+/// warnings.
+pub(crate) fn refuse_unless_accepted(path: &Path, findings: &[String], accept: bool) -> Result<()> {
+    if findings.is_empty() || accept {
+        return Ok(());
+    }
+    Err(Error::Check(format!(
+        "{}: {} (pass --accept-warnings to go on anyway)",
+        path.display(),
+        findings.join("; ")
+    )))
 }

@@ -441,17 +441,11 @@ mod tests {
         let mut g = vec![0.0; 200];
         // A right-hander (40 m, with a 20 m gap in the middle: one corner), a 10 m kink
         // (dropped), a left-hander at |γ| = 1/100.
-        for k in 20..24 {
-            g[k] = -0.01;
-        }
-        for k in 28..32 {
-            g[k] = -0.01;
-        }
+        g[20..24].fill(-0.01);
+        g[28..32].fill(-0.01);
         g[60] = -0.01;
         g[61] = -0.01;
-        for k in 100..130 {
-            g[k] = 0.01;
-        }
+        g[100..130].fill(0.01);
         // Half the threshold extends a run.
         g[99] = 0.0012;
         let runs = corner_runs(&g, ds, &SegmentOptions::default());

@@ -142,9 +142,9 @@ for path in sys.argv[1:]:
     let lines: Vec<&str> = got.lines().collect();
     assert_eq!(lines[0], "loose.xml 8 0 8 0", "{got}");
     assert_eq!(lines[1], "tight.xml 4 2 4 2", "{got}");
-    // P1 of the GP fixture is 0.158 s off the measured lap.
+    // P1 of the GP fixture is 0.26 s off the measured lap.
     assert!(
-        lines[2].contains("gp.mcap lap 1 p1.lap_time_delta p1.lap_time_delta = 0.15")
+        lines[2].contains("gp.mcap lap 1 p1.lap_time_delta p1.lap_time_delta = 0.2")
             && lines[2].ends_with(" s exceeds 0.0500 s"),
         "{got}"
     );
@@ -205,7 +205,7 @@ fn baseline_with_more_grip_reports_the_p1_change_and_its_sign() {
     };
     let p1 = check("baseline.p1.lap_time");
     let now = lap["lap_time_s"]["p1"].as_f64().unwrap();
-    // 2 % less grip is a slower optimum: by 0.90 s on this lap (measured 0.9033 s).
+    // 2 % less grip is a slower optimum: by 0.89 s on this lap (measured 0.8939 s).
     assert!(
         now - p1_base > 0.8 && now - p1_base < 1.0,
         "{p1_base} → {now}"
@@ -233,7 +233,7 @@ fn baseline_with_more_grip_reports_the_p1_change_and_its_sign() {
         "0.5",
     ]));
     assert!(
-        text_out.contains("FAIL  gp.mcap lap 1  baseline.p1.lap_time  0.9"),
+        text_out.contains("FAIL  gp.mcap lap 1  baseline.p1.lap_time  0.89"),
         "{text_out}"
     );
 

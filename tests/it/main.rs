@@ -25,5 +25,6 @@ mod ocp_sweep;
 mod ocp_tightness;
 mod outputs_mcap;
 mod outputs_rrd;
+mod real_driving;
 mod report;
 mod sim_layouts;
