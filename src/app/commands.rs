@@ -4,19 +4,24 @@
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use lapmcap::envelope::{fit_gl_file, read_envelope_json, EnvelopeRequest};
+use lapmcap::atomic::write_bytes_atomic;
+use lapmcap::envelope::{
+    fit_gl_file, read_envelope_json, EnvelopeRequest, FitBounds, FitOptions, Loss,
+};
 use lapmcap::ingest::ChannelMap;
 use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
 use lapmcap::logger::ConvertOptions;
-use lapmcap::outputs::{atomic::write_bytes_atomic, OutputOptions};
+use lapmcap::outputs::OutputOptions;
 use lapmcap::sim::{self, SimOptions, SimTrack};
 use lapmcap::study::{self, Progress, SolveRequest, StudyOptions};
+use lapmcap::vehicle::identify::IdentifyOptions;
 use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 
 use crate::cli::{
-    Cli, Command, ConvertArgs, EnvelopeArgs, FitArgs, GridArg, IngestArgs, InspectArgs, LapArgs,
-    MapArg, SimulateArgs, SolveArgs, VehicleArg,
+    Cli, Command, CompareArgs, ConvertArgs, EnvelopeArgs, FitArgs, FitSettings, GridArg,
+    IdentifyArgs, IngestArgs, InspectArgs, LapArgs, MapArg, ReportArgs, SimulateArgs, SolveArgs,
+    VehicleArg,
 };
 use crate::render;
 
@@ -29,7 +34,117 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Solve(a) => solve(a),
         Command::Simulate(a) => simulate(a),
         Command::Convert(a) => convert(a),
+        Command::Compare(a) => compare(*a),
+        Command::Report(a) => report(a),
+        Command::Identify(a) => identify(a),
     }
+}
+
+/// The study options of the shared flag groups.
+struct StudyFlags<'a> {
+    map: &'a MapArg,
+    vehicle: &'a VehicleArg,
+    grid: &'a GridArg,
+    lap: Option<i64>,
+    lap_args: &'a LapArgs,
+    envelope: &'a EnvelopeArgs,
+    track_length: Option<f64>,
+    solve: bool,
+    accept_warnings: bool,
+}
+
+impl StudyFlags<'_> {
+    fn options(&self) -> Result<StudyOptions> {
+        Ok(StudyOptions {
+            map: map(self.map)?,
+            vehicle: vehicle(self.vehicle)?,
+            lap: self.lap,
+            table: table_options(self.grid, self.lap_args),
+            envelope: envelope_request(self.envelope)?,
+            solve: self.solve,
+            accept_warnings: self.accept_warnings,
+            track_length_m: self.track_length,
+            ..StudyOptions::default()
+        })
+    }
+}
+
+fn report(a: ReportArgs) -> Result<u8> {
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
+    let opts = StudyFlags {
+        map: &a.map,
+        vehicle: &a.vehicle,
+        grid: &a.grid,
+        lap: a.lap,
+        lap_args: &a.lap_args,
+        envelope: &a.envelope,
+        solve: true,
+        track_length: a.track_length,
+        accept_warnings: a.accept_warnings,
+    }
+    .options()?;
+    let bar = Bar::new(a.json || a.quiet);
+    let done = lapmcap::report::report(&a.input, &opts, &a.out, &bar)?;
+    if a.json {
+        render::emit(&render::to_json(&done)?);
+    } else {
+        render::emit(&crate::compare_view::report_text(&done));
+    }
+    Ok(0)
+}
+
+fn identify(a: IdentifyArgs) -> Result<u8> {
+    let study = StudyOptions {
+        table: table_options(
+            &GridArg {
+                ds: TableOptions::default().ds,
+            },
+            &a.lap_args,
+        ),
+        accept_warnings: a.accept_warnings,
+        ..StudyOptions::default()
+    };
+    let opts = IdentifyOptions {
+        mass_kg: a.mass,
+        ..IdentifyOptions::default()
+    };
+    let r = study::identify_file(&a.input, map(&a.map)?.as_ref(), &study, &opts)?;
+    let toml = r.identified.to_toml(&a.input);
+    if let Some(p) = &a.output {
+        write_bytes_atomic(p, toml.as_bytes())?;
+    }
+    if a.json {
+        render::emit(&render::to_json(&r)?);
+    } else {
+        render::emit(&render::identify_text(&r, a.output.as_deref(), &toml));
+    }
+    Ok(0)
+}
+
+fn compare(a: CompareArgs) -> Result<u8> {
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
+    let study = StudyFlags {
+        map: &a.map,
+        vehicle: &a.vehicle,
+        grid: &a.grid,
+        lap: a.lap,
+        lap_args: &a.lap_args,
+        envelope: &a.envelope,
+        solve: true,
+        track_length: a.track_length,
+        accept_warnings: a.accept_warnings,
+    }
+    .options()?;
+    let req = crate::compare_view::request(&a, study)?;
+    let bar = crate::compare_view::LapBar::new(a.json || a.quiet);
+    let report = lapmcap::compare::run(&req, &bar)?;
+    bar.finish();
+    if a.json {
+        render::emit(&render::to_json(&report)?);
+    } else {
+        render::emit(&crate::compare_view::text(&report));
+    }
+    Ok(if report.passed { 0 } else { 1 })
 }
 
 fn convert(a: ConvertArgs) -> Result<u8> {
@@ -68,11 +183,36 @@ fn table_options(grid: &GridArg, lap: &LapArgs) -> TableOptions {
             source: lap.curvature_source,
             smoothing_m: lap.curvature_smoothing,
             min_speed_mps: lap.curvature_min_speed,
+            close_heading: lap.close_heading,
         },
         grip: GripOptions {
+            rule: lap.gl_rule,
             throttle_threshold: lap.throttle_threshold,
+            full_throttle: lap.full_throttle,
             min_speed_mps: lap.gl_min_speed,
+            boundary_margin: lap.gl_boundary_margin,
+            ..GripOptions::default()
         },
+        accel_long: lap.accel_long_source,
+    }
+}
+
+fn fit_options(a: &FitSettings) -> FitOptions {
+    FitOptions {
+        loss: match a.fit_loss.as_str() {
+            "asymmetric" => Loss::Asymmetric {
+                inside_weight: a.fit_inside_weight,
+            },
+            _ => Loss::Distance,
+        },
+        bounds: match a.fit_bounds.as_str() {
+            "none" => FitBounds::none(),
+            _ => FitBounds {
+                percentile_margin: Some(a.fit_margin),
+                ..FitBounds::default()
+            },
+        },
+        ..FitOptions::default()
     }
 }
 
@@ -82,6 +222,7 @@ fn envelope_request(a: &EnvelopeArgs) -> Result<EnvelopeRequest> {
         None => None,
     };
     Ok(EnvelopeRequest {
+        fit: fit_options(&a.fit),
         given,
         kappa: a.kappa,
         identify_kappa: a.identify_kappa,
@@ -91,19 +232,25 @@ fn envelope_request(a: &EnvelopeArgs) -> Result<EnvelopeRequest> {
 /// A progress bar on stderr, one stage at a time.
 struct Bar(ProgressBar);
 
+/// A progress bar on stderr drawn with `template`, hidden when asked (and by indicatif
+/// when stderr is not a terminal).
+pub fn progress_bar(hidden: bool, template: &str) -> ProgressBar {
+    let pb = if hidden {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
+    };
+    pb.set_style(
+        ProgressStyle::with_template(template)
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    pb
+}
+
 impl Bar {
     fn new(hidden: bool) -> Bar {
-        let pb = if hidden {
-            ProgressBar::hidden()
-        } else {
-            ProgressBar::with_draw_target(Some(0), ProgressDrawTarget::stderr())
-        };
-        pb.set_style(
-            ProgressStyle::with_template("{msg:12} [{bar:30}] {percent:>3}%")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        Bar(pb)
+        Bar(progress_bar(hidden, "{msg:12} [{bar:30}] {percent:>3}%"))
     }
 }
 
@@ -124,15 +271,24 @@ impl Progress for Bar {
 
 fn ingest(a: IngestArgs) -> Result<u8> {
     lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
-    let opts = StudyOptions {
-        map: map(&a.map)?,
-        vehicle: vehicle(&a.vehicle)?,
+    let opts = StudyFlags {
+        map: &a.map,
+        vehicle: &a.vehicle,
+        grid: &a.grid,
         lap: a.lap,
-        table: table_options(&a.grid, &a.lap_args),
-        envelope: envelope_request(&a.envelope)?,
+        lap_args: &a.lap_args,
+        envelope: &a.envelope,
         solve: !a.no_solve,
         accept_warnings: a.accept_warnings,
-        track_length_m: a.track_length,
+        track_length: a.track_length,
+    }
+    .options()?;
+    let opts = StudyOptions {
+        identify: a.identify_vehicle.then(|| IdentifyOptions {
+            mass_kg: a.mass,
+            ..IdentifyOptions::default()
+        }),
+        ..opts
     };
     if let Some(dir) = &a.out_dir {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -144,7 +300,7 @@ fn ingest(a: IngestArgs) -> Result<u8> {
         export_evidence: a.export_evidence.clone(),
     };
     let bar = Bar::new(a.json || a.quiet);
-    let done = study::ingest(&a.input, &opts, &out, &bar)?;
+    let done = lapmcap::outputs::ingest(&a.input, &opts, &out, &bar)?;
     // Repairs and accepted findings on stderr too (stdout may be JSON).
     for w in &done.study.warnings {
         eprintln!("lapmcap: warning: {w}");
@@ -169,11 +325,11 @@ fn inspect(a: InspectArgs) -> Result<u8> {
 }
 
 fn fit(a: FitArgs) -> Result<u8> {
-    let report = fit_gl_file(&a.csv)?;
+    let (report, check) = fit_gl_file(&a.csv, &fit_options(&a.fit))?;
     if a.json {
         render::emit(&(lapmcap::envelope::envelope_json(&report.envelope) + "\n"));
     } else {
-        render::emit(&render::fit_text(&a.csv, &report));
+        render::emit(&render::fit_text(&a.csv, &report, &check));
     }
     Ok(0)
 }
@@ -215,6 +371,8 @@ fn simulate(a: SimulateArgs) -> Result<u8> {
         noise: !a.no_noise,
         seed: a.seed,
         grip_spread: a.grip_spread,
+        brake_early: a.brake_early.clone(),
+        ..SimOptions::default()
     };
     let session = sim::simulate(&track, &vehicle, &opts)?;
     sim::write::write_session(&a.output, a.truth.as_deref(), &session, a.layout)?;

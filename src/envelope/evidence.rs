@@ -243,7 +243,7 @@ impl FitEvidence {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         let mut out = Vec::new();
         for (path, text) in self.csv_files(dir, stem)? {
-            crate::outputs::atomic::write_bytes_atomic(&path, text.as_bytes())?;
+            crate::atomic::write_bytes_atomic(&path, text.as_bytes())?;
             out.push(path);
         }
         Ok(out)

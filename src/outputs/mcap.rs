@@ -12,10 +12,11 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use crate::atomic::Staged;
 use crate::error::{Error, Result};
 use crate::ingest::records::{self, Flow};
 use crate::ocp::Solution;
-use crate::outputs::atomic::Staged;
+pub use crate::schema::OutputEncoding;
 use crate::study::{Deltas, Study};
 
 /// Generated protobuf types of `schemas/lapmcap.proto`.
@@ -46,43 +47,6 @@ pub const JSON_SCHEMAS: [(&str, &str); 4] = [
         include_str!("../../schemas/lapmcap.Summary.json"),
     ),
 ];
-
-/// Encoding of lapmcap's own channels.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OutputEncoding {
-    /// Protobuf with the FileDescriptorSet in the schema records (Foxglove, Rerun).
-    Protobuf,
-    /// JSON with JSON Schemas.
-    Json,
-}
-
-impl OutputEncoding {
-    /// The names on the command line.
-    pub const NAMES: [&'static str; 2] = ["protobuf", "json"];
-}
-
-impl std::fmt::Display for OutputEncoding {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            OutputEncoding::Protobuf => "protobuf",
-            OutputEncoding::Json => "json",
-        })
-    }
-}
-
-impl std::str::FromStr for OutputEncoding {
-    type Err = String;
-    fn from_str(s: &str) -> std::result::Result<Self, String> {
-        match s {
-            "protobuf" => Ok(OutputEncoding::Protobuf),
-            "json" => Ok(OutputEncoding::Json),
-            _ => Err(format!(
-                "unknown output encoding '{s}' (expected protobuf or json)"
-            )),
-        }
-    }
-}
 
 /// What was written.
 #[derive(Debug, Clone, Default, Serialize)]
@@ -244,7 +208,7 @@ pub fn stage_lapmcap(
 ) -> Result<(Staged, McapWriteStats)> {
     let input = study.input.as_path();
     let derived = &study.deltas;
-    crate::outputs::atomic::stage(out, |file| {
+    crate::atomic::stage(out, |file| {
         let out_err = |e: mcap::McapError| Error::mcap_write(out, e);
         // The input's header profile is kept.
         let mut profile = String::new();

@@ -1,7 +1,10 @@
 //! `<stem>.summary.json`: the machine-readable result of `ingest` with the keys of the CLI
 //! contract — `lap_time_s` {measured, p1, p3} (measured = the Euler sum on the grid),
 //! `measured_clock_time_s`, `envelope`, `solver` per problem, the velocity profile
-//! (`s_m`, `v_mps` per lap) — plus the Δv statistics and the fit and solver details.
+//! (`s_m`, `v_mps` per lap) — plus the Δv statistics, the fit and solver details and the
+//! per-segment table. The document is versioned: `schema_version` (semver, [`SCHEMA_VERSION`])
+//! and its JSON Schema `schemas/lapmcap.summary-file.schema.json`; a reader refuses another
+//! major version.
 
 use serde::Serialize;
 
@@ -47,9 +50,21 @@ pub struct Profiles {
     pub p3: Option<Vec<f64>>,
 }
 
+/// The version of the summary document (semver): the major version changes when a key
+/// is removed or changes meaning, the minor when keys are added.
+pub const SCHEMA_VERSION: &str = "1.0.0";
+
+/// The major version of a `schema_version` string ("1.0.0" → 1), `None` when it is not
+/// semver-like.
+pub fn schema_major(version: &str) -> Option<u64> {
+    version.split('.').next()?.parse().ok()
+}
+
 /// The summary document.
 #[derive(Debug, Clone, Serialize)]
 pub struct SummaryDoc {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: String,
     pub input: String,
     pub vehicle: String,
     pub lap: i64,
@@ -62,6 +77,12 @@ pub struct SummaryDoc {
     pub envelope_source: String,
     pub kappa: f64,
     pub envelope_fit: Option<crate::envelope::FitReport>,
+    /// The envelope against the grip-limited samples, band by band.
+    pub envelope_check: crate::envelope::EnvelopeCheck,
+    /// How the grip-limited samples were chosen: how many each rule kept and why.
+    pub grip: crate::lap::GripReport,
+    /// The car identified from the log, when it was.
+    pub identified_vehicle: Option<crate::vehicle::identify::Identified>,
     pub curvature: crate::lap::CurvatureReport,
     /// `solver` of the contract, per problem.
     pub solver: std::collections::BTreeMap<String, SolverSummary>,
@@ -73,6 +94,8 @@ pub struct SummaryDoc {
     /// checks, findings accepted with `--accept-warnings`, an optimal lap much slower than
     /// the measured one with its likely causes.
     pub warnings: Vec<String>,
+    /// Where the time went: the lap's corners and straights (or given sectors).
+    pub segments: crate::study::SegmentTable,
 }
 
 fn delta_stats(d: &Delta) -> DeltaStats {
@@ -112,6 +135,7 @@ pub fn summary(study: &Study) -> SummaryDoc {
         p3 = Some(problem(&o.p3, d3));
     }
     SummaryDoc {
+        schema_version: SCHEMA_VERSION.to_string(),
         input: study.input.display().to_string(),
         vehicle: study.vehicle.name.clone(),
         lap: study.lap.number,
@@ -128,6 +152,9 @@ pub fn summary(study: &Study) -> SummaryDoc {
         envelope_source: study.envelope.source.clone(),
         kappa: study.envelope.kappa,
         envelope_fit: study.envelope.fit.clone(),
+        envelope_check: study.envelope.check.clone(),
+        grip: t.grip.clone(),
+        identified_vehicle: study.identified.clone(),
         curvature: t.curvature.clone(),
         solver,
         p1,
@@ -139,6 +166,7 @@ pub fn summary(study: &Study) -> SummaryDoc {
             p3: optimal.map(|o| o.p3.v_mps.clone()),
         },
         warnings: study.warnings.clone(),
+        segments: study.segments.clone(),
     }
 }
 
@@ -148,13 +176,10 @@ pub fn write_summary(path: &std::path::Path, doc: &SummaryDoc) -> Result<()> {
 }
 
 /// [`write_summary`], staged: complete but not yet visible under `path`.
-pub fn stage_summary(
-    path: &std::path::Path,
-    doc: &SummaryDoc,
-) -> Result<crate::outputs::atomic::Staged> {
+pub fn stage_summary(path: &std::path::Path, doc: &SummaryDoc) -> Result<crate::atomic::Staged> {
     use std::io::Write;
     let text = serde_json::to_string_pretty(doc).map_err(|e| Error::output(path, e.to_string()))?;
-    let (staged, ()) = crate::outputs::atomic::stage(path, |f| {
+    let (staged, ()) = crate::atomic::stage(path, |f| {
         f.write_all(format!("{text}\n").as_bytes())
             .map_err(|e| Error::io(path, e))
     })?;

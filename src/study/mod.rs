@@ -6,34 +6,41 @@
 //!
 //! Stages: [`session`] (read and split into laps) → [`crate::lap`] (the grid table) →
 //! [`crate::envelope`] (fit or choose the envelope) → [`solve`] (Problems 1 and 3) →
-//! [`delta`] (Δv, ΔT). [`ingest`] adds the outputs of `lapmcap ingest`.
+//! [`delta`] (Δv, ΔT). `outputs::ingest` adds the outputs of `lapmcap ingest`.
 
 pub mod delta;
+pub mod identify;
 pub mod input;
 pub mod inspect;
+pub mod laps;
 pub mod plausibility;
 pub mod report;
+pub mod segments;
 pub mod session;
 pub mod solve;
 pub mod suggest;
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 pub use delta::{Delta, Deltas};
+pub use identify::{identify_file, IdentifyReport};
 pub use input::{Converted, Input, MapChoice};
 pub use inspect::{inspect, InspectReport};
+pub use laps::{study_laps, LapChoice, SessionRead};
 pub use report::MeasuredReport;
+pub use segments::{Segment, SegmentOptions, SegmentTable};
 pub use session::Session;
 pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
 
-use crate::envelope::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
+use crate::envelope::{EnvelopeChoice, EnvelopeRequest};
 use crate::error::{Error, Result};
-use crate::ingest::checks::{self, Consistency};
+use crate::ingest::checks::Consistency;
 use crate::ingest::ChannelMap;
 use crate::lap::{LapInfo, LapTable, TableOptions};
 use crate::logger::BuiltinMap;
-use crate::outputs::{self, OutputOptions};
+use crate::vehicle::identify::{Identified, IdentifyOptions};
 use crate::vehicle::Vehicle;
 
 /// Everything a study needs besides its input.
@@ -43,6 +50,8 @@ pub struct StudyOptions {
     /// logger file, else the canonical layout.
     pub map: Option<(ChannelMap, String)>,
     pub vehicle: Vehicle,
+    /// Identify the car from the log's complete laps and use it instead of `vehicle`.
+    pub identify: Option<IdentifyOptions>,
     /// The lap to study by number; `None`: the fastest complete lap.
     pub lap: Option<i64>,
     /// Grid spacing, curvature and grip-limited settings.
@@ -65,6 +74,7 @@ impl Default for StudyOptions {
         StudyOptions {
             map: None,
             vehicle: Vehicle::f1_hybrid(),
+            identify: None,
             lap: None,
             table: TableOptions::default(),
             envelope: EnvelopeRequest::default(),
@@ -129,8 +139,10 @@ pub struct Study {
     /// What the input was converted from, when it was a logger file.
     pub converted: Option<Converted>,
     pub vehicle: Vehicle,
-    /// The session the lap was cut from.
-    pub session: Session,
+    /// The identification, when the car was identified from the log.
+    pub identified: Option<Identified>,
+    /// The session the lap was cut from (shared by the studies of its laps).
+    pub session: Arc<Session>,
     /// The lap studied.
     pub lap: LapInfo,
     /// The measured lap on the distance grid.
@@ -141,8 +153,12 @@ pub struct Study {
     pub optimal: Option<Optimal>,
     /// Δv and ΔT of the optima against the measurement.
     pub deltas: Deltas,
+    /// Where the time went: corners and straights (or given sectors), per segment.
+    pub segments: SegmentTable,
     /// How the signals relate (units and signs check, 1 = consistent).
     pub consistency: Consistency,
+    /// The same ratios on the studied lap alone.
+    pub lap_consistency: Consistency,
     /// What the user should know: convention findings accepted with
     /// `accept_warnings`, lap-timing notes.
     pub warnings: Vec<String>,
@@ -151,104 +167,15 @@ pub struct Study {
 }
 
 impl Study {
-    /// Runs the study of `input`.
+    /// Runs the study of `input` (the lap `opts.lap`).
     pub fn run(input: &Input, opts: &StudyOptions, progress: &dyn Progress) -> Result<Study> {
-        let mut clock = Stopwatch::default();
-        let mut choice = input.map(opts.map.as_ref())?;
-        if let Some(t) = opts.track_length_m {
-            choice.map.track_length_m = Some(t);
-        }
-        let session = Session::from_bytes(&input.path, input.bytes(), &choice.map, &|d, t| {
-            progress.update("reading", d, t)
-        })?;
-        progress.finish("reading");
-        let (consistency, findings) = checks::check(&session.telemetry, &choice.map);
-        let mut warnings: Vec<String> = findings.iter().map(|f| f.to_string()).collect();
-        if !warnings.is_empty() && !opts.accept_warnings {
-            return Err(Error::Check(format!(
-                "{}: {} (pass --accept-warnings to go on anyway)",
-                input.path.display(),
-                warnings.join("; ")
-            )));
-        }
-        warnings.extend(session.timing.note.iter().cloned());
-        warnings.extend(session.notes.iter().cloned());
-        clock.lap("read");
-        let (lap, samples) = session.lap(opts.lap)?;
-        warnings.extend(session.skipped_notes(&lap));
-        let accept = |findings: Vec<String>, what: &str, warnings: &mut Vec<String>| {
-            gate(&input.path, findings, what, opts.accept_warnings, warnings)
-        };
-        warnings.extend(
-            lap.repairs
-                .iter()
-                .map(|r| format!("lap {}: repaired: {r}", lap.number)),
-        );
-        accept(
-            lap.refusals.clone(),
-            &format!("lap {} is refused", lap.number),
-            &mut warnings,
-        )?;
-        let table = LapTable::build(&samples, &opts.vehicle, &opts.table, &input.path)?;
-        accept(
-            plausibility::grip_share(&table, &session.telemetry, &opts.table),
-            &format!("lap {}", lap.number),
-            &mut warnings,
-        )?;
-        clock.lap("lap table");
-        let envelope = choose_envelope(&table.gl_samples, &opts.envelope).map_err(|e| {
-            plausibility::explain_fit_error(e, &input.path, &session.telemetry, &table, &opts.table)
-        })?;
-        if envelope.fit.is_some() {
-            accept(
-                plausibility::envelope(&envelope.envelope, &table),
-                &format!("the envelope fitted to lap {}", lap.number),
-                &mut warnings,
-            )?;
-        }
-        clock.lap("envelope");
-        let optimal = if opts.solve {
-            progress.update("solving", 0, 2);
-            let o = solve_lap(&table, &opts.vehicle, &envelope.envelope);
-            progress.finish("solving");
-            clock.lap("solve p1 + p3");
-            let o = o?;
-            for (name, sol) in [
-                ("the optimal lap of Problem 1", &o.p1),
-                ("the optimal lap of Problem 3", &o.p3),
-            ] {
-                warnings.extend(plausibility::slower_optimum(
-                    name,
-                    sol,
-                    &table,
-                    &opts.vehicle,
-                ));
-            }
-            Some(o)
-        } else {
-            None
-        };
-        let deltas = Deltas::new(
-            &table,
-            optimal.as_ref().map(|o| o.p1.v_mps.as_slice()),
-            optimal.as_ref().map(|o| o.p3.v_mps.as_slice()),
-        );
-        Ok(Study {
-            input: input.path.clone(),
-            map_name: choice.name,
-            builtin_map: choice.builtin,
-            converted: input.converted.clone(),
-            vehicle: opts.vehicle.clone(),
-            session,
-            lap,
-            table,
-            envelope,
-            optimal,
-            deltas,
-            consistency,
-            warnings,
-            timings: clock,
-        })
+        SessionRead::read(input, opts, progress)?.study(input, opts.lap, opts, progress)
+    }
+
+    /// Splits the lap again with other segment options (e.g. given sectors).
+    pub fn resegment(&mut self, opts: &SegmentOptions) -> Result<()> {
+        self.segments = segments::segment_table(&self.table, self.optimal.as_ref(), opts)?;
+        Ok(())
     }
 
     /// What the study reports about its measured lap.
@@ -259,7 +186,7 @@ impl Study {
 
 /// Plausibility findings about `what`: refused (an [`Error::Check`], exit 1) unless
 /// `accept`, then kept as warnings.
-fn gate(
+pub(crate) fn gate(
     path: &Path,
     findings: Vec<String>,
     what: &str,
@@ -284,29 +211,15 @@ fn gate(
     Ok(())
 }
 
-/// A study with the outputs `ingest` wrote.
-#[derive(Debug, Clone)]
-pub struct Ingested {
-    pub study: Study,
-    /// Every file written, in order.
-    pub outputs: outputs::Written,
-}
-
-/// `lapmcap ingest`: studies `path` and writes its outputs.
-pub fn ingest(
-    path: &Path,
-    opts: &StudyOptions,
-    out: &OutputOptions,
-    progress: &dyn Progress,
-) -> Result<Ingested> {
-    let input = Input::open(path)?;
-    // Before the work: a read-only or full output directory fails now, not after the solve.
-    outputs::prepare(path, out)?;
-    let mut study = Study::run(&input, opts, progress)?;
-    let written = outputs::write_all(&study, &input, out)?;
-    study.timings.stages.extend(written.timings.iter().cloned());
-    Ok(Ingested {
-        study,
-        outputs: written,
-    })
+/// The findings refuse the input (`Error::Check`) unless `accept` turns them into
+/// warnings.
+pub(crate) fn refuse_unless_accepted(path: &Path, findings: &[String], accept: bool) -> Result<()> {
+    if findings.is_empty() || accept {
+        return Ok(());
+    }
+    Err(Error::Check(format!(
+        "{}: {} (pass --accept-warnings to go on anyway)",
+        path.display(),
+        findings.join("; ")
+    )))
 }

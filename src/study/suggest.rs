@@ -144,10 +144,13 @@ fn score(sig: Signal, topic: &str, path: &str) -> u32 {
     s
 }
 
+/// A channel's topic, schema name and numeric leaves (path, type).
+type ChannelLeaves = (String, String, Vec<(String, String)>);
+
 /// The candidates for every signal in the file's bytes.
 pub fn suggest(path: &Path, data: &[u8]) -> Result<Vec<Suggestion>> {
     // The numeric leaves of each channel: from its schema, or its first JSON message.
-    let mut leaves: BTreeMap<u16, (String, String, Vec<(String, String)>)> = BTreeMap::new();
+    let mut leaves: BTreeMap<u16, ChannelLeaves> = BTreeMap::new();
     // A file that breaks off still suggests from what came before it.
     let read = records::messages(path, data, |m| {
         if leaves.contains_key(&m.channel.id) {

@@ -12,7 +12,7 @@ use std::panic::AssertUnwindSafe;
 use lapmcap::envelope::EnvelopeRequest;
 use lapmcap::numeric::rng::Rng;
 use lapmcap::outputs::OutputOptions;
-use lapmcap::study::{self, NoProgress, StudyOptions};
+use lapmcap::study::{NoProgress, StudyOptions};
 
 #[test]
 fn truncations_and_byte_flips_never_panic_nor_leave_outputs() {
@@ -62,7 +62,7 @@ fn truncations_and_byte_flips_never_panic_nor_leave_outputs() {
         let input = dir.join("m.mcap");
         std::fs::write(&input, &x).unwrap();
         let r = std::panic::catch_unwind(AssertUnwindSafe(|| {
-            study::ingest(&input, &opts, &out, &NoProgress)
+            lapmcap::outputs::ingest(&input, &opts, &out, &NoProgress)
         }));
         let r = r.unwrap_or_else(|_| panic!("mutation {k} panicked"));
         let mut left: Vec<String> = std::fs::read_dir(&out_dir)

@@ -53,10 +53,10 @@ pub fn write_rrd(path: &Path, study: &Study) -> Result<()> {
 }
 
 /// [`write_rrd`], staged: complete but not yet visible under `path`.
-pub fn stage_rrd(path: &Path, study: &Study) -> Result<crate::outputs::atomic::Staged> {
+pub fn stage_rrd(path: &Path, study: &Study) -> Result<crate::atomic::Staged> {
     use std::io::Write;
     let bytes = encode_rrd(path, study)?;
-    let (staged, ()) = crate::outputs::atomic::stage(path, |f| {
+    let (staged, ()) = crate::atomic::stage(path, |f| {
         f.write_all(&bytes).map_err(|e| Error::io(path, e))
     })?;
     Ok(staged)

@@ -356,7 +356,7 @@ fn logger_seeds() -> Vec<Vec<u8>> {
         s.extend_from_slice(text.as_bytes());
         v.push(s);
     }
-    if let Ok(data) = std::fs::read(crate::logger::sample1()) {
+    if let Ok(data) = std::fs::read(crate::logger_util::sample1()) {
         let mut s = vec![3u8];
         s.extend_from_slice(&data[..data.len().min(48 << 10)]);
         v.push(s);
