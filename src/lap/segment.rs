@@ -66,8 +66,12 @@ pub struct LapInfo {
 
 /// Laps slower than this factor of the fastest complete lap are `Slow`.
 pub const SLOW_FACTOR: f64 = 1.07;
-/// Relative length tolerance for a segment to count as a full lap.
+/// Relative length tolerance for segments to agree on the reference lap length (and for
+/// short segments to add up to one lap).
 pub const LENGTH_TOL: f64 = 0.02;
+/// A lap whose length is off the reference by more than this share is `incomplete` (a
+/// pit-lane loop, a cut, a missed stretch of data): its time is not a lap time.
+pub const COMPLETE_TOL: f64 = 0.01;
 
 /// Cumulative distance of every sample [m]: the mapped distance where it advances
 /// plausibly, ∫v dt (trapezoid) elsewhere, so per-lap resets of a distance signal are
@@ -229,7 +233,7 @@ pub fn segment(
     }
     let nseg = laps.len();
     for (j, l) in laps.iter_mut().enumerate() {
-        let matches = (l.length_m / reference - 1.0).abs() <= LENGTH_TOL;
+        let matches = (l.length_m / reference - 1.0).abs() <= COMPLETE_TOL;
         let edge = j == 0 || j + 1 == nseg;
         // A segment at the file's edge is a full lap only if it matches closely and the
         // file actually crosses the line there (single-segment files are one lap).
@@ -437,5 +441,69 @@ impl LapSamples {
     /// Linear interpolation of a column in s at the positions `at`.
     pub fn at_s(&self, y: &[f64], at: &[f64]) -> Vec<f64> {
         crate::numeric::interp::linear(&self.s, y, at)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lap::timing::{Crossing, TimingSource};
+    use std::collections::BTreeMap;
+
+    /// Segments of the given lengths driven at 10 m/s, one sample per metre.
+    fn session(lengths: &[f64]) -> (Telemetry, Vec<f64>, LapTiming) {
+        let total: f64 = lengths.iter().sum();
+        let s: Vec<f64> = (0..=total as usize).map(|k| k as f64).collect();
+        let t: Vec<f64> = s.iter().map(|x| x / 10.0).collect();
+        let mut at = 0.0;
+        let mut crossings = Vec::new();
+        for (j, l) in lengths[..lengths.len() - 1].iter().enumerate() {
+            at += l;
+            crossings.push(Crossing {
+                t_s: at / 10.0,
+                lap: j as i64 + 1,
+            });
+        }
+        let tel = Telemetry {
+            t0_ns: 0,
+            t,
+            cols: BTreeMap::new(),
+            base: Signal::Speed,
+            lap_events: None,
+            resolved: Vec::new(),
+            stats: Default::default(),
+            clock: Vec::new(),
+            gaps: Vec::new(),
+        };
+        let timing = LapTiming {
+            source: TimingSource::Counter,
+            first_lap: 0,
+            crossings,
+            line: None,
+            note: None,
+        };
+        (tel, s, timing)
+    }
+
+    #[test]
+    fn a_lap_off_the_reference_by_more_than_one_percent_is_incomplete() {
+        // Out-lap, five laps (median 5000 m; the third 1.4 % long, the fourth 0.9 % long),
+        // in-lap.
+        let (tel, s, timing) = session(&[500.0, 5000.0, 5000.0, 5070.0, 5045.0, 4995.0, 300.0]);
+        let (laps, _) = segment(&tel, &s, &timing, None);
+        let kinds: Vec<(i64, bool)> = laps.iter().map(|l| (l.number, l.complete)).collect();
+        assert_eq!(
+            kinds,
+            vec![
+                (0, false),
+                (1, true),
+                (2, true),
+                (3, false),
+                (4, true),
+                (5, true),
+                (6, false)
+            ],
+            "{laps:#?}"
+        );
     }
 }

@@ -408,8 +408,11 @@ fn a_much_slower_optimum_is_a_warning_with_its_causes() {
 #[test]
 fn a_fit_failure_names_the_file_and_the_throttle() {
     // Throttle read as percent (scale 100 on a 0..1 signal): the units check refuses it
-    // (exit 1); accepted, the grip-limited set is the braking zones alone and the fit's
-    // own error is translated into one that says what to check (exit 2).
+    // (exit 1). Accepted, the throttle calibration (full throttle = the top of the lap's
+    // distribution) still finds the grip-limited set, so the lap is studied (exit 0);
+    // with full throttle stated as 1 (the paper's rule as printed) the set is the braking
+    // zones alone and the fit's own error is translated into one that says what to check
+    // (exit 2).
     let dir = common::tmp("robust-laps-percent");
     let map = dir.join("percent.toml");
     let mut text = String::new();
@@ -436,6 +439,19 @@ fn a_fit_failure_names_the_file_and_the_throttle() {
             map.to_str().unwrap(),
             "--no-solve",
             "--accept-warnings",
+        ],
+    );
+    assert_eq!(r.code, Some(0), "{}", r.stderr);
+    let r = ingest(
+        &dir,
+        &gp,
+        &[
+            "--map",
+            map.to_str().unwrap(),
+            "--no-solve",
+            "--accept-warnings",
+            "--full-throttle",
+            "1",
         ],
     );
     assert_eq!(r.code, Some(2), "{}", r.stderr);
