@@ -16,7 +16,12 @@ pub(super) fn summary_markdown(study: &Study, dv_p1: Option<&[f64]>) -> String {
     let t = &study.table;
     let e = &study.envelope.envelope;
     let mut s = format!(
-        "# {}\n\nMeasured lap: {:.1} m, {} nodes at Δs = {:.4} m; {:.3} s clock, {:.3} s Euler sum.\n\n",
+        "## {} — lap {}\n\n`{}`\n\nMeasured lap: {:.1} m, {} nodes at Δs = {:.4} m; {:.3} s clock, {:.3} s Euler sum.\n\n",
+        study
+            .input
+            .file_name()
+            .map_or_else(|| study.input.display().to_string(), |n| n.to_string_lossy().into_owned()),
+        study.lap.number,
         study.input.display(),
         t.lap_length_m,
         t.n(),
