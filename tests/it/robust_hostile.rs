@@ -353,13 +353,15 @@ fn camera_file(path: &Path, target: u64) {
     let mut image = vec![0u8; 1 << 20];
     let mut x = 0x9E37_79B9_7F4A_7C15u64;
     let (mut k, mut next_image) = (0u64, t0);
+    let mut ids = std::collections::BTreeMap::new();
     for m in &msgs {
         while next_image <= m.log_time && k < images {
-            for b in image.iter_mut().step_by(8) {
+            // Random bytes throughout, so zstd cannot shrink the file below its target.
+            for b in image.chunks_exact_mut(8) {
                 x ^= x << 13;
                 x ^= x >> 7;
                 x ^= x << 17;
-                *b = x as u8;
+                b.copy_from_slice(&x.to_le_bytes());
             }
             w.write_to_known_channel(
                 &mcap::records::MessageHeader {
@@ -374,7 +376,37 @@ fn camera_file(path: &Path, target: u64) {
             k += 1;
             next_image += step;
         }
-        w.write(m).unwrap();
+        // The telemetry through channels of this writer (ids of the source file mean
+        // nothing to it).
+        let id = match ids.get(&m.channel.id) {
+            Some(id) => *id,
+            None => {
+                let sid = match &m.channel.schema {
+                    Some(sc) => w.add_schema(&sc.name, &sc.encoding, &sc.data).unwrap(),
+                    None => 0,
+                };
+                let id = w
+                    .add_channel(
+                        sid,
+                        &m.channel.topic,
+                        &m.channel.message_encoding,
+                        &m.channel.metadata,
+                    )
+                    .unwrap();
+                ids.insert(m.channel.id, id);
+                id
+            }
+        };
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: m.sequence,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+            },
+            &m.data,
+        )
+        .unwrap();
     }
     w.finish().unwrap();
 }
