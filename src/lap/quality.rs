@@ -76,13 +76,9 @@ pub fn repair_spikes(tel: &mut Telemetry) -> Vec<OutOfRange> {
             if short {
                 let (a, b) = (col[first - 1], col[last + 1]);
                 let (ta, tb) = (tel.t[first - 1], tel.t[last + 1]);
-                for k in first..=last {
-                    let w = if tb > ta {
-                        (tel.t[k] - ta) / (tb - ta)
-                    } else {
-                        0.5
-                    };
-                    col[k] = a + w * (b - a);
+                for (x, t) in col[first..=last].iter_mut().zip(&tel.t[first..=last]) {
+                    let w = if tb > ta { (t - ta) / (tb - ta) } else { 0.5 };
+                    *x = a + w * (b - a);
                 }
             }
             out.push(OutOfRange {

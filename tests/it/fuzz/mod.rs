@@ -245,7 +245,9 @@ fn exec(t: &Target, x: &[u8]) -> Option<String> {
 
 /// Silences the panic hook while fuzzing (panics are caught and reported as findings,
 /// with the location the hook saw).
-struct QuietPanics(Option<Box<dyn Fn(&std::panic::PanicHookInfo<'_>) + Sync + Send>>);
+type PanicHook = Box<dyn Fn(&std::panic::PanicHookInfo<'_>) + Sync + Send>;
+
+struct QuietPanics(Option<PanicHook>);
 
 std::thread_local! {
     static LAST_PANIC: std::cell::RefCell<String> = const { std::cell::RefCell::new(String::new()) };

@@ -67,8 +67,8 @@ fn malformed_descriptor_set_is_a_schema_error() {
         schema_encoding: "protobuf",
         schema_data: schema,
     };
-    let e = lapmcap::ingest::decode::Decoder::new(&ch)
-        .err()
-        .expect("a malformed descriptor set is refused");
+    let Err(e) = lapmcap::ingest::decode::Decoder::new(&ch) else {
+        panic!("a malformed descriptor set is refused");
+    };
     assert!(e.to_string().contains("malformed FileDescriptorSet"), "{e}");
 }
