@@ -68,23 +68,15 @@ pub enum Command {
     Identify(IdentifyArgs),
 }
 
+/// The options of a study, shared by `ingest`, `compare` and `report`.
 #[derive(Debug, Args)]
-pub struct ReportArgs {
-    /// The logged session (MCAP or a logger file).
-    #[arg(value_name = "LAP.mcap")]
-    pub input: PathBuf,
-    /// Directory of index.html and the figures (created if missing).
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+pub struct StudyArgs {
     #[command(flatten)]
     pub map: MapArg,
     #[command(flatten)]
     pub vehicle: VehicleArg,
     #[command(flatten)]
     pub grid: GridArg,
-    /// Lap number to draw; default: the fastest complete lap.
-    #[arg(long, value_name = "N", allow_negative_numbers = true)]
-    pub lap: Option<i64>,
     /// The circuit's length [m], when known: every lap is checked against it (default:
     /// the map's `track_length_m`, else the laps' consensus).
     #[arg(long, value_name = "M", value_parser = parse_length)]
@@ -98,6 +90,21 @@ pub struct ReportArgs {
     /// Go on when the data break a units or sign check (the findings become warnings).
     #[arg(long)]
     pub accept_warnings: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// The logged session (MCAP or a logger file).
+    #[arg(value_name = "LAP.mcap")]
+    pub input: PathBuf,
+    #[command(flatten)]
+    pub study: StudyArgs,
+    /// Directory of index.html and the figures (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Lap number to draw; default: the fastest complete lap.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub lap: Option<i64>,
     /// Print what was written as JSON (no progress display).
     #[arg(long)]
     pub json: bool,
@@ -112,11 +119,7 @@ pub struct CompareArgs {
     #[arg(value_name = "LAP.mcap", required = true)]
     pub inputs: Vec<PathBuf>,
     #[command(flatten)]
-    pub map: MapArg,
-    #[command(flatten)]
-    pub vehicle: VehicleArg,
-    #[command(flatten)]
-    pub grid: GridArg,
+    pub study: StudyArgs,
     /// Lap number to check; default: the fastest complete lap.
     #[arg(
         long,
@@ -128,16 +131,6 @@ pub struct CompareArgs {
     /// `all`: check every complete lap of each session.
     #[arg(long, value_name = "all", value_parser = ["all"])]
     pub laps: Option<String>,
-    /// The circuit's length [m], when known: every lap is checked against it (default:
-    /// the map's `track_length_m`, else the laps' consensus).
-    #[arg(long, value_name = "M", value_parser = parse_length)]
-    pub track_length: Option<f64>,
-    #[command(flatten)]
-    pub limit: LimitArg,
-    #[command(flatten)]
-    pub lap_args: LapArgs,
-    #[command(flatten)]
-    pub envelope: EnvelopeArgs,
     /// Checks file (TOML, `version = 1`, [p1] / [p3] limits, [baseline] tolerances).
     #[arg(long, value_name = "C.toml")]
     pub checks: Option<PathBuf>,
@@ -178,9 +171,6 @@ pub struct CompareArgs {
     /// Write a Markdown summary here (a table per lap, the largest losses).
     #[arg(long, value_name = "F.md")]
     pub markdown: Option<PathBuf>,
-    /// Go on when the data break a units or sign check (the findings become warnings).
-    #[arg(long)]
-    pub accept_warnings: bool,
     /// Print the verdicts as JSON (no progress display).
     #[arg(long)]
     pub json: bool,
@@ -444,9 +434,7 @@ pub struct IngestArgs {
     #[arg(value_name = "LAP.mcap")]
     pub input: PathBuf,
     #[command(flatten)]
-    pub map: MapArg,
-    #[command(flatten)]
-    pub vehicle: VehicleArg,
+    pub study: StudyArgs,
     /// Identify the car from the log (as `lapmcap identify` does) and use it instead of
     /// a vehicle file.
     #[arg(long, conflicts_with = "vehicle")]
@@ -454,32 +442,19 @@ pub struct IngestArgs {
     /// The car's mass with --identify-vehicle [kg] (lap times do not depend on it).
     #[arg(long, value_name = "KG", requires = "identify_vehicle")]
     pub mass: Option<f64>,
-    #[command(flatten)]
-    pub grid: GridArg,
     /// Lap number to study; default: the fastest complete lap.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]
     pub lap: Option<i64>,
-    /// The circuit's length [m], when known: every lap is checked against it (default:
-    /// the map's `track_length_m`, else the laps' consensus).
-    #[arg(long, value_name = "M", value_parser = parse_length)]
-    pub track_length: Option<f64>,
     /// Directory for the outputs; default: beside the input.
     #[arg(long, value_name = "DIR")]
     pub out_dir: Option<PathBuf>,
     /// Write the distance-domain table to this .parquet or .csv file.
     #[arg(long, value_name = "OUT.parquet|OUT.csv")]
     pub export_table: Option<PathBuf>,
-    #[command(flatten)]
-    pub lap_args: LapArgs,
-    #[command(flatten)]
-    pub envelope: EnvelopeArgs,
     /// Encoding of lapmcap's channels in <stem>.lapmcap.mcap.
     #[arg(long, default_value_t = OutputEncoding::Protobuf,
           value_parser = choice::<OutputEncoding>(&OutputEncoding::NAMES))]
     pub output_encoding: OutputEncoding,
-    /// Go on when the data break a units or sign check (the findings become warnings).
-    #[arg(long)]
-    pub accept_warnings: bool,
     /// Stop after the envelope: do not solve Problems 1 and 3 (the outputs then hold the
     /// measured lap and the envelope only).
     #[arg(long)]
@@ -487,8 +462,6 @@ pub struct IngestArgs {
     /// Write the fit evidence tables (g-g per velocity class, limits against v) as CSV here.
     #[arg(long, value_name = "DIR")]
     pub export_evidence: Option<PathBuf>,
-    #[command(flatten)]
-    pub limit: LimitArg,
     /// Print the report as JSON on stdout (no progress display).
     #[arg(long)]
     pub json: bool,

@@ -21,7 +21,7 @@ use lapmcap::{Error, Result};
 use crate::cli::{
     Cli, Command, CompareArgs, ConvertArgs, EnvelopeArgs, FitArgs, FitSettings, GridArg,
     IdentifyArgs, IngestArgs, InspectArgs, LapArgs, MapArg, ReportArgs, SimulateArgs, SolveArgs,
-    VehicleArg,
+    StudyArgs, VehicleArg,
 };
 use crate::render;
 
@@ -40,49 +40,25 @@ pub fn run(cli: Cli) -> Result<u8> {
     }
 }
 
-/// The study options of the shared flag groups.
-struct StudyFlags<'a> {
-    map: &'a MapArg,
-    vehicle: &'a VehicleArg,
-    grid: &'a GridArg,
-    lap: Option<i64>,
-    lap_args: &'a LapArgs,
-    envelope: &'a EnvelopeArgs,
-    track_length: Option<f64>,
-    solve: bool,
-    accept_warnings: bool,
-}
-
-impl StudyFlags<'_> {
-    fn options(&self) -> Result<StudyOptions> {
-        Ok(StudyOptions {
-            map: map(self.map)?,
-            vehicle: vehicle(self.vehicle)?,
-            lap: self.lap,
-            table: table_options(self.grid, self.lap_args),
-            envelope: envelope_request(self.envelope)?,
-            solve: self.solve,
-            accept_warnings: self.accept_warnings,
-            track_length_m: self.track_length,
-            ..StudyOptions::default()
-        })
-    }
+/// The study options of the shared flag group, for lap `lap`; also sets the record-size
+/// limit of every MCAP read.
+fn study_options(a: &StudyArgs, lap: Option<i64>, solve: bool) -> Result<StudyOptions> {
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
+    Ok(StudyOptions {
+        map: map(&a.map)?,
+        vehicle: vehicle(&a.vehicle)?,
+        lap,
+        table: table_options(&a.grid, &a.lap_args),
+        envelope: envelope_request(&a.envelope)?,
+        solve,
+        accept_warnings: a.accept_warnings,
+        track_length_m: a.track_length,
+        ..StudyOptions::default()
+    })
 }
 
 fn report(a: ReportArgs) -> Result<u8> {
-    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
-    let opts = StudyFlags {
-        map: &a.map,
-        vehicle: &a.vehicle,
-        grid: &a.grid,
-        lap: a.lap,
-        lap_args: &a.lap_args,
-        envelope: &a.envelope,
-        solve: true,
-        track_length: a.track_length,
-        accept_warnings: a.accept_warnings,
-    }
-    .options()?;
+    let opts = study_options(&a.study, a.lap, true)?;
     let bar = Bar::new(a.json || a.quiet);
     let done = lapmcap::report::report(&a.input, &opts, &a.out, &bar)?;
     if a.json {
@@ -122,19 +98,7 @@ fn identify(a: IdentifyArgs) -> Result<u8> {
 }
 
 fn compare(a: CompareArgs) -> Result<u8> {
-    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
-    let study = StudyFlags {
-        map: &a.map,
-        vehicle: &a.vehicle,
-        grid: &a.grid,
-        lap: a.lap,
-        lap_args: &a.lap_args,
-        envelope: &a.envelope,
-        solve: true,
-        track_length: a.track_length,
-        accept_warnings: a.accept_warnings,
-    }
-    .options()?;
+    let study = study_options(&a.study, a.lap, true)?;
     let req = crate::compare_view::request(&a, study)?;
     let bar = crate::compare_view::LapBar::new(a.json || a.quiet);
     let report = lapmcap::compare::run(&req, &bar)?;
@@ -270,19 +234,7 @@ impl Progress for Bar {
 }
 
 fn ingest(a: IngestArgs) -> Result<u8> {
-    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
-    let opts = StudyFlags {
-        map: &a.map,
-        vehicle: &a.vehicle,
-        grid: &a.grid,
-        lap: a.lap,
-        lap_args: &a.lap_args,
-        envelope: &a.envelope,
-        solve: !a.no_solve,
-        accept_warnings: a.accept_warnings,
-        track_length: a.track_length,
-    }
-    .options()?;
+    let opts = study_options(&a.study, a.lap, !a.no_solve)?;
     let opts = StudyOptions {
         identify: a.identify_vehicle.then(|| IdentifyOptions {
             mass_kg: a.mass,
