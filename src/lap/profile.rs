@@ -38,12 +38,38 @@ pub fn grid(lap_length: f64, ds: f64) -> (usize, f64) {
     (n, lap_length / n as f64)
 }
 
-/// A grid spacing a user asked for, checked: finite and > 0.
+/// The finest grid spacing lapmcap builds [m]: below it no logged signal resolves
+/// anything, and the node count (and memory) would follow a typo.
+pub const MIN_DS_M: f64 = 0.1;
+/// The longest lap lapmcap accepts [m] (the Nordschleife is 20.8 km): a longer one is a
+/// unit or data error, refused before anything is allocated for it.
+pub const MAX_LAP_M: f64 = 100_000.0;
+
+/// A grid spacing a user asked for, checked: finite and at least [`MIN_DS_M`].
 pub fn check_ds(ds: f64) -> Result<f64> {
-    if ds.is_finite() && ds > 0.0 {
+    if ds.is_finite() && ds >= MIN_DS_M {
         Ok(ds)
     } else {
-        Err(Error::Usage(format!("--ds must be > 0, got {ds}")))
+        Err(Error::Usage(format!(
+            "--ds must be at least {MIN_DS_M} m, got {ds}"
+        )))
+    }
+}
+
+/// A lap or circuit length read from `path` (`field`), checked: finite, > 0 and at most
+/// [`MAX_LAP_M`].
+pub fn check_lap_length(path: &Path, field: &str, length_m: f64) -> Result<f64> {
+    if length_m.is_finite() && length_m > 0.0 && length_m <= MAX_LAP_M {
+        Ok(length_m)
+    } else {
+        Err(Error::input(
+            path,
+            field,
+            format!(
+                "a lap of {length_m} m: a circuit is longer than 0 and at most {} km",
+                MAX_LAP_M / 1000.0
+            ),
+        ))
     }
 }
 
@@ -178,7 +204,7 @@ impl GridProfile {
                 format!("need at least 3 rows, got {m}"),
             ));
         }
-        let lap = s[m - 1] + (s[m - 1] - s[m - 2]) - s[0];
+        let lap = check_lap_length(path, "s_m", s[m - 1] + (s[m - 1] - s[m - 2]) - s[0])?;
         let (n, ds_eff) = grid(lap, ds);
         let on_grid = m == n
             && s.iter()

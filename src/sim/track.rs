@@ -157,6 +157,7 @@ impl SimTrack {
             ));
         }
         let length: f64 = pieces.iter().map(|p| p.0).sum();
+        let length = crate::lap::profile::check_lap_length(path, "segment", length)?;
         let n = (length / STEP_M).round() as usize;
         let step = length / n as f64;
         let mut gamma = Vec::with_capacity(n);

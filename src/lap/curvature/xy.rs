@@ -111,7 +111,9 @@ impl Polyline {
             x.pop();
             y.pop();
         }
-        Ok(Polyline { x, y })
+        let line = Polyline { x, y };
+        crate::lap::profile::check_lap_length(path, "x_m, y_m", line.arc_length().1)?;
+        Ok(line)
     }
 
     /// Cumulative chord length at each point and the closed length.

@@ -72,3 +72,25 @@ fn malformed_descriptor_set_is_a_schema_error() {
     };
     assert!(e.to_string().contains("malformed FileDescriptorSet"), "{e}");
 }
+
+/// A track file whose straight is 8.12e51 m long (found by the `toml` target): the grid's
+/// node count overflowed `Vec::with_capacity` (a panic, "capacity overflow"); a lap longer
+/// than 100 km is now an input error naming the file, before anything is allocated.
+#[test]
+fn an_astronomical_track_length_is_an_input_error() {
+    let dir = common::tmp("fuzz-track-length");
+    let p = dir.join("huge.toml");
+    std::fs::write(
+        &p,
+        "name = \"huge\"\n[[segment]]\nkind = \"straight\"\nlength_m = 812e49\n\
+         [[segment]]\nkind = \"arc\"\nradius_m = 100.0\nangle_deg = 360.0\ntransition_m = 0.0\n",
+    )
+    .unwrap();
+    let e = lapmcap::sim::SimTrack::load(&p).expect_err("refused");
+    assert_eq!(e.exit_code(), 2);
+    let msg = e.to_string();
+    assert!(
+        msg.contains("huge.toml") && msg.contains("at most 100 km"),
+        "{msg}"
+    );
+}
