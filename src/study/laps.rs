@@ -208,6 +208,7 @@ impl SessionRead {
             ] {
                 warnings.extend(plausibility::slower_optimum(name, sol, &table, &vehicle));
             }
+            warnings.extend(plausibility::faster_p3(&o.p3, &table, &vehicle));
             Some(o)
         } else {
             None

@@ -29,6 +29,10 @@ pub const R_POS: (f64, f64) = (0.05, 2.0);
 pub const R_NEG: (f64, f64) = (0.3, 3.0);
 /// An optimal lap this much slower than the measured one is reported [fraction].
 pub const SLOWER_WARN: f64 = 0.01;
+/// Problem 3 this much faster than the measured lap is reported [fraction]: it keeps the
+/// measured speed on every grip-limited node, so with the right car it lands near the
+/// measured lap (within 0.4 % on the real MoTeC laps with the identified car).
+pub const P3_FASTER_WARN: f64 = 0.03;
 
 /// Where a signal comes from, for messages ("/vehicle/telemetry:throttle").
 fn source(tel: &Telemetry, sig: Signal) -> String {
@@ -172,6 +176,37 @@ pub fn slower_optimum(
         sol.lap_time_s,
         100.0 * excess / measured,
         causes.join("; ")
+    ))
+}
+
+/// The warning on a Problem 3 lap much faster than the measured one. Problem 3 keeps the
+/// measured speed wherever the lap was grip-limited, so the time it gains is gained where
+/// the car was power-limited: the vehicle file gives the car more power (or less drag or
+/// mass) than it has, or the driver lifted on the straights.
+pub fn faster_p3(sol: &Solution, table: &LapTable, vehicle: &Vehicle) -> Option<String> {
+    let measured = table.euler_time_s;
+    let gain = measured - sol.lap_time_s;
+    if gain <= P3_FASTER_WARN * measured {
+        return None;
+    }
+    let m = vehicle.chassis.mass_kg;
+    let power = table
+        .a_p_mps2
+        .iter()
+        .zip(&table.v_mps)
+        .map(|(a, v)| m * a * v)
+        .fold(0.0, f64::max);
+    Some(format!(
+        "the optimal lap of Problem 3 ({:.2} s) is {gain:.2} s ({:.1} %) faster than the \
+         measured lap ({measured:.2} s) although it keeps the measured speed wherever the lap \
+         was grip-limited: the vehicle file '{}' ({:.0} kW) likely does not fit the car (the \
+         measured lap needed at most {:.0} kW at the wheels at {m:.0} kg), or the driver lifted \
+         on the straights; use --identify-vehicle or this car's vehicle file",
+        sol.lap_time_s,
+        100.0 * gain / measured,
+        vehicle.name,
+        vehicle.peak_power_w() * 1e-3,
+        power * 1e-3
     ))
 }
 

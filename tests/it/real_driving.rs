@@ -522,3 +522,35 @@ fn real_motec_laps_with_the_car_identified_from_the_log() {
         assert!((-0.03..=0.01).contains(&p3), "lap {lap}: P3 {p3}");
     }
 }
+
+/// The MoTeC GT lap studied with the default F1 vehicle file: Problem 3 keeps the measured
+/// speed on the grip-limited nodes, so its 6 % gain is the vehicle file's power, and it is
+/// said (a warning, exit 0); with the identified car there is no such warning.
+#[test]
+fn a_vehicle_file_that_does_not_fit_the_car_is_named() {
+    let dir = common::tmp("real_driving_wrong_car");
+    let run = |extra: &[&str]| {
+        Command::new(common::bin())
+            .arg("ingest")
+            .arg(sample1())
+            .args(["--lap", "2", "--quiet", "--out-dir"])
+            .arg(&dir)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("the optimal lap of Problem 3")
+            && err.contains("faster than the measured lap")
+            && err.contains("the vehicle file 'f1-hybrid'")
+            && err.contains("--identify-vehicle"),
+        "{err}"
+    );
+    let o = run(&["--identify-vehicle"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(!err.contains("faster than the measured lap"), "{err}");
+}
