@@ -131,12 +131,7 @@ pub fn slower_optimum(
     let m = vehicle.chassis.mass_kg;
     let ds = table.ds;
     let work: f64 = table.a_p_mps2.iter().map(|a| (m * a).max(0.0) * ds).sum();
-    let power = table
-        .a_p_mps2
-        .iter()
-        .zip(&table.v_mps)
-        .map(|(a, v)| m * a * v)
-        .fold(0.0, f64::max);
+    let power = peak_wheel_power(table, m);
     let mut causes = Vec::new();
     if let (Powertrain::F1Hybrid(p), Some(t)) = (&vehicle.powertrain, &vehicle.targets) {
         let deliverable =
@@ -179,6 +174,16 @@ pub fn slower_optimum(
     ))
 }
 
+/// The largest power at the wheels the measured lap needed, m·a_p·v [W].
+fn peak_wheel_power(table: &LapTable, m: f64) -> f64 {
+    table
+        .a_p_mps2
+        .iter()
+        .zip(&table.v_mps)
+        .map(|(a, v)| m * a * v)
+        .fold(0.0, f64::max)
+}
+
 /// The warning on a Problem 3 lap much faster than the measured one. Problem 3 keeps the
 /// measured speed wherever the lap was grip-limited, so the time it gains is gained where
 /// the car was power-limited: the vehicle file gives the car more power (or less drag or
@@ -190,12 +195,7 @@ pub fn faster_p3(sol: &Solution, table: &LapTable, vehicle: &Vehicle) -> Option<
         return None;
     }
     let m = vehicle.chassis.mass_kg;
-    let power = table
-        .a_p_mps2
-        .iter()
-        .zip(&table.v_mps)
-        .map(|(a, v)| m * a * v)
-        .fold(0.0, f64::max);
+    let power = peak_wheel_power(table, m);
     Some(format!(
         "the optimal lap of Problem 3 ({:.2} s) is {gain:.2} s ({:.1} %) faster than the \
          measured lap ({measured:.2} s) although it keeps the measured speed wherever the lap \
