@@ -226,7 +226,10 @@ fn mutate(rng: &mut Rng, x: &mut Vec<u8>, other: &[u8], dict: &[&[u8]], max_len:
 /// Runs `t` once on `x`, catching a panic; `Some(message)` when it panicked or was slow.
 fn exec(t: &Target, x: &[u8]) -> Option<String> {
     let t0 = Instant::now();
-    let r = std::panic::catch_unwind(AssertUnwindSafe(|| (t.run)(x)));
+    let r = {
+        let _quiet = Quiet::new();
+        std::panic::catch_unwind(AssertUnwindSafe(|| (t.run)(x)))
+    };
     let dt = t0.elapsed().as_secs_f64();
     match r {
         Err(p) => {
@@ -243,42 +246,61 @@ fn exec(t: &Target, x: &[u8]) -> Option<String> {
     }
 }
 
-/// Silences the panic hook while fuzzing (panics are caught and reported as findings,
-/// with the location the hook saw).
+/// The panic hook of the fuzzing threads. One hook is installed for the whole test
+/// process, once, and never replaced: a thread inside [`Quiet`] only records where it
+/// panicked (the panic is caught by [`exec`] and reported as a finding), every other
+/// panic goes to the hook that was there before. Nothing calls `set_hook` while a thread
+/// panics (which would abort the process and lose every test after it).
 type PanicHook = Box<dyn Fn(&std::panic::PanicHookInfo<'_>) + Sync + Send>;
-
-struct QuietPanics(Option<PanicHook>);
 
 std::thread_local! {
     static LAST_PANIC: std::cell::RefCell<String> = const { std::cell::RefCell::new(String::new()) };
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 
-impl QuietPanics {
-    fn new() -> QuietPanics {
-        let old = std::panic::take_hook();
-        std::panic::set_hook(Box::new(|info| {
-            let at = info
-                .location()
-                .map(|l| format!("{}:{}", l.file(), l.line()))
-                .unwrap_or_default();
-            LAST_PANIC.with(|p| *p.borrow_mut() = at);
+static HOOK: std::sync::Once = std::sync::Once::new();
+
+fn install_hook() {
+    HOOK.call_once(|| {
+        let previous: PanicHook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if QUIET.with(|q| q.get()) {
+                let at = info
+                    .location()
+                    .map(|l| format!("{}:{}", l.file(), l.line()))
+                    .unwrap_or_default();
+                LAST_PANIC.with(|p| *p.borrow_mut() = at);
+            } else {
+                previous(info);
+            }
         }));
-        QuietPanics(Some(old))
+    });
+}
+
+/// While alive, panics of this thread are recorded quietly (see [`install_hook`]).
+/// Dropping it, even while unwinding, only clears a thread-local flag.
+pub struct Quiet(());
+
+impl Quiet {
+    pub fn new() -> Quiet {
+        install_hook();
+        QUIET.with(|q| q.set(true));
+        Quiet(())
     }
 }
 
-impl Drop for QuietPanics {
+impl Drop for Quiet {
     fn drop(&mut self) {
-        if let Some(h) = self.0.take() {
-            std::panic::set_hook(h);
-        }
+        QUIET.with(|q| q.set(false));
     }
 }
 
 /// Fuzzes `t` within `budget`. `dir`: where the corpus, `current` and `findings/` live
 /// (long mode), else everything stays in memory.
 pub fn fuzz(t: &Target, budget: &Budget, seed: u64, dir: Option<&Path>) -> Report {
-    let _quiet = QuietPanics::new();
+    // The seeds are built before the quiet span: a panic there (a missing sample file)
+    // is this test failing with its own message.
+    let mut initial = (t.seeds)();
     let mut rng = Rng::new(seed);
     let mut cov = Coverage::new();
     let mut corpus: Vec<Vec<u8>> = Vec::new();
@@ -297,7 +319,6 @@ pub fn fuzz(t: &Target, budget: &Budget, seed: u64, dir: Option<&Path>) -> Repor
     for d in [&corpus_dir, &findings_dir].into_iter().flatten() {
         let _ = std::fs::create_dir_all(d);
     }
-    let mut initial = (t.seeds)();
     if let Some(cd) = &corpus_dir {
         if let Ok(rd) = std::fs::read_dir(cd) {
             let mut saved: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).collect();
@@ -434,4 +455,112 @@ fn fuzz_long() {
     );
     println!("{line}");
     let _ = std::fs::write(dir.join(format!("report-{seed}.txt")), format!("{line}\n"));
+}
+
+/// The harness itself (issue 19): a panic while the seeds are built is that test failing
+/// with its message, a panic of the fuzzed code is a finding, and neither leaves the
+/// quiet hook on for the rest of the process.
+mod harness {
+    use super::*;
+
+    fn panicking_seeds() -> Vec<Vec<u8>> {
+        panic!("sample file not found: Sample1.ld")
+    }
+
+    fn panics_on_x(x: &[u8]) {
+        if x.first() == Some(&b'x') {
+            panic!("boom on x");
+        }
+    }
+
+    fn seeds_x() -> Vec<Vec<u8>> {
+        vec![b"x".to_vec(), b"y".to_vec()]
+    }
+
+    #[test]
+    fn a_panic_in_the_seeds_fails_the_test_with_its_message() {
+        let t = Target {
+            name: "panicking_seeds",
+            seeds: panicking_seeds,
+            run: panics_on_x,
+            dict: &[],
+            max_len: 16,
+        };
+        let r = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            fuzz(
+                &t,
+                &Budget {
+                    execs: 10,
+                    secs: 5.0,
+                },
+                1,
+                None,
+            )
+        }));
+        let msg = match r {
+            Ok(_) => panic!("the seeds' panic was swallowed"),
+            Err(p) => p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default(),
+        };
+        assert_eq!(msg, "sample file not found: Sample1.ld");
+        assert!(!QUIET.with(|q| q.get()), "the quiet flag stayed on");
+    }
+
+    #[test]
+    fn a_panic_of_the_fuzzed_code_is_a_finding_with_its_place() {
+        let t = Target {
+            name: "panics_on_x",
+            seeds: seeds_x,
+            run: panics_on_x,
+            dict: &[],
+            max_len: 16,
+        };
+        let r = fuzz(
+            &t,
+            &Budget {
+                execs: 2,
+                secs: 5.0,
+            },
+            1,
+            None,
+        );
+        assert_eq!(r.execs, 2);
+        assert_eq!(r.findings.len(), 1, "{:?}", r.findings);
+        assert_eq!(r.findings[0].0, b"x".to_vec());
+        assert!(
+            r.findings[0].1.contains("fuzz/mod.rs") && r.findings[0].1.ends_with("boom on x"),
+            "{}",
+            r.findings[0].1
+        );
+        assert!(!QUIET.with(|q| q.get()));
+    }
+
+    #[test]
+    fn a_panic_after_fuzzing_reaches_the_previous_hook() {
+        // After a fuzzing run the process-wide hook delegates again: a later panic is
+        // reported (here caught), not recorded as a fuzz location.
+        let t = Target {
+            name: "panics_on_x",
+            seeds: seeds_x,
+            run: panics_on_x,
+            dict: &[],
+            max_len: 16,
+        };
+        let _ = fuzz(
+            &t,
+            &Budget {
+                execs: 1,
+                secs: 5.0,
+            },
+            1,
+            None,
+        );
+        LAST_PANIC.with(|p| p.borrow_mut().clear());
+        let r = std::panic::catch_unwind(|| panic!("ordinary"));
+        assert!(r.is_err());
+        assert_eq!(LAST_PANIC.with(|p| p.borrow().clone()), "");
+    }
 }
