@@ -323,6 +323,9 @@ pub fn inspect_text(r: &InspectReport) -> String {
                     }
                 );
             }
+            for d in &t.derived {
+                let _ = writeln!(o, "  {:<11} {}", d.signal.key(), d.how);
+            }
             render_timing(&mut o, &t.timing);
             render_laps(&mut o, &t.laps);
             for f in &t.findings {
@@ -454,5 +457,11 @@ fn render_builtin(o: &mut String, b: &BuiltinMap) {
     }
     for (s, why) in &b.missing {
         let _ = writeln!(o, "  {:<11} not found: {why}", s.key());
+    }
+    if !b.axes.is_empty() {
+        let _ = writeln!(o, "IMU axes against the GPS path and the speed:");
+        for a in &b.axes {
+            let _ = writeln!(o, "  {}", a.text);
+        }
     }
 }

@@ -351,17 +351,22 @@ impl ChannelMap {
                 }
             }
         }
-        for s in Signal::ALL.iter().filter(|s| s.required()) {
-            if !signals.contains_key(s) {
-                return Err(Error::input(path, s.key(), "required signal is not mapped"));
-            }
-        }
-        Ok(ChannelMap {
+        let map = ChannelMap {
             signals,
             start_line,
             canonical: false,
             track_length_m,
-        })
+        };
+        for s in Signal::ALL.iter().filter(|s| s.required()) {
+            if !map.signals.contains_key(s) && !super::derive::derivable(&map, *s) {
+                let why = match s {
+                    Signal::AccelLat => "required signal is not mapped (nor [x] and [y], from which it would be derived)",
+                    _ => "required signal is not mapped",
+                };
+                return Err(Error::input(path, s.key(), why));
+            }
+        }
+        Ok(map)
     }
 
     /// The topics the map reads, each once.
@@ -427,7 +432,8 @@ mod tests {
         let e = ChannelMap::parse("[speed]\ntopic='a'\nfield='b'\n", Path::new("m.toml"))
             .unwrap_err()
             .to_string();
-        assert!(e.contains("accel_long") && e.contains("not mapped"), "{e}");
+        // accel_long is derived from the speed when not mapped; accel_lat needs x and y.
+        assert!(e.contains("accel_lat") && e.contains("not mapped"), "{e}");
         let e = ChannelMap::parse("[speed]\ntopic='a'\nfeld='b'\n", Path::new("m.toml"))
             .unwrap_err()
             .to_string();

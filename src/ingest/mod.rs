@@ -7,6 +7,7 @@
 pub mod align;
 pub mod checks;
 pub mod decode;
+pub mod derive;
 pub mod map;
 pub mod reader;
 pub mod records;
@@ -55,6 +56,9 @@ pub struct Telemetry {
     pub clock: Vec<ClockEvent>,
     /// Gaps of any signal longer than [`GAP_MIN_S`] and 5 of its periods.
     pub gaps: Vec<Gap>,
+    /// Signals the file does not log, derived from others ([`derive`]: a GPS-only
+    /// session's accelerations), each with how.
+    pub derived: Vec<derive::Derived>,
 }
 
 /// Gaps shorter than this are not reported [s].
@@ -274,6 +278,23 @@ pub fn read_telemetry_bytes(
         };
         cols.insert(*sig, col);
     }
+    // Accelerations the file does not log, from the speed and the GPS path.
+    let mut derived = Vec::new();
+    for sig in [Signal::AccelLong, Signal::AccelLat] {
+        if cols.contains_key(&sig) || !derive::derivable(map, sig) {
+            continue;
+        }
+        let v = &cols[&Signal::Speed];
+        let col = match sig {
+            Signal::AccelLong => derive::accel_long(&t, v),
+            _ => derive::accel_lat(&t, v, &cols[&Signal::X], &cols[&Signal::Y]),
+        };
+        cols.insert(sig, col);
+        derived.push(derive::Derived {
+            signal: sig,
+            how: derive::how(sig),
+        });
+    }
     let since = |ns: u64| (ns as i128 - t0_ns as i128) as f64 * 1e-9;
     let clock = blocks
         .into_iter()
@@ -318,5 +339,6 @@ pub fn read_telemetry_bytes(
         stats,
         clock,
         gaps,
+        derived,
     })
 }

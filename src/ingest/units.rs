@@ -109,7 +109,16 @@ const TABLE: &[(&[&str], Quantity, f64, f64)] = &[
     (&["%", "pct", "percent"], Quantity::Ratio, 0.01, 0.0),
     (&["ratio", "fraction", "1"], Quantity::Ratio, 1.0, 0.0),
     (
-        &["deg/s", "dps", "°/s", "degrees/s", "deg/sec", "degs^-1"],
+        &[
+            "deg/s",
+            "dps",
+            "°/s",
+            "degrees/s",
+            "deg/sec",
+            "degs^-1",
+            "deg_sec",
+            "deg_s",
+        ],
         Quantity::AngularRate,
         DEG,
         0.0,

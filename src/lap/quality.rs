@@ -43,6 +43,31 @@ pub struct OutOfRange {
     pub worst: f64,
     /// Replaced by linear interpolation between its neighbours.
     pub repaired: bool,
+    /// The range it was checked against (after the signal's calibration).
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// The range of `sig` on this session: [`RANGES`], with the throttle's taken relative to
+/// its calibrated full-throttle reading (the 99th percentile of the moving samples, as
+/// the grip-limited set calibrates it): a pedal sensor that reads 107 % at wide open and
+/// calibrates to full throttle there is no fault.
+pub fn range_of(tel: &Telemetry, sig: Signal, lo: f64, hi: f64) -> (f64, f64) {
+    if sig != Signal::Throttle {
+        return (lo, hi);
+    }
+    let (Some(th), Some(v)) = (tel.col(Signal::Throttle), tel.col(Signal::Speed)) else {
+        return (lo, hi);
+    };
+    let moving = th
+        .iter()
+        .zip(v)
+        .filter(|(t, v)| **v > 15.0 && t.is_finite())
+        .map(|(t, _)| *t);
+    match crate::numeric::stats::quantile(moving, super::grip::throttle::FULL_THROTTLE_QUANTILE) {
+        Some(full) if full > 1.0 && full < 2.0 => (lo * full, hi * full),
+        _ => (lo, hi),
+    }
 }
 
 /// Finds the out-of-range stretches of [`RANGES`] and interpolates the short ones (at
@@ -51,6 +76,7 @@ pub struct OutOfRange {
 pub fn repair_spikes(tel: &mut Telemetry) -> Vec<OutOfRange> {
     let mut out = Vec::new();
     for (sig, lo, hi) in RANGES {
+        let (lo, hi) = range_of(tel, sig, lo, hi);
         let Some(col) = tel.cols.get_mut(&sig) else {
             continue;
         };
@@ -87,6 +113,8 @@ pub fn repair_spikes(tel: &mut Telemetry) -> Vec<OutOfRange> {
                 last,
                 worst,
                 repaired: short,
+                lo,
+                hi,
             });
         }
     }
@@ -189,11 +217,9 @@ pub fn check_lap(tel: &Telemetry, s: &[f64], spikes: &[OutOfRange], lap: &mut su
     // Out-of-range stretches.
     for o in spikes.iter().filter(|o| o.last >= a && o.first <= b) {
         let n = o.last + 1 - o.first;
-        let (lo, hi) = RANGES
-            .iter()
-            .find(|r| r.0 == o.signal)
-            .map(|r| (r.1, r.2))
-            .unwrap_or((f64::NAN, f64::NAN));
+        // At most 3 decimals (a calibrated range is the stated one times full throttle).
+        let r3 = |x: f64| (x * 1e3).round() / 1e3;
+        let (lo, hi) = (r3(o.lo), r3(o.hi));
         let what = format!(
             "{n} sample{} of {} out of its range {lo}..{hi} (up to {}) at s = {:.0} m",
             if n == 1 { "" } else { "s" },

@@ -72,6 +72,34 @@ pub const LENGTH_TOL: f64 = 0.02;
 /// A lap whose length is off the reference by more than this share is `incomplete` (a
 /// pit-lane loop, a cut, a missed stretch of data): its time is not a lap time.
 pub const COMPLETE_TOL: f64 = 0.01;
+/// A session whose lap lengths spread more than the distance measure's noise allows for
+/// [`COMPLETE_TOL`] (a speed sensor reading a few per cent off from lap to lap, wheel
+/// slip, GPS speed) widens it to [`COMPLETE_SIGMAS`] of its robust spread (1.4826·MAD of
+/// at least [`SPREAD_MIN_LAPS`] inner laps within [`LENGTH_TOL`]), at most
+/// [`COMPLETE_TOL_MAX`]: a lap that far off is an outlier of the noise, not a lap.
+pub const COMPLETE_SIGMAS: f64 = 5.0;
+pub const COMPLETE_TOL_MAX: f64 = 0.03;
+pub const SPREAD_MIN_LAPS: usize = 8;
+
+/// The tolerance of a complete lap on this session (see [`COMPLETE_SIGMAS`]) and the
+/// robust relative spread of its lap lengths, when measured.
+pub fn complete_tol(lengths: &[f64], reference: f64) -> (f64, Option<f64>) {
+    let near: Vec<f64> = lengths
+        .iter()
+        .map(|l| l / reference - 1.0)
+        .filter(|d| d.abs() <= LENGTH_TOL * 1.5)
+        .collect();
+    if near.len() < SPREAD_MIN_LAPS {
+        return (COMPLETE_TOL, None);
+    }
+    let med = crate::numeric::stats::median(near.iter().copied()).unwrap_or(0.0);
+    let mad = crate::numeric::stats::median(near.iter().map(|d| (d - med).abs())).unwrap_or(0.0);
+    let sigma = 1.4826 * mad;
+    (
+        (COMPLETE_SIGMAS * sigma).clamp(COMPLETE_TOL, COMPLETE_TOL_MAX),
+        Some(sigma),
+    )
+}
 
 /// Cumulative distance of every sample [m]: the mapped distance where it advances
 /// plausibly, ∫v dt (trapezoid) elsewhere, so per-lap resets of a distance signal are
@@ -232,8 +260,24 @@ pub fn segment(
         }
     }
     let nseg = laps.len();
+    let inner: Vec<f64> = laps
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| *j > 0 && *j + 1 < nseg)
+        .map(|(_, l)| l.length_m)
+        .collect();
+    let (tol, spread) = complete_tol(&inner, reference);
+    if let (true, Some(sigma)) = (tol > COMPLETE_TOL, spread) {
+        notes.push(format!(
+            "the lap lengths (∫v dt) spread by {:.2} % from lap to lap (robust σ of {} laps), more than the {:.0} % rule allows for: laps within {:.2} % ({COMPLETE_SIGMAS}σ) of {reference:.0} m count as complete",
+            100.0 * sigma,
+            inner.len(),
+            100.0 * COMPLETE_TOL,
+            100.0 * tol
+        ));
+    }
     for (j, l) in laps.iter_mut().enumerate() {
-        let matches = (l.length_m / reference - 1.0).abs() <= COMPLETE_TOL;
+        let matches = (l.length_m / reference - 1.0).abs() <= tol;
         let edge = j == 0 || j + 1 == nseg;
         // A segment at the file's edge is a full lap only if it matches closely and the
         // file actually crosses the line there (single-segment files are one lap).
@@ -474,6 +518,7 @@ mod tests {
             stats: Default::default(),
             clock: Vec::new(),
             gaps: Vec::new(),
+            derived: Vec::new(),
         };
         let timing = LapTiming {
             source: TimingSource::Counter,
@@ -505,5 +550,27 @@ mod tests {
             ],
             "{laps:#?}"
         );
+    }
+
+    #[test]
+    fn a_session_whose_lap_lengths_spread_widens_the_tolerance_to_five_sigma() {
+        // Twelve laps of 3780 m ± 0.6 % (a speed sensor that reads a little off from lap to
+        // lap): 1 % would call the −2.4 % lap incomplete; 5σ keeps it; −4 % stays out.
+        let mut lengths = vec![500.0];
+        let spread = [
+            0.0, 0.5, -0.6, 0.9, -0.3, 0.2, -0.8, 0.6, -0.4, 0.1, -2.4, -4.0,
+        ];
+        lengths.extend(spread.iter().map(|p| 3780.0 * (1.0 + p / 100.0)));
+        lengths.push(300.0);
+        let (tel, s, timing) = session(&lengths);
+        let (laps, notes) = segment(&tel, &s, &timing, None);
+        let complete: Vec<bool> = laps[1..13].iter().map(|l| l.complete).collect();
+        let mut want = vec![true; 12];
+        want[11] = false;
+        assert_eq!(complete, want, "{laps:#?}");
+        assert!(notes.iter().any(|n| n.contains("5σ")), "{notes:?}");
+        // Five laps are too few to measure a spread: the 1 % rule.
+        let (tol, sigma) = complete_tol(&[3780.0, 3790.0, 3700.0, 3785.0, 3775.0], 3780.0);
+        assert_eq!((tol, sigma), (COMPLETE_TOL, None));
     }
 }

@@ -10,8 +10,14 @@
 //! checked on the real MoTeC `Sample1.ld`: `G Force Lat` and `Gyro Yaw Velocity` agree in
 //! sign with each other (a_lat ≈ v·yaw rate, 99.6 % of cornering samples) and the yaw rate
 //! is positive when the front right wheel turns faster than the front left (a left-hand
-//! corner, 96 %), so both are already ISO and are not flipped. The AiM and RaceCapture
-//! conventions have not been checked on a real file; their channels are taken as logged.
+//! corner, 96 %), so both are already ISO and are not flipped. AiM's lateral acceleration
+//! is right-positive (a real single-seater export turned against its GPS path in every
+//! cornering sample) and is flipped by default. RaceCapture units are mounted every way
+//! (`AccelX` lateral and `AccelY` longitudinal, either sign; a gyro `Yaw` off in sign,
+//! gain and offset). So whenever the file has a GPS path, every acceleration and
+//! angular-rate channel is also checked against it and the speed ([`super::axes`]): the
+//! data picks the lateral and longitudinal axes and the gyro, their signs, gains and
+//! offsets, and each repair is stated with its evidence ([`AxisNote`]).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -47,12 +53,43 @@ pub struct BuiltinMap {
     pub fed_by: Vec<FedBy>,
     /// Signals not resolved, with the channel names looked for.
     pub missing: Vec<(Signal, String)>,
+    /// The IMU axes checked against the GPS path and the speed (see [`super::axes`]):
+    /// each found axis, with what was repaired (swapped, flipped, rescaled, offset) and
+    /// the evidence; empty when the file has no GPS path.
+    pub axes: Vec<AxisNote>,
+}
+
+/// One IMU axis as the data found it.
+#[derive(Debug, Clone, Serialize)]
+pub struct AxisNote {
+    pub signal: Signal,
+    /// The logged channel that is this axis.
+    pub channel: String,
+    /// The channel the names alone would have taken, when another.
+    pub by_name: Option<String>,
+    pub fit: super::axes::Fit,
+    /// What was changed, in words (empty: taken as logged).
+    pub repairs: Vec<String>,
+    /// The one-line statement for stderr and the summary.
+    pub text: String,
+}
+
+impl AxisNote {
+    /// Whether anything was changed against the channel as logged and named.
+    pub fn repaired(&self) -> bool {
+        !self.repairs.is_empty()
+    }
 }
 
 impl BuiltinMap {
     /// The map, or an error naming the first required signal it lacks.
     pub fn require(&self, path: &Path) -> Result<&ChannelMap> {
-        match self.missing.iter().find(|(s, _)| s.required()) {
+        let derivable = |s: Signal| crate::ingest::derive::derivable(&self.map, s);
+        match self
+            .missing
+            .iter()
+            .find(|(s, _)| s.required() && !derivable(*s))
+        {
             Some((s, why)) => Err(Error::NoTelemetry {
                 path: path.to_path_buf(),
                 msg: format!("the logger file has no channel for {s}: {why}; pass --map"),
@@ -95,6 +132,9 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Long Accel",
                 "G_LON",
                 "Accel Long",
+                // RaceCapture: Y is the longitudinal axis of the unit (its sign depends on
+                // the mounting, which the GPS check finds).
+                "AccelY",
             ],
             Quantity::Acceleration,
         ),
@@ -106,6 +146,8 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Lat Accel",
                 "G_LAT",
                 "Accel Lat",
+                // RaceCapture: X is the lateral axis of the unit.
+                "AccelX",
             ],
             Quantity::Acceleration,
         ),
@@ -137,7 +179,15 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
             Quantity::Pressure,
         ),
         Signal::YawRate => (
-            &["Gyro Yaw Velocity", "YawRate", "Yaw Rate", "Gyro Yaw"],
+            &[
+                "Gyro Yaw Velocity",
+                "YawRate",
+                "Yaw Rate",
+                "Gyro Yaw",
+                // RaceCapture's gyro channel.
+                "Yaw",
+                "GyroZ",
+            ],
             Quantity::AngularRate,
         ),
         Signal::Distance => (
@@ -340,6 +390,27 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                 continue;
             }
             Signal::Lap if laps => {
+                // RaceCapture's only timing is its LapCount, updated at 1 Hz: the counter
+                // itself (not its changes, which are quantised to the second) lets ingest
+                // find each crossing on the GPS path near the change.
+                let counter = logged
+                    .iter()
+                    .find(|l| same_name(&l.title, "LapCount"))
+                    .filter(|_| xy && format == Some(LogFormat::RaceCapture));
+                if let Some(l) = counter {
+                    signals.insert(s, Source::new(&l.topic, &l.field, 1.0, 0.0));
+                    fed_by.push(FedBy {
+                        signal: s,
+                        topic: l.topic.clone(),
+                        field: l.field.clone(),
+                        channel: l.title.clone(),
+                        unit: String::new(),
+                        scale: 1.0,
+                        offset: 0.0,
+                        note: "a slow lap counter: each crossing found on the GPS path near its change".into(),
+                    });
+                    continue;
+                }
                 signals.insert(s, Source::new(LAPS_TOPIC, "lap", 1.0, 0.0));
                 fed_by.push(FedBy {
                     signal: s,
@@ -422,7 +493,15 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                     "MoTeC sign is ISO 8855 (left positive), checked on Sample1.ld: not flipped"
                         .into()
                 }
-                _ => "sign taken as logged (left positive); not checked for this logger".into(),
+                Some(LogFormat::AimCsv) if s == Signal::AccelLat => {
+                    // AiM's lateral acceleration is positive in right-hand corners: a real
+                    // single-seater export turned against its GPS path in 100 % of the
+                    // cornering samples. With a GPS path the axes are checked on the data.
+                    scale = -scale;
+                    offset = -offset;
+                    "AiM lateral is right-positive: flipped to ISO 8855 (checked against the GPS path when the file has one)".into()
+                }
+                _ => "sign taken as logged (left positive); checked against the GPS path when the file has one".into(),
             };
         }
         if s == Signal::Distance && same_name(&l.title, "Lap Distance") {
@@ -441,6 +520,11 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             note,
         });
     }
+    let axes = if xy && signals.contains_key(&Signal::Speed) {
+        check_axes(path, data, &logged, &mut signals, &mut fed_by, &mut missing)?
+    } else {
+        Vec::new()
+    };
     Ok(Some(BuiltinMap {
         format,
         map: ChannelMap {
@@ -451,5 +535,208 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         },
         fed_by,
         missing,
+        axes,
     }))
+}
+
+/// Reads `(topic, field)` pairs in one pass: (log time ns, raw value) per pair.
+fn read_fields(
+    path: &Path,
+    data: &[u8],
+    wanted: &[(String, String)],
+) -> Result<Vec<Vec<(u64, f64)>>> {
+    let mut by_topic: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    for (i, (t, _)) in wanted.iter().enumerate() {
+        by_topic.entry(t.as_str()).or_default().push(i);
+    }
+    let topics: Vec<&str> = by_topic.keys().copied().collect();
+    let mut out = vec![Vec::new(); wanted.len()];
+    // Channel id → (its compiled fields, their indices in `wanted`, the values buffer).
+    type Compiled = (decode::Extractor, Vec<usize>, Vec<Option<f64>>);
+    let mut extractors: BTreeMap<u16, Compiled> = BTreeMap::new();
+    reader::read_topics(path, data, &topics, &|_, _| {}, |m| {
+        let Some(idx) = by_topic.get(m.channel.topic.as_str()) else {
+            return Ok(());
+        };
+        let (ex, which, vals) = match extractors.entry(m.channel.id) {
+            std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+            std::collections::btree_map::Entry::Vacant(e) => {
+                let d = decode::Decoder::new(&decode::ChannelSchema::of(m.channel))
+                    .map_err(|e| e.into_error(path))?;
+                let fields: Vec<&str> = idx.iter().map(|&i| wanted[i].1.as_str()).collect();
+                let ex = d.compile(&fields, None).map_err(|e| e.into_error(path))?;
+                let n = ex.len();
+                e.insert((ex, idx.clone(), vec![None; n]))
+            }
+        };
+        if ex.extract(m.data, vals).is_ok() {
+            for (k, &i) in which.iter().enumerate() {
+                if let Some(x) = vals[k].filter(|x| x.is_finite()) {
+                    out[i].push((m.log_time, x));
+                }
+            }
+        }
+        Ok(())
+    })?;
+    for s in &mut out {
+        s.sort_by_key(|p| p.0);
+    }
+    Ok(out)
+}
+
+/// The IMU axes against the GPS path and the speed: every logged acceleration and
+/// angular-rate channel is compared with v·ψ̇, dv/dt and ψ̇ (see [`super::axes`]); the
+/// channels found replace the name-based choice of `accel_lat`, `accel_long` and
+/// `yaw_rate`, with their sign, gain and offset repaired and stated.
+fn check_axes(
+    path: &Path,
+    data: &[u8],
+    logged: &[Logged],
+    signals: &mut BTreeMap<Signal, Source>,
+    fed_by: &mut Vec<FedBy>,
+    missing: &mut Vec<(Signal, String)>,
+) -> Result<Vec<AxisNote>> {
+    use super::axes::{self, Reference};
+    let accels: Vec<(&Logged, units::Unit)> = logged
+        .iter()
+        .filter_map(|l| units::lookup_as(&l.unit, Quantity::Acceleration).map(|u| (l, u)))
+        .collect();
+    let gyros: Vec<(&Logged, units::Unit)> = logged
+        .iter()
+        .filter_map(|l| units::lookup_as(&l.unit, Quantity::AngularRate).map(|u| (l, u)))
+        .collect();
+    if accels.is_empty() && gyros.is_empty() {
+        return Ok(Vec::new());
+    }
+    let speed = signals[&Signal::Speed].clone();
+    let mut wanted = vec![
+        (speed.topic.clone(), speed.field.clone()),
+        (XY_TOPIC.to_string(), "x_m".to_string()),
+        (XY_TOPIC.to_string(), "y_m".to_string()),
+    ];
+    wanted.extend(
+        accels
+            .iter()
+            .chain(&gyros)
+            .map(|(l, _)| (l.topic.clone(), l.field.clone())),
+    );
+    let mut series = read_fields(path, data, &wanted)?;
+    let si = |s: Vec<(u64, f64)>, scale: f64, offset: f64| -> Vec<(u64, f64)> {
+        s.into_iter()
+            .map(|(t, x)| (t, x * scale + offset))
+            .collect()
+    };
+    let rest = series.split_off(3);
+    let mut it = series.into_iter();
+    let (v, x, y) = (
+        si(it.next().unwrap_or_default(), speed.scale, speed.offset),
+        it.next().unwrap_or_default(),
+        it.next().unwrap_or_default(),
+    );
+    let Some(refs) = axes::references(&v, &x, &y) else {
+        return Ok(Vec::new());
+    };
+    let (acc_raw, gyro_raw) = rest.split_at(accels.len());
+    let acc_si: Vec<axes::Series> = acc_raw
+        .iter()
+        .zip(&accels)
+        .map(|(s, (_, u))| si(s.clone(), u.scale, u.offset))
+        .collect();
+    let gyro_si: Vec<axes::Series> = gyro_raw
+        .iter()
+        .zip(&gyros)
+        .map(|(s, (_, u))| si(s.clone(), u.scale, u.offset))
+        .collect();
+    let found = axes::find(&refs, &acc_si, &gyro_si);
+    let mut notes = Vec::new();
+    for (sig, axis, pool) in [
+        (Signal::AccelLat, found.lateral, &accels),
+        (Signal::AccelLong, found.longitudinal, &accels),
+        (Signal::YawRate, found.yaw, &gyros),
+    ] {
+        let Some(axis) = axis else {
+            continue;
+        };
+        let (l, u) = pool[axis.candidate];
+        let by_name = fed_by
+            .iter()
+            .find(|f| f.signal == sig)
+            .map(|f| f.channel.clone());
+        let mut repairs = Vec::new();
+        if let Some(n) = by_name.as_deref().filter(|n| *n != l.title) {
+            repairs.push(format!("'{}' instead of '{n}'", l.title));
+        } else if by_name.is_none() {
+            repairs.push(format!("'{}' found as {} axis", l.title, sig.key()));
+        }
+        if axis.gain_applied < 0.0 {
+            repairs.push("sign flipped".to_string());
+        }
+        if axis.gain_applied.abs() != 1.0 {
+            repairs.push(format!("gain {:.3} divided out", axis.gain_applied.abs()));
+        }
+        let si_unit = if sig == Signal::YawRate {
+            "rad/s"
+        } else {
+            "m/s²"
+        };
+        if axis.offset_applied != 0.0 {
+            repairs.push(format!(
+                "offset {:+.3} {si_unit} removed",
+                axis.offset_applied
+            ));
+        }
+        let reference = match axis.reference {
+            Reference::Lateral => "v·ψ̇ of the GPS path",
+            Reference::Longitudinal => "dv/dt of the speed",
+            Reference::Yaw => "ψ̇ of the GPS path",
+        };
+        let evidence = format!(
+            "correlation {:+.2} with {reference} over {} samples (GPS lag {:.1} s), reads {:+.3}·reference {:+.3} {si_unit}",
+            axis.fit.corr, axis.fit.samples, axis.fit.lag_s, axis.fit.gain, axis.fit.offset
+        );
+        let text = if repairs.is_empty() {
+            format!(
+                "{}: '{}' checked against the GPS path, taken as logged ({evidence})",
+                sig.key(),
+                l.title
+            )
+        } else {
+            format!(
+                "{}: '{}' repaired from the data: {} ({evidence})",
+                sig.key(),
+                l.title,
+                repairs.join(", ")
+            )
+        };
+        let (cs, co) = axis.correction();
+        let scale = u.scale * cs;
+        let offset = u.offset * cs + co;
+        signals.insert(sig, Source::new(&l.topic, &l.field, scale, offset));
+        fed_by.retain(|f| f.signal != sig);
+        missing.retain(|(s, _)| *s != sig);
+        fed_by.push(FedBy {
+            signal: sig,
+            topic: l.topic.clone(),
+            field: l.field.clone(),
+            channel: l.title.clone(),
+            unit: l.unit.clone(),
+            scale,
+            offset,
+            note: if repairs.is_empty() {
+                "checked against the GPS path: as logged".to_string()
+            } else {
+                format!("found from the data: {}", repairs.join(", "))
+            },
+        });
+        notes.push(AxisNote {
+            signal: sig,
+            channel: l.title.clone(),
+            by_name,
+            fit: axis.fit,
+            repairs,
+            text,
+        });
+    }
+    fed_by.sort_by_key(|f| f.signal);
+    Ok(notes)
 }

@@ -12,6 +12,7 @@
 //! encoding), `map.rs` (built-in maps),
 //! `header.rs` (dates, channel keys, header metadata helpers).
 
+pub mod axes;
 mod csvlog;
 mod header;
 mod ld;

@@ -4,6 +4,12 @@
 //! is the time axis; `Utc` (ms since the Unix epoch) gives the start time. Channels are
 //! grouped by their declared rate, and a group's sample is emitted on the rows where
 //! one of its channels has a value.
+//!
+//! The `Interval` clock is the logger's own and can run off: on a real RaceCapture/Pro
+//! log it ran 0.27 % slow against the GPS time in its `Time` column (hhmmss.sss UTC), so
+//! its laps came out 0.4 s short of the logger's own lap times. When the log carries GPS
+//! time (`Utc` or `Time`), a pre-pass fits GPS time against `Interval` and a rate off by
+//! more than [`CLOCK_TOL`] is repaired (times rescaled) and stated.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
@@ -55,8 +61,113 @@ fn parse_cell(cell: &str) -> Option<Column> {
     })
 }
 
+/// A clock rate this far from the GPS time's is repaired (100 ppm: 0.013 s over a
+/// 130 s lap; crystal clocks keep well within it).
+pub(crate) const CLOCK_TOL: f64 = 1e-4;
+
+/// The logger clock's rate against GPS time: (GPS s per logger s, pairs used, RMS residual
+/// [s], span [s]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ClockRate {
+    pub rate: f64,
+    pub pairs: usize,
+    pub rms_s: f64,
+    pub span_s: f64,
+}
+
+/// Seconds of the day of an `hhmmss.sss` cell.
+fn hhmmss(x: f64) -> Option<f64> {
+    if !(0.0..240000.0).contains(&x) {
+        return None;
+    }
+    let h = (x / 10000.0).floor();
+    let m = ((x - h * 10000.0) / 100.0).floor();
+    let s = x - h * 10000.0 - m * 100.0;
+    (m < 60.0 && s < 61.0).then_some(h * 3600.0 + m * 60.0 + s)
+}
+
+/// Least-squares line y = a + b·x; `None` for fewer than 2 distinct x.
+fn line_fit(p: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let n = p.len() as f64;
+    let mx = p.iter().map(|q| q.0).sum::<f64>() / n;
+    let my = p.iter().map(|q| q.1).sum::<f64>() / n;
+    let sxx: f64 = p.iter().map(|q| (q.0 - mx).powi(2)).sum();
+    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
+    (sxx > 0.0).then(|| {
+        let b = sxy / sxx;
+        (my - b * mx, b)
+    })
+}
+
+/// The rate of the `Interval` clock against GPS time, from a pre-pass over the rows:
+/// `gps_col` holds `Utc` (ms since the epoch) or `Time` (hhmmss.sss, a midnight crossing
+/// unwrapped). Stale fixes (a GPS time that did not advance) are left out, and pairs more
+/// than 0.5 s off the first fit are dropped before the second. `None` without at least
+/// 30 pairs over 60 s.
+fn clock_rate(path: &Path, time_col: usize, gps_col: usize, utc_ms: bool) -> Option<ClockRate> {
+    let file = File::open(path).ok()?;
+    let mut r = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .from_reader(BufReader::with_capacity(1 << 16, file));
+    let mut rec = csv::StringRecord::new();
+    let mut pairs: Vec<(f64, f64)> = Vec::new();
+    let (mut last_gps, mut day) = (f64::NEG_INFINITY, 0.0);
+    let mut last_raw: Option<f64> = None;
+    while r.read_record(&mut rec).ok()? {
+        let num = |c: usize| rec.get(c).and_then(|x| x.trim().parse::<f64>().ok());
+        let (Some(ms), Some(g)) = (num(time_col), num(gps_col)) else {
+            continue;
+        };
+        let gps = if utc_ms {
+            (g > 0.0).then_some(g * 1e-3)
+        } else {
+            hhmmss(g).map(|s| {
+                if last_raw.is_some_and(|p| s + 43200.0 < p) {
+                    day += 86400.0;
+                }
+                last_raw = Some(s);
+                s + day
+            })
+        };
+        let Some(gps) = gps else { continue };
+        if gps > last_gps {
+            pairs.push((ms * 1e-3, gps));
+            last_gps = gps;
+        }
+    }
+    let span = pairs.last()?.0 - pairs.first()?.0;
+    if pairs.len() < 30 || span < 60.0 {
+        return None;
+    }
+    let (a, b) = line_fit(&pairs)?;
+    let kept: Vec<(f64, f64)> = pairs
+        .iter()
+        .copied()
+        .filter(|(x, y)| (y - a - b * x).abs() < 0.5)
+        .collect();
+    if kept.len() < 30 {
+        return None;
+    }
+    let (a, b) = line_fit(&kept)?;
+    let rms = (kept
+        .iter()
+        .map(|(x, y)| (y - a - b * x).powi(2))
+        .sum::<f64>()
+        / kept.len() as f64)
+        .sqrt();
+    Some(ClockRate {
+        rate: b,
+        pairs: kept.len(),
+        rms_s: rms,
+        span_s: span,
+    })
+}
+
 struct RcSamples {
     reader: csv::Reader<BufReader<File>>,
+    /// GPS seconds per logger second (1 unless the clock was repaired).
+    clock: f64,
     rec: csv::StringRecord,
     path: PathBuf,
     names: Vec<String>,
@@ -114,7 +225,7 @@ impl RcSamples {
             ));
         };
         let t0 = *self.t0_ms.get_or_insert(tms);
-        let t = (tms - t0) * 1e-3;
+        let t = (tms - t0) * 1e-3 * self.clock;
         if t < self.last_t {
             return Err(Error::input(
                 &self.path,
@@ -197,6 +308,28 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
     let utc_col = find("Utc");
     let cols: Vec<usize> = (0..columns.len()).filter(|&c| c != time_col).collect();
     let mut notes = Vec::new();
+    // The logger clock against GPS time.
+    let gps_time = utc_col
+        .filter(|&u| u != time_col)
+        .map(|u| (u, true))
+        .or_else(|| find("Time").filter(|&c| c != time_col).map(|c| (c, false)));
+    let mut clock = 1.0;
+    if let Some(rate) = gps_time.and_then(|(c, utc)| clock_rate(path, time_col, c, utc)) {
+        if (rate.rate - 1.0).abs() > CLOCK_TOL && rate.rms_s < 0.1 {
+            clock = rate.rate;
+            notes.push(format!(
+                "repaired: the logger's {} clock runs {:.3} % {} against the GPS time in '{}' ({} fixes over {:.0} s, residual RMS {:.3} s): times rescaled by {:.6}",
+                names[time_col],
+                100.0 * (rate.rate - 1.0).abs(),
+                if rate.rate > 1.0 { "slow" } else { "fast" },
+                names[gps_time.map_or(0, |g| g.0)],
+                rate.pairs,
+                rate.span_s,
+                rate.rms_s,
+                rate.rate
+            ));
+        }
+    }
     let rates: Vec<f64> = cols
         .iter()
         .map(|&c| {
@@ -228,6 +361,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         .collect();
     let mut samples = RcSamples {
         reader,
+        clock,
         rec: csv::StringRecord::new(),
         path: path.to_path_buf(),
         names,

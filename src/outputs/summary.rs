@@ -94,6 +94,10 @@ pub struct SummaryDoc {
     /// checks, findings accepted with `--accept-warnings`, an optimal lap much slower than
     /// the measured one with its likely causes.
     pub warnings: Vec<String>,
+    /// The IMU axes a built-in logger map checked against the GPS path and the speed:
+    /// which channel is which axis, what was swapped, flipped, rescaled or offset, and the
+    /// evidence (empty for a user's map, or a file without GPS).
+    pub imu_axes: Vec<crate::logger::map::AxisNote>,
     /// Where the time went: the lap's corners and straights (or given sectors).
     pub segments: crate::study::SegmentTable,
 }
@@ -166,6 +170,11 @@ pub fn summary(study: &Study) -> SummaryDoc {
             p3: optimal.map(|o| o.p3.v_mps.clone()),
         },
         warnings: study.warnings.clone(),
+        imu_axes: study
+            .builtin_map
+            .as_ref()
+            .map(|b| b.axes.clone())
+            .unwrap_or_default(),
         segments: study.segments.clone(),
     }
 }

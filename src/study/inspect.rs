@@ -47,6 +47,8 @@ pub struct InspectTelemetry {
     /// How the signals relate (1 = consistent) and the conventions they break.
     pub consistency: Consistency,
     pub findings: Vec<Finding>,
+    /// Signals the file does not log, derived from the speed and the GPS path.
+    pub derived: Vec<crate::ingest::derive::Derived>,
 }
 
 /// Inspects `path` through the user's `map` (and its name), or the map the input calls
@@ -88,6 +90,7 @@ pub fn inspect(path: &Path, given: Option<&(ChannelMap, String)>) -> Result<Insp
                     laps: s.laps,
                     consistency,
                     findings,
+                    derived: s.telemetry.derived.clone(),
                 }),
                 None,
             )

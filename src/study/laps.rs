@@ -65,6 +65,25 @@ impl SessionRead {
         refuse_unless_accepted(&input.path, &warnings, opts.accept_warnings)?;
         warnings.extend(session.timing.note.iter().cloned());
         warnings.extend(session.notes.iter().cloned());
+        warnings.extend(session.telemetry.derived.iter().map(|d| d.how.clone()));
+        // Repairs the logger conversion made (a logger clock rescaled to GPS time).
+        if let Some(c) = &input.converted {
+            warnings.extend(
+                c.notes
+                    .iter()
+                    .filter(|n| n.starts_with("repaired:"))
+                    .cloned(),
+            );
+        }
+        // IMU axes repaired from the data by a built-in map: never silently.
+        if let Some(b) = &choice.builtin {
+            warnings.extend(
+                b.axes
+                    .iter()
+                    .filter(|a| a.repaired())
+                    .map(|a| a.text.clone()),
+            );
+        }
         clock.lap("read");
         let identified = match &opts.identify {
             Some(id) => Some(identify::identify_session(&session, &opts.table, id)?.0),

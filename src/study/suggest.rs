@@ -131,6 +131,22 @@ fn score(sig: Signal, topic: &str, path: &str) -> u32 {
     if s == 0 && sub.iter().any(|x| p.contains(x)) {
         s = 1;
     }
+    // A substring is no evidence against a name that says another quantity: a GPS
+    // latitude or longitude is never an acceleration, a lap time or distance no lap count.
+    const OTHER: &[&str] = &[
+        "latitude",
+        "longitude",
+        "gps_lat",
+        "gps_lon",
+        "lat_deg",
+        "lon_deg",
+    ];
+    if s == 1
+        && matches!(sig, Signal::AccelLat | Signal::AccelLong)
+        && OTHER.iter().any(|x| p.contains(x))
+    {
+        s = 0;
+    }
     // A pedal field is the throttle only on an accelerator topic, the brake on a brake one.
     if matches!(sig, Signal::Throttle)
         && last.contains("pedal")
@@ -267,5 +283,9 @@ mod tests {
         assert_eq!(score(Signal::Speed, "/can", "speed_kph"), 3);
         assert_eq!(score(Signal::Lap, "/timing", "lap_number"), 3);
         assert_eq!(score(Signal::YawRate, "/imu", "linear_acceleration.z"), 0);
+        // Issue 20: RaceCapture's GPS channels proposed as accelerations.
+        assert_eq!(score(Signal::AccelLat, "/racecapture/5hz", "Latitude"), 0);
+        assert_eq!(score(Signal::AccelLong, "/racecapture/5hz", "Longitude"), 0);
+        assert_eq!(score(Signal::AccelLat, "/imu", "lat_acc"), 3);
     }
 }

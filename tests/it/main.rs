@@ -27,6 +27,7 @@ mod ocp_tightness;
 mod outputs_mcap;
 mod outputs_rrd;
 mod real_driving;
+mod real_logs;
 mod report;
 mod robust_hostile;
 mod robust_laps;

@@ -1,0 +1,490 @@
+//! IMU axes found from the data (issue 20): which accelerometer channel is lateral and
+//! which longitudinal, each one's sign, gain and offset, and the gyro's sign, gain and
+//! offset, estimated against the GPS path and the speed of the same file. Loggers are
+//! mounted every way in real cars (a RaceCapture unit may read right-positive lateral on
+//! one car and braking-positive longitudinal on the next), so a built-in map does not
+//! trust a channel's name for its axis or sign when the file carries the evidence.
+//!
+//! The references, on a 10 Hz grid over the GPS fixes: the path heading ψ (from the
+//! smoothed x/y velocity), the yaw rate ψ̇, the lateral acceleration v·ψ̇ and the
+//! longitudinal dv/dt. Every channel and every reference is smoothed with the same
+//! Gaussian (so their bandwidths match), the GPS lag is found by cross-correlation
+//! within ±1 s, and each channel is compared with each reference over the moving
+//! samples: the correlation picks the axis and the sign, the reduced-major-axis slope
+//! (σ_channel/σ_reference, which errors in both variables do not bias towards zero) the
+//! gain, and the mean residual the offset. Pure functions: the I/O is in `map.rs`.
+
+use serde::Serialize;
+
+/// Samples slower than this are not used [m/s].
+const MOVING_MPS: f64 = 10.0;
+/// The grid step [s].
+const STEP_S: f64 = 0.1;
+/// σ of the common Gaussian smoothing [s].
+const SIGMA_S: f64 = 0.5;
+/// The largest GPS lag searched [s].
+const MAX_LAG_S: f64 = 1.0;
+/// A channel is an axis only with at least this correlation with its reference.
+pub const MIN_CORR_LAT: f64 = 0.6;
+pub const MIN_CORR_LONG: f64 = 0.4;
+pub const MIN_CORR_YAW: f64 = 0.6;
+/// A gain is repaired only when it is this far from 1 (sensor gains are calibrated; a
+/// smaller deviation is within what the GPS references can tell).
+pub const GAIN_TOL: f64 = 0.15;
+/// An offset is repaired only above this [m/s² for accelerations, rad/s for the gyro
+/// (0.5 °/s)].
+pub const OFFSET_TOL_ACC: f64 = 0.1;
+pub const OFFSET_TOL_GYRO: f64 = 0.5 * std::f64::consts::PI / 180.0;
+/// Samples needed on the grid.
+const MIN_SAMPLES: usize = 300;
+
+/// One channel as read: (time ns, SI value as logged).
+pub type Series = Vec<(u64, f64)>;
+
+/// What the data says about one channel against one reference.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Fit {
+    /// Correlation with the reference (signed).
+    pub corr: f64,
+    /// The channel reads `gain`·reference + `offset` (gain signed: negative = flipped).
+    pub gain: f64,
+    pub offset: f64,
+    /// The reference lags the channel by this [s] (GPS latency).
+    pub lag_s: f64,
+    /// Grid samples compared.
+    pub samples: usize,
+    /// The mean of the reference over them.
+    pub ref_mean: f64,
+}
+
+/// The reference signals a channel can be.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Reference {
+    /// v·ψ̇ of the GPS path.
+    Lateral,
+    /// dv/dt of the speed.
+    Longitudinal,
+    /// ψ̇ of the GPS path.
+    Yaw,
+}
+
+impl Reference {
+    pub fn describe(self) -> &'static str {
+        match self {
+            Reference::Lateral => "v·ψ̇ of the GPS path",
+            Reference::Longitudinal => "dv/dt of the speed",
+            Reference::Yaw => "ψ̇ of the GPS path",
+        }
+    }
+}
+
+/// The reference signals on the grid.
+#[derive(Debug, Clone)]
+pub struct References {
+    /// Grid times [ns].
+    pub t_ns: Vec<u64>,
+    pub lateral: Vec<f64>,
+    pub longitudinal: Vec<f64>,
+    pub yaw: Vec<f64>,
+    /// Grid samples moving and inside the GPS coverage.
+    pub valid: Vec<bool>,
+}
+
+/// A Gaussian smoothing of a uniformly sampled series (σ in samples), edges renormalised.
+fn smooth(y: &[f64], sigma: f64) -> Vec<f64> {
+    let half = (3.0 * sigma).ceil() as isize;
+    let w: Vec<f64> = (-half..=half)
+        .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
+        .collect();
+    let n = y.len() as isize;
+    (0..n)
+        .map(|i| {
+            let (mut s, mut ws) = (0.0, 0.0);
+            for (j, wk) in (-half..=half).zip(&w) {
+                let k = i + j;
+                if k >= 0 && k < n && y[k as usize].is_finite() {
+                    s += wk * y[k as usize];
+                    ws += wk;
+                }
+            }
+            if ws > 0.0 {
+                s / ws
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
+}
+
+/// A series on the grid: linear between samples, NaN in gaps longer than 1 s and outside.
+fn on_grid(s: &[(u64, f64)], t: &[u64]) -> Vec<f64> {
+    let gap = 1_000_000_000u64;
+    t.iter()
+        .map(|&x| {
+            let i = s.partition_point(|p| p.0 <= x);
+            if i == 0 || i >= s.len() {
+                return if i > 0 && s[i - 1].0 == x {
+                    s[i - 1].1
+                } else {
+                    f64::NAN
+                };
+            }
+            let (a, b) = (s[i - 1], s[i]);
+            if b.0 - a.0 > gap {
+                return f64::NAN;
+            }
+            let f = (x - a.0) as f64 / (b.0 - a.0) as f64;
+            a.1 + f * (b.1 - a.1)
+        })
+        .collect()
+}
+
+fn derivative(y: &[f64], dt: f64) -> Vec<f64> {
+    let n = y.len();
+    (0..n)
+        .map(|i| {
+            if i == 0 || i + 1 >= n {
+                f64::NAN
+            } else {
+                (y[i + 1] - y[i - 1]) / (2.0 * dt)
+            }
+        })
+        .collect()
+}
+
+/// The references from the speed and the GPS x/y path (all series sorted by time);
+/// `None` when the file has too little moving GPS coverage.
+pub fn references(speed: &[(u64, f64)], x: &[(u64, f64)], y: &[(u64, f64)]) -> Option<References> {
+    let (t_start, t_end) = (
+        x.first()?.0.max(speed.first()?.0),
+        x.last()?.0.min(speed.last()?.0),
+    );
+    if t_end <= t_start {
+        return None;
+    }
+    let step = (STEP_S * 1e9) as u64;
+    let n = ((t_end - t_start) / step) as usize + 1;
+    if n < MIN_SAMPLES {
+        return None;
+    }
+    let t_ns: Vec<u64> = (0..n).map(|k| t_start + k as u64 * step).collect();
+    let sig = SIGMA_S / STEP_S;
+    let v = smooth(&on_grid(speed, &t_ns), sig);
+    let gx = smooth(&on_grid(x, &t_ns), sig);
+    let gy = smooth(&on_grid(y, &t_ns), sig);
+    let (vx, vy) = (derivative(&gx, STEP_S), derivative(&gy, STEP_S));
+    let mut psi: Vec<f64> = vx.iter().zip(&vy).map(|(a, b)| b.atan2(*a)).collect();
+    // Unwrap.
+    for i in 1..n {
+        if psi[i].is_finite() && psi[i - 1].is_finite() {
+            let mut d = psi[i] - psi[i - 1];
+            while d > std::f64::consts::PI {
+                d -= 2.0 * std::f64::consts::PI;
+            }
+            while d < -std::f64::consts::PI {
+                d += 2.0 * std::f64::consts::PI;
+            }
+            psi[i] = psi[i - 1] + d;
+        }
+    }
+    let yaw = derivative(&psi, STEP_S);
+    let longitudinal = derivative(&v, STEP_S);
+    let lateral: Vec<f64> = v.iter().zip(&yaw).map(|(a, b)| a * b).collect();
+    let gps_speed: Vec<f64> = vx.iter().zip(&vy).map(|(a, b)| a.hypot(*b)).collect();
+    let valid: Vec<bool> = (0..n)
+        .map(|i| {
+            v[i].is_finite()
+                && v[i] > MOVING_MPS
+                && gps_speed[i] > MOVING_MPS
+                && yaw[i].is_finite()
+                && longitudinal[i].is_finite()
+        })
+        .collect();
+    if valid.iter().filter(|&&b| b).count() < MIN_SAMPLES {
+        return None;
+    }
+    Some(References {
+        t_ns,
+        lateral,
+        longitudinal,
+        yaw,
+        valid,
+    })
+}
+
+/// Mean, standard deviation and correlation of two paired samples.
+fn moments(a: &[f64], b: &[f64]) -> (f64, f64, f64, f64, f64) {
+    let n = a.len() as f64;
+    let ma = a.iter().sum::<f64>() / n;
+    let mb = b.iter().sum::<f64>() / n;
+    let (mut saa, mut sbb, mut sab) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        saa += (x - ma) * (x - ma);
+        sbb += (y - mb) * (y - mb);
+        sab += (x - ma) * (y - mb);
+    }
+    let sa = (saa / n).sqrt();
+    let sb = (sbb / n).sqrt();
+    let c = if sa > 0.0 && sb > 0.0 {
+        sab / n / (sa * sb)
+    } else {
+        0.0
+    };
+    (ma, sa, mb, sb, c)
+}
+
+/// A channel against one reference.
+pub fn fit(refs: &References, which: Reference, channel: &[(u64, f64)]) -> Option<Fit> {
+    let r = match which {
+        Reference::Lateral => &refs.lateral,
+        Reference::Longitudinal => &refs.longitudinal,
+        Reference::Yaw => &refs.yaw,
+    };
+    let c = smooth(&on_grid(channel, &refs.t_ns), SIGMA_S / STEP_S);
+    let max_lag = (MAX_LAG_S / STEP_S).round() as isize;
+    let n = refs.t_ns.len() as isize;
+    let mut best: Option<Fit> = None;
+    for lag in -max_lag..=max_lag {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            let j = i - lag;
+            if j < 0 || j >= n || !refs.valid[i as usize] {
+                continue;
+            }
+            let (ci, rj) = (c[j as usize], r[i as usize]);
+            if ci.is_finite() && rj.is_finite() {
+                a.push(ci);
+                b.push(rj);
+            }
+        }
+        if a.len() < MIN_SAMPLES {
+            continue;
+        }
+        let (ma, sa, mb, sb, corr) = moments(&a, &b);
+        if sb <= 0.0 {
+            continue;
+        }
+        let gain = corr.signum() * sa / sb;
+        let f = Fit {
+            corr,
+            gain,
+            offset: ma - gain * mb,
+            lag_s: lag as f64 * STEP_S,
+            samples: a.len(),
+            ref_mean: mb,
+        };
+        if best.is_none_or(|b| f.corr.abs() > b.corr.abs()) {
+            best = Some(f);
+        }
+    }
+    best
+}
+
+/// One axis as found: the channel (index into the candidates), its fit, and the
+/// correction that makes it the ISO 8855 signal (SI = (logged SI − offset)/gain).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Axis {
+    pub candidate: usize,
+    pub reference: Reference,
+    pub fit: Fit,
+    /// The gain divided out (1 when within [`GAIN_TOL`]); signed: −1 flips.
+    pub gain_applied: f64,
+    /// The offset removed [SI] (0 when within the tolerance).
+    pub offset_applied: f64,
+}
+
+impl Axis {
+    fn new(candidate: usize, reference: Reference, fit: Fit) -> Axis {
+        let tol = match reference {
+            Reference::Yaw => OFFSET_TOL_GYRO,
+            _ => OFFSET_TOL_ACC,
+        };
+        let mag = if (fit.gain.abs() - 1.0).abs() > GAIN_TOL {
+            fit.gain.abs()
+        } else {
+            1.0
+        };
+        let gain_applied = fit.gain.signum() * mag;
+        // The offset at the gain applied: the mean of the channel less gain·reference.
+        let offset = fit.offset + (fit.gain - gain_applied) * fit.ref_mean;
+        Axis {
+            candidate,
+            reference,
+            fit,
+            gain_applied,
+            offset_applied: if offset.abs() > tol { offset } else { 0.0 },
+        }
+    }
+
+    /// `(scale, offset)` to compose after the unit's conversion: SI = raw_SI·scale + offset.
+    pub fn correction(&self) -> (f64, f64) {
+        let s = 1.0 / self.gain_applied;
+        (s, -self.offset_applied * s)
+    }
+}
+
+/// The axes found among `accels` (candidate accelerometer channels, SI as logged) and
+/// `gyros` (candidate yaw-rate channels, rad/s as logged).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Found {
+    pub lateral: Option<Axis>,
+    pub longitudinal: Option<Axis>,
+    pub yaw: Option<Axis>,
+}
+
+/// Finds the lateral and longitudinal axes (distinct channels) and the yaw gyro.
+pub fn find(refs: &References, accels: &[Series], gyros: &[Series]) -> Found {
+    let lat: Vec<Option<Fit>> = accels
+        .iter()
+        .map(|c| fit(refs, Reference::Lateral, c))
+        .collect();
+    let long: Vec<Option<Fit>> = accels
+        .iter()
+        .map(|c| fit(refs, Reference::Longitudinal, c))
+        .collect();
+    // The pair (lateral, longitudinal) of distinct channels with the largest summed
+    // correlation; a channel alone when no second one qualifies.
+    let score = |f: &Option<Fit>, min: f64| f.filter(|f| f.corr.abs() >= min).map(|f| f.corr.abs());
+    let mut best: Option<(f64, Option<usize>, Option<usize>)> = None;
+    // `None` as the longitudinal choice: the lateral channel alone.
+    let long_choices: Vec<(Option<usize>, Option<f64>)> = std::iter::once((None, None))
+        .chain(
+            long.iter()
+                .enumerate()
+                .map(|(j, f)| (Some(j), score(f, MIN_CORR_LONG))),
+        )
+        .collect();
+    for (i, lat_fit) in lat.iter().enumerate() {
+        for &(j, sj) in &long_choices {
+            if j == Some(i) {
+                continue;
+            }
+            let si = score(lat_fit, MIN_CORR_LAT);
+            let total = si.unwrap_or(0.0) + sj.unwrap_or(0.0);
+            if total > 0.0 && best.as_ref().is_none_or(|b| total > b.0) {
+                best = Some((total, si.map(|_| i), sj.and(j)));
+            }
+        }
+    }
+    // A longitudinal axis alone (no lateral channel qualified).
+    if best.is_none() {
+        for (j, f) in long.iter().enumerate() {
+            if let Some(s) = score(f, MIN_CORR_LONG) {
+                if best.as_ref().is_none_or(|b| s > b.0) {
+                    best = Some((s, None, Some(j)));
+                }
+            }
+        }
+    }
+    let (lat_i, long_j) = best.map_or((None, None), |b| (b.1, b.2));
+    let yaw = gyros
+        .iter()
+        .enumerate()
+        .filter_map(|(k, g)| fit(refs, Reference::Yaw, g).map(|f| (k, f)))
+        .filter(|(_, f)| f.corr.abs() >= MIN_CORR_YAW)
+        .max_by(|a, b| a.1.corr.abs().total_cmp(&b.1.corr.abs()));
+    Found {
+        lateral: lat_i.and_then(|i| lat[i].map(|f| Axis::new(i, Reference::Lateral, f))),
+        longitudinal: long_j
+            .and_then(|j| long[j].map(|f| Axis::new(j, Reference::Longitudinal, f))),
+        yaw: yaw.map(|(k, f)| Axis::new(k, Reference::Yaw, f)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A car on a 600 m-radius-ish circuit at varying speed: a circle driven at v(t).
+    fn drive() -> (Series, Series, Series, Vec<f64>, Vec<f64>, Vec<f64>) {
+        let dt = 0.04;
+        let (mut s, mut psi) = (0.0f64, 0.0f64);
+        let (mut x, mut y) = (0.0, 0.0);
+        let (mut sp, mut xs, mut ys) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut alat, mut along, mut yaw) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..6000 {
+            let t = k as f64 * dt;
+            let v = 30.0 + 8.0 * (0.21 * t).sin();
+            let a = 8.0 * 0.21 * (0.21 * t).cos();
+            // Curvature that varies: left and right corners.
+            let gamma = 0.012 * (0.05 * s).sin();
+            let r = v * gamma;
+            let ns = (t * 1e9) as u64;
+            sp.push((ns, v));
+            xs.push((ns, x));
+            ys.push((ns, y));
+            alat.push(v * r);
+            along.push(a);
+            yaw.push(r);
+            x += v * psi.cos() * dt;
+            y += v * psi.sin() * dt;
+            psi += r * dt;
+            s += v * dt;
+        }
+        (sp, xs, ys, alat, along, yaw)
+    }
+
+    fn series(t: &Series, v: &[f64], f: impl Fn(f64, usize) -> f64) -> Series {
+        t.iter()
+            .zip(v)
+            .enumerate()
+            .map(|(i, (p, x))| (p.0, f(*x, i)))
+            .collect()
+    }
+
+    #[test]
+    fn swapped_flipped_offset_axes_and_a_flipped_scaled_gyro_are_found() {
+        let (sp, x, y, alat, along, yaw) = drive();
+        let refs = references(&sp, &x, &y).expect("references");
+        // Channel 0: longitudinal braking-positive with +0.8 m/s² offset; channel 1:
+        // lateral right-positive; channel 2: vertical (≈ g).
+        let noise = |i: usize| 0.3 * ((i as f64 * 12.9898).sin() * 43758.5453).fract();
+        let accels = vec![
+            series(&sp, &along, |a, i| -a + 0.8 + noise(i)),
+            series(&sp, &alat, |a, i| -a + noise(i + 7)),
+            series(&sp, &alat, |_, i| 9.81 + noise(i + 3)),
+        ];
+        let gyros = vec![series(&sp, &yaw, |r, _| -0.7 * r + 0.02)];
+        let f = find(&refs, &accels, &gyros);
+        let lat = f.lateral.expect("lateral");
+        assert_eq!(lat.candidate, 1);
+        assert!(lat.fit.corr < -0.99, "{:?}", lat.fit);
+        assert_eq!(lat.gain_applied, -1.0);
+        let long = f.longitudinal.expect("longitudinal");
+        assert_eq!(long.candidate, 0);
+        assert_eq!(long.gain_applied, -1.0);
+        assert!((long.offset_applied - 0.8).abs() < 0.1, "{:?}", long);
+        let yw = f.yaw.expect("yaw");
+        assert!((yw.gain_applied + 0.7).abs() < 0.03, "{:?}", yw);
+        assert!((yw.offset_applied - 0.02).abs() < 0.003, "{:?}", yw);
+        // The corrections give back the ISO signals.
+        let (s, o) = long.correction();
+        assert!(((-2.0 + 0.8) * s + o - 2.0).abs() < 0.1);
+        let (s, o) = yw.correction();
+        assert!(((-0.7 * 0.1 + 0.02) * s + o - 0.1).abs() < 0.005);
+    }
+
+    #[test]
+    fn iso_axes_are_left_as_logged() {
+        let (sp, x, y, alat, along, yaw) = drive();
+        let refs = references(&sp, &x, &y).expect("references");
+        let accels = vec![series(&sp, &alat, |a, _| a), series(&sp, &along, |a, _| a)];
+        let gyros = vec![series(&sp, &yaw, |r, _| r)];
+        let f = find(&refs, &accels, &gyros);
+        for a in [f.lateral.clone(), f.longitudinal.clone(), f.yaw.clone()] {
+            let a = a.expect("axis");
+            assert_eq!(a.gain_applied, 1.0, "{a:?}");
+            assert_eq!(a.offset_applied, 0.0, "{a:?}");
+            assert!(a.fit.corr > 0.98, "{a:?}");
+        }
+        assert_eq!(f.lateral.map(|a| a.candidate), Some(0));
+        assert_eq!(f.longitudinal.map(|a| a.candidate), Some(1));
+    }
+
+    #[test]
+    fn no_gps_no_references() {
+        let (sp, ..) = drive();
+        assert!(references(&sp, &[], &[]).is_none());
+    }
+}
