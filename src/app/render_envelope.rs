@@ -42,15 +42,35 @@ pub fn render_envelope(o: &mut String, c: &EnvelopeChoice) {
     }
 }
 
+/// " ± se" of an estimate (nothing for a fixed value).
+fn pm(se: Option<f64>, digits: usize) -> String {
+    match se {
+        Some(e) if e > 0.0 => format!(" ± {e:.digits$}"),
+        _ => String::new(),
+    }
+}
+
+fn pm_e(se: Option<f64>) -> String {
+    match se {
+        Some(e) if e > 0.0 => format!(" ± {e:.1e}"),
+        _ => String::new(),
+    }
+}
+
 pub fn render_identified(o: &mut String, id: &Identified) {
     let _ = writeln!(
         o,
-        "vehicle  identified: P/m = {:.2} W/kg at the wheels, c_d0/m = {:.4e} 1/m, c_roll = {:.4} ({}); top speed {:.1} m/s; mass {} kg, {}",
+        "vehicle  identified: P/m = {:.2}{} W/kg at the wheels, c_d0/m = {:.4e}{} 1/m ({}), c_roll = {:.4}{} ({}); top speed {:.1} m/s at full power (the lap's {:.1} m/s); mass {} kg, {}",
         id.power_per_mass_wpkg,
+        pm(id.power_per_mass_se, 2),
         id.drag_per_mass_1pm,
+        pm_e(id.drag_per_mass_se),
+        id.drag_source,
         id.roll_coeff,
+        pm(id.roll_coeff_se, 4),
         id.roll_source,
         id.top_speed_mps,
+        id.measured_top_speed_mps,
         id.mass_kg,
         id.mass_source
     );

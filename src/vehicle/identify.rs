@@ -15,6 +15,13 @@
 //! plausible [0, [`IdentifyOptions::max_roll_coeff`]], the coasting rows are left out and
 //! c_roll is the stated default, and the report says so.
 //!
+//! Within physics: the drag per mass must lie in [`DRAG_MIN_1PM`, `DRAG_MAX_1PM`] (½ρ·CdA/m
+//! of real cars) and be determined by the samples (standard error at most half of it);
+//! otherwise the lap cannot separate power from drag and the drag is the stated
+//! [`DRAG_PRIOR_1PM`], power refitted. Every parameter carries its standard error. A car
+//! whose top speed at full power lies outside [`TOP_SPEED_RANGE`] of the log's measured
+//! top speed is refused (exit 1): it cannot be the car that drove the laps.
+//!
 //! Lap times depend only on p, d and c_roll (every force of the optimal-control problems
 //! scales with the mass), so the mass written is the one given or [`DEFAULT_MASS_KG`]; the
 //! written car has c_s = 1 (p is already at the wheels), c_d1 = 0 and P_min = 0.
@@ -30,6 +37,19 @@ use crate::numeric::stats::{least_squares, median};
 
 /// The mass written when none is given [kg]. Lap times do not depend on it.
 pub const DEFAULT_MASS_KG: f64 = 1000.0;
+
+/// The physical range of the drag per mass d = ½ρ·CdA/m [1/m]: CdA/m from 8e-5 m²/kg (a
+/// streamlined record car) to 5e-3 m²/kg (a light car with a parachute's drag), ρ = 1.2.
+pub const DRAG_MIN_1PM: f64 = 5e-5;
+pub const DRAG_MAX_1PM: f64 = 3e-3;
+/// The prior when the lap does not determine the drag: CdA/m = 6.5e-4 m²/kg (0.85 m²
+/// over 1300 kg, a GT or a road car; an F1 car is about 1.6e-3).
+pub const DRAG_PRIOR_1PM: f64 = 0.6 * 6.5e-4;
+/// The drag is determined when its standard error is at most this share of it.
+pub const DRAG_MAX_REL_SE: f64 = 0.5;
+/// An identified car whose top speed at full power is outside this range of the lap's
+/// measured top speed is refused: it cannot be the car that drove the lap.
+pub const TOP_SPEED_RANGE: (f64, f64) = (0.9, 2.0);
 
 /// Fewest full-throttle rows that identify the power.
 pub const MIN_FULL_THROTTLE_ROWS: usize = 40;
@@ -114,6 +134,15 @@ pub struct Identified {
     pub drag_per_mass_1pm: f64,
     /// Rolling-resistance coefficient.
     pub roll_coeff: f64,
+    /// Standard errors of p, d and c_roll from the fit's residuals (0 for a value fixed
+    /// at its default or prior; `None` when the rows do not give one).
+    pub power_per_mass_se: Option<f64>,
+    pub drag_per_mass_se: Option<f64>,
+    pub roll_coeff_se: Option<f64>,
+    /// Whether the drag came from the data or is the stated prior (and why), in words.
+    pub drag_source: String,
+    /// The largest speed of the samples the car was identified from [m/s].
+    pub measured_top_speed_mps: f64,
     /// Whether c_roll came from the data or is the default (and why), in words.
     pub roll_source: String,
     pub mass_kg: f64,
@@ -175,30 +204,44 @@ fn rows(inputs: &[IdentifyInput], opts: &IdentifyOptions) -> Vec<Row> {
     out
 }
 
-/// Least squares over the `eligible` rows, `fixed_roll` moved to the target when given,
+/// (p, d, c_roll), the rows kept, and each parameter's standard error.
+type TrimmedFit = ([f64; 3], Vec<bool>, [Option<f64>; 3]);
+
+/// Least squares over the `eligible` rows, each `fixed` parameter moved to the target,
 /// trimmed (each group of rows against its own robust spread; a trimmed row may come
-/// back) until no row changes. Returns (p, d, c_roll) and the rows used.
+/// back) until no row changes. Returns (p, d, c_roll), the rows used and the standard
+/// error of each parameter (0 for a fixed one; `None` when the rows do not give one).
 fn trimmed_fit(
     rows: &[Row],
     eligible: &[bool],
-    fixed_roll: Option<f64>,
+    fixed: [Option<f64>; 3],
     trim: f64,
-) -> Option<([f64; 3], Vec<bool>)> {
+) -> Option<TrimmedFit> {
     let mut keep = eligible.to_vec();
     let mut x = [0.0; 3];
-    for _ in 0..30 {
-        let (a, b): (Vec<Vec<f64>>, Vec<f64>) = (0..rows.len())
+    let free: Vec<usize> = (0..3).filter(|&k| fixed[k].is_none()).collect();
+    let design = |keep: &[bool]| -> (Vec<Vec<f64>>, Vec<f64>) {
+        (0..rows.len())
             .filter(|&i| keep[i])
             .map(|i| {
                 let r = &rows[i];
-                match fixed_roll {
-                    Some(c) => (vec![r.basis[0], r.basis[1]], r.y - c * r.basis[2]),
-                    None => (r.basis.to_vec(), r.y),
-                }
+                let y = r.y
+                    - (0..3)
+                        .filter_map(|k| fixed[k].map(|c| c * r.basis[k]))
+                        .sum::<f64>();
+                (free.iter().map(|&k| r.basis[k]).collect(), y)
             })
-            .unzip();
+            .unzip()
+    };
+    for _ in 0..30 {
+        let (a, b) = design(&keep);
         let sol = least_squares(&a, &b, None)?;
-        x = [sol[0], sol[1], fixed_roll.unwrap_or_else(|| sol[2])];
+        for k in 0..3 {
+            x[k] = fixed[k].unwrap_or(0.0);
+        }
+        for (j, &k) in free.iter().enumerate() {
+            x[k] = sol[j];
+        }
         let mut changed = false;
         for full in [true, false] {
             let members: Vec<usize> = (0..rows.len())
@@ -225,7 +268,57 @@ fn trimmed_fit(
             break;
         }
     }
-    Some((x, keep))
+    // Standard errors: σ²·(AᵀA)⁻¹ of the rows used.
+    let (a, _) = design(&keep);
+    let used: Vec<usize> = (0..rows.len()).filter(|&i| keep[i]).collect();
+    let dof = used.len().saturating_sub(free.len()).max(1) as f64;
+    let s2 = used
+        .iter()
+        .map(|&i| residual(&rows[i], &x).powi(2))
+        .sum::<f64>()
+        / dof;
+    let inv = gram_inverse_diag(&a);
+    let mut se = [Some(0.0); 3];
+    for (j, &k) in free.iter().enumerate() {
+        se[k] = inv.as_ref().map(|d| (s2 * d[j]).sqrt());
+    }
+    Some((x, keep, se))
+}
+
+/// The diagonal of (AᵀA)⁻¹ (Gauss–Jordan on the Gram matrix); `None` when singular.
+fn gram_inverse_diag(a: &[Vec<f64>]) -> Option<Vec<f64>> {
+    let p = a.first()?.len();
+    let mut m = vec![vec![0.0; 2 * p]; p];
+    for r in a {
+        for j in 0..p {
+            for k in 0..p {
+                m[j][k] += r[j] * r[k];
+            }
+        }
+    }
+    for (j, row) in m.iter_mut().enumerate() {
+        row[p + j] = 1.0;
+    }
+    for c in 0..p {
+        let piv = (c..p).max_by(|&x, &y| m[x][c].abs().total_cmp(&m[y][c].abs()))?;
+        if m[piv][c].abs() <= 0.0 || m[piv][c].is_nan() {
+            return None;
+        }
+        m.swap(c, piv);
+        let pivot = m[c].clone();
+        for (r, row) in m.iter_mut().enumerate() {
+            let f = if r == c {
+                1.0 / pivot[c]
+            } else {
+                row[c] / pivot[c]
+            };
+            for (x, q) in row.iter_mut().zip(&pivot) {
+                *x = if r == c { q * f } else { *x - f * q };
+            }
+        }
+    }
+    let d: Vec<f64> = (0..p).map(|j| m[j][p + j]).collect();
+    d.iter().all(|v| v.is_finite() && *v >= 0.0).then_some(d)
 }
 
 fn residual(r: &Row, x: &[f64; 3]) -> f64 {
@@ -286,21 +379,30 @@ pub fn identify(
     let all = vec![true; rows.len()];
     // Free rolling resistance first; its plausibility decides whether coasting stays.
     let free = if n_coast >= MIN_FULL_THROTTLE_ROWS / 2 {
-        trimmed_fit(&rows, &all, None, opts.trim_sigma)
+        trimmed_fit(&rows, &all, [None; 3], opts.trim_sigma)
     } else {
         None
     };
-    let (x, keep, roll_source) = match free {
-        Some((x, keep)) if (0.0..=opts.max_roll_coeff).contains(&x[2]) => {
-            (x, keep, "identified from the coasting samples".to_string())
-        }
+    let full_only: Vec<bool> = rows.iter().map(|r| r.full).collect();
+    let (x, keep, se, roll_source, eligible) = match free {
+        Some((x, keep, se)) if (0.0..=opts.max_roll_coeff).contains(&x[2]) => (
+            x,
+            keep,
+            se,
+            "identified from the coasting samples".to_string(),
+            all.clone(),
+        ),
         free => {
             let fixed = opts.default_roll_coeff;
-            let full_only: Vec<bool> = rows.iter().map(|r| r.full).collect();
-            let (x, keep) =
-                trimmed_fit(&rows, &full_only, Some(fixed), opts.trim_sigma).ok_or_else(unfit)?;
+            let (x, keep, se) = trimmed_fit(
+                &rows,
+                &full_only,
+                [None, None, Some(fixed)],
+                opts.trim_sigma,
+            )
+            .ok_or_else(unfit)?;
             let why = match free {
-                Some((xf, _)) => {
+                Some((xf, _, _)) => {
                     // What coasting shows beyond drag and the default rolling resistance.
                     let coast: Vec<f64> = rows
                         .iter()
@@ -323,9 +425,47 @@ pub fn identify(
             notes.push(format!(
                 "rolling resistance fixed at the default c_roll = {fixed}: {why}; power and drag from the full-throttle samples alone"
             ));
-            (x, keep, format!("default {fixed}: {why}"))
+            (
+                x,
+                keep,
+                se,
+                format!("default {fixed}: {why}"),
+                full_only.clone(),
+            )
         }
     };
+    // Drag within physics: d = ½ρ·CdA/m between [`DRAG_MIN_1PM`] and [`DRAG_MAX_1PM`],
+    // and determined by the lap (standard error at most half of it). Otherwise the lap
+    // cannot separate power from drag (a narrow speed range at full throttle, power that
+    // varies with the gear): the stated prior, and power (and c_roll) refitted.
+    let (mut x, mut keep, mut se) = (x, keep, se);
+    let mut drag_source = "identified from the full-throttle samples".to_string();
+    let (d_free, d_se) = (x[1], se[1]);
+    let determined = d_se.is_some_and(|e| e <= DRAG_MAX_REL_SE * d_free.abs());
+    if !(d_free.is_finite() && (DRAG_MIN_1PM..=DRAG_MAX_1PM).contains(&d_free) && determined) {
+        let fixed = [
+            None,
+            Some(DRAG_PRIOR_1PM),
+            (eligible == full_only).then_some(x[2]),
+        ];
+        if let Some((xp, kp, sp)) = trimmed_fit(&rows, &eligible, fixed, opts.trim_sigma) {
+            let why = if !(DRAG_MIN_1PM..=DRAG_MAX_1PM).contains(&d_free) {
+                format!(
+                    "the fit gives c_d0/m = {d_free:.3e} 1/m, outside the physical {DRAG_MIN_1PM:.0e}..{DRAG_MAX_1PM:.0e} (½ρ·CdA/m)"
+                )
+            } else {
+                format!(
+                    "the lap does not separate power from drag (c_d0/m = {d_free:.3e} ± {:.1e} 1/m)",
+                    d_se.unwrap_or(f64::NAN)
+                )
+            };
+            notes.push(format!(
+                "drag per mass set to the stated prior c_d0/m = {DRAG_PRIOR_1PM:.1e} 1/m (½ρ·CdA/m with CdA/m = 6.5e-4 m²/kg, a GT or road car): {why}; power refitted"
+            ));
+            drag_source = format!("prior {DRAG_PRIOR_1PM:.1e}: {why}");
+            (x, keep, se) = (xp, kp, sp);
+        }
+    }
     let (p, d, c_roll) = (x[0], x[1], x[2]);
     if !(p.is_finite() && p > 0.0) {
         return Err(Error::input(
@@ -364,9 +504,28 @@ pub fn identify(
             hi = mid;
         }
     }
+    // The car that drove the lap reaches its measured top speed at most at full power.
+    let measured_top = inputs
+        .iter()
+        .flat_map(|i| i.v.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max);
+    let (lo_k, hi_k) = TOP_SPEED_RANGE;
+    if measured_top > 0.0 && !(lo_k * measured_top..=hi_k * measured_top).contains(&lo) {
+        return Err(Error::Check(format!(
+            "{}: the identified car (P/m = {p:.1} W/kg, c_d0/m = {d:.3e} 1/m, c_roll = {c_roll:.4}) would reach {lo:.1} m/s at full power, {:.2}× the lap's measured top speed of {measured_top:.1} m/s (plausible {lo_k}×..{hi_k}×): it cannot be this car; give a vehicle file (--vehicle)",
+            source.display(),
+            lo / measured_top
+        )));
+    }
     Ok(Identified {
         vehicle,
         power_per_mass_wpkg: p,
+        power_per_mass_se: se[0],
+        drag_per_mass_se: se[1],
+        roll_coeff_se: se[2],
+        drag_source,
+        measured_top_speed_mps: measured_top,
         drag_per_mass_1pm: d,
         roll_coeff: c_roll,
         roll_source,
@@ -564,5 +723,50 @@ mod tests {
         s.throttle.iter_mut().for_each(|th| *th = 0.5);
         let e = run(&s, None).unwrap_err().to_string();
         assert!(e.starts_with("x.mcap: throttle:"), "{e}");
+    }
+
+    #[test]
+    fn a_drag_outside_physics_falls_back_to_the_stated_prior() {
+        // Power that rises with speed (a gearbox, rpm climbing in each gear): the fit's
+        // drag comes out negative, which no car has.
+        let mut s = stretch(300.0, 3.5e-4, 0.012, 0.0);
+        let mut vel: f64 = 20.0;
+        for c in [&mut s.t, &mut s.v, &mut s.a, &mut s.throttle, &mut s.brake] {
+            c.truncate(1000);
+        }
+        for i in 0..1000 {
+            s.throttle[i] = if i < 400 { 0.985 } else { 0.0 };
+            let acc = if i < 400 {
+                (200.0 + 1.0 * vel) / vel - 1e-5 * vel * vel - 0.012 * G
+            } else {
+                -1e-5 * vel * vel - 0.012 * G
+            };
+            s.v[i] = vel;
+            s.a[i] = acc;
+            vel += acc * 0.05;
+        }
+        let id = run(&s, None).unwrap();
+        assert_eq!(id.drag_per_mass_1pm, DRAG_PRIOR_1PM, "{id:?}");
+        assert!(id.drag_source.starts_with("prior"), "{}", id.drag_source);
+        assert_eq!(id.drag_per_mass_se, Some(0.0));
+        assert!(id.power_per_mass_se.is_some_and(|e| e > 0.0));
+        assert!(id.notes.iter().any(|n| n.contains("stated prior")));
+    }
+
+    #[test]
+    fn a_car_far_faster_than_its_lap_is_refused() {
+        // Ten seconds of full throttle on a car with little drag: it would reach 2.2 times
+        // the speed it was logged at.
+        let mut s = stretch(300.0, 6e-5, 0.012, 0.0);
+        for c in [&mut s.t, &mut s.v, &mut s.a, &mut s.throttle, &mut s.brake] {
+            c.truncate(200);
+        }
+        let e = run(&s, None).unwrap_err();
+        assert!(matches!(e, Error::Check(_)), "{e}");
+        let e = e.to_string();
+        assert!(
+            e.contains("top speed") && e.contains("cannot be this car"),
+            "{e}"
+        );
     }
 }
