@@ -128,9 +128,9 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
         }
     };
     let b = &f.bounds;
-    let bounds = match (b.non_decreasing, b.percentile_margin) {
-        (false, None) => "none".to_string(),
-        (nd, m) => {
+    let bounds = match (b.non_decreasing, b.percentile_margin, b.exact) {
+        (false, None, false) => "none".to_string(),
+        (nd, m, exact) => {
             let mut parts = Vec::new();
             if nd {
                 parts.push("a_lat,max non-decreasing".to_string());
@@ -141,6 +141,9 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
                     100.0 * (1.0 - m),
                     b.band_mps
                 ));
+            }
+            if exact {
+                parts.push("c2 ≥ 0 (Problem 1's SOCP exact)".to_string());
             }
             parts.join(", ")
         }

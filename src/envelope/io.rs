@@ -87,7 +87,7 @@ fn json_num(x: f64) -> String {
     serde_json::to_string(&x).unwrap_or_else(|_| "null".into())
 }
 
-/// Read an envelope JSON file (exactly the five keys, finite numbers, r± > 0).
+/// Read an envelope JSON file (exactly the five keys, finite numbers, r± > 0, c2 ≥ 0).
 pub fn read_envelope_json(path: &Path) -> Result<Envelope> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let env: Envelope = serde_json::from_str(&text)
@@ -100,6 +100,11 @@ pub fn read_envelope_json(path: &Path) -> Result<Envelope> {
         Some(EnvelopeFault::NotPositive(name, x)) => {
             Err(Error::input(path, name, format!("must be > 0, got {x}")))
         }
+        Some(EnvelopeFault::NotExact(name, x)) => Err(Error::input(
+            path,
+            name,
+            format!("{x} {}", super::EXACTNESS),
+        )),
     }
 }
 

@@ -59,10 +59,18 @@ pub enum EnvelopeFault {
     NotFinite(&'static str),
     /// The named ratio r± is not > 0 (its value).
     NotPositive(&'static str, f64),
+    /// Outside the exactness domain of Problem 1's SOCP: c2 < 0 (its value), so a lower
+    /// speed at the same kinetic energy would raise a_lat,max(v) = 2c1E + c2v + c3 and the
+    /// optimum would gain from E > v²/2: relaxations (5) and (13) would not be exact.
+    NotExact(&'static str, f64),
 }
 
+/// Why an envelope outside the SOCP's exactness domain is refused, in words.
+pub const EXACTNESS: &str = "must be ≥ 0: with c2 < 0 a lower speed at the same kinetic energy raises a_lat,max = 2c1·E + c2·v + c3, so Problem 1's optimum gains from E > v²/2 and its relaxations (5) and (13) are not exact (the SOCP's exactness domain is c2 ≥ 0)";
+
 impl Envelope {
-    /// None when every parameter is finite and r⁺, r⁻ > 0.
+    /// None when every parameter is finite, r⁺, r⁻ > 0 and c2 ≥ 0 (the exactness domain
+    /// of Problem 1's SOCP).
     pub fn fault(&self) -> Option<EnvelopeFault> {
         let fields = [
             ("c1", self.c1),
@@ -74,10 +82,14 @@ impl Envelope {
         if let Some(&(name, _)) = fields.iter().find(|(_, x)| !x.is_finite()) {
             return Some(EnvelopeFault::NotFinite(name));
         }
-        fields[3..]
+        if let Some(f) = fields[3..]
             .iter()
             .find(|(_, x)| *x <= 0.0)
             .map(|&(name, x)| EnvelopeFault::NotPositive(name, x))
+        {
+            return Some(f);
+        }
+        (self.c2 < 0.0).then_some(EnvelopeFault::NotExact("c2", self.c2))
     }
 
     /// Maximum lateral acceleration at speed v [m/s²].
@@ -141,5 +153,12 @@ mod tests {
             ..REFERENCE_ENVELOPE
         };
         assert_eq!(e.fault(), Some(EnvelopeFault::NotFinite("r_neg")));
+        // Issue 21: the fit of a real AiM lap gave c2 = -0.076, which Problem 1 cannot
+        // solve exactly.
+        let e = Envelope {
+            c2: -0.076,
+            ..REFERENCE_ENVELOPE
+        };
+        assert_eq!(e.fault(), Some(EnvelopeFault::NotExact("c2", -0.076)));
     }
 }

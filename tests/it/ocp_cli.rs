@@ -180,6 +180,28 @@ fn bad_input_exits_2_naming_the_file() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("r_neg"));
 
+    // Outside the SOCP's exactness domain (issue 21): a hand-written c2 < 0.
+    let inexact = dir.join("env_c2.json");
+    std::fs::write(
+        &inexact,
+        r#"{"c1":0.0,"c2":-0.076,"c3":14.0,"r_pos":0.5,"r_neg":0.9}"#,
+    )
+    .expect("write");
+    let o = run(&[
+        "--curvature",
+        s(&good),
+        "--envelope",
+        s(&inexact),
+        "--problem",
+        "p1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("env_c2.json: c2:") && err.contains("exact") && err.lines().count() == 1,
+        "{err}"
+    );
+
     let o = run(&[
         "--curvature",
         s(&good),

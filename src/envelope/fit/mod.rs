@@ -67,6 +67,14 @@ pub struct FitBounds {
     pub band_mps: f64,
     /// Fewest points of a band with floors.
     pub min_band_points: usize,
+    /// Keep the envelope in Problem 1's exactness domain, c2 ≥ 0 (see
+    /// [`crate::envelope::EXACTNESS`]), so the SOCP solves it exactly.
+    #[serde(default = "yes")]
+    pub exact: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl Default for FitBounds {
@@ -76,6 +84,7 @@ impl Default for FitBounds {
             percentile_margin: Some(0.10),
             band_mps: 10.0,
             min_band_points: 50,
+            exact: true,
         }
     }
 }
@@ -86,6 +95,7 @@ impl FitBounds {
         FitBounds {
             non_decreasing: false,
             percentile_margin: None,
+            exact: false,
             ..FitBounds::default()
         }
     }

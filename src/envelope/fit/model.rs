@@ -11,7 +11,8 @@
 //! Admissible: r± > 0 and a_lat,max(v) > 0 over the data's speed range, and the
 //! [`FitBounds`] asked for — a_lat,max non-decreasing over that range, and in every speed
 //! band with enough points a_lat,max and the braking limit r⁻·a_lat,max at least
-//! (1 − margin) of the band's own 95th percentiles of |a_lat| and of braking. The
+//! (1 − margin) of the band's own 95th percentiles of |a_lat| and of braking, and c2 ≥ 0
+//! (Problem 1's exactness domain, [`crate::envelope::EXACTNESS`]). The
 //! violation is graded, so a penalised trial point still tells the simplex which way
 //! to go.
 
@@ -29,6 +30,7 @@ pub(super) struct SpeedModel {
     half: f64,
     pub constant: bool,
     non_decreasing: bool,
+    exact: bool,
     /// (speed, a_lat,max floor, braking floor) per band of the bounds.
     floors: Vec<(f64, f64, f64)>,
 }
@@ -57,6 +59,7 @@ impl SpeedModel {
             half: 0.5 * (v_max - v_min),
             constant: v_max - v_min < MIN_SPEED_SPAN,
             non_decreasing: bounds.non_decreasing,
+            exact: bounds.exact,
             floors,
         }
     }
@@ -182,6 +185,13 @@ impl SpeedModel {
             let scale = th[1].abs().max(1e-9);
             v += ((2.0 * alpha - beta).max(0.0) + (-2.0 * alpha - beta).max(0.0)) / scale;
         }
+        if self.exact && !self.constant {
+            // c2 ≥ 0, graded in a_lat,max units at the middle speed.
+            let c2 = self.envelope(th).c2;
+            if c2 < 0.0 {
+                v += -c2 * self.mid.max(1.0) / th[1].abs().max(1e-9);
+            }
+        }
         if !self.floors.is_empty() && a > 0.0 {
             let env = self.envelope(th);
             for &(speed, a_floor, b_floor) in &self.floors {
@@ -216,6 +226,12 @@ impl SpeedModel {
             }
         }
         let env = self.envelope(th);
+        if self.exact
+            && !self.constant
+            && env.c2 <= 1e-6 * env.c3.abs().max(1.0) / self.mid.max(1.0)
+        {
+            out.push("c2 ≥ 0 (Problem 1's SOCP exact): c2 = 0".to_string());
+        }
         let rn = th[th.len() - 1];
         for &(speed, a_floor, b_floor) in &self.floors {
             let am = env.a_lat_max(speed);

@@ -194,6 +194,12 @@ impl Model {
                     Some(EnvelopeFault::NotPositive(..)) => {
                         return Err(Error::model("envelope r_pos and r_neg", "must be > 0"));
                     }
+                    Some(EnvelopeFault::NotExact(name, x)) => {
+                        return Err(Error::model(
+                            format!("envelope {name} = {x}"),
+                            crate::envelope::EXACTNESS,
+                        ));
+                    }
                 }
                 let data = EnvelopeData {
                     env: *env,
