@@ -24,6 +24,14 @@ pub enum Error {
         #[source]
         source: mcap::McapError,
     },
+    /// A file that is neither MCAP nor a logger export lapmcap knows (`known` lists the
+    /// formats); `first_line` quotes its start (printable, truncated).
+    #[error("{}: not an MCAP file, nor a logger export lapmcap knows ({known}); first line: \"{first_line}\"", path.display())]
+    Unrecognised {
+        path: PathBuf,
+        known: String,
+        first_line: String,
+    },
     /// A file was read but its content is wrong: `field` names what is wrong in it.
     #[error("{}: {field}: {msg}", path.display())]
     Input {
@@ -75,6 +83,7 @@ impl Error {
             Error::Infeasible { .. } | Error::Solver(_) => 3,
             Error::Io { .. }
             | Error::Mcap { .. }
+            | Error::Unrecognised { .. }
             | Error::Input { .. }
             | Error::NoTelemetry { .. }
             | Error::Usage(_)

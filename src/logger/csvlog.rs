@@ -5,7 +5,7 @@
 //! block gives the metadata, the start date and time, and the logger's `Beacon Markers`
 //! (the time each segment ends; MoTeC writes them space-separated in one cell) and
 //! `Segment Times` (`M:SS.mmm`). The dialect is detected from the first row; anything
-//! else is refused with what was expected.
+//! else is refused (`logger::unrecognised`) with the formats lapmcap knows.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
@@ -16,18 +16,6 @@ use super::header::{parse_clock, parse_time, record, start_ns};
 use super::{Channel, LogFormat, LogHeader, Samples};
 use crate::error::{Error, Result};
 use crate::ingest::units::{self, Quantity};
-
-/// The dialects and how each starts, for the refusal message.
-pub(crate) const EXPECTED: &str = "an AiM export (first row \"Format\",\"AiM CSV File\"), a MoTeC i2 export (first row \"Format\",\"MoTeC CSV File\") or a RaceCapture log (header cells \"Name\"|\"units\"|min|max|rate)";
-
-/// The error for a file of no known dialect.
-pub(crate) fn unknown_dialect(path: &Path) -> Error {
-    Error::input(
-        path,
-        "row 1",
-        format!("not a logger file lapmcap can convert: expected a MoTeC .ld file, {EXPECTED}"),
-    )
-}
 
 /// The first line's cells (quotes removed), a BOM dropped.
 fn first_cells(head: &[u8]) -> Vec<String> {
@@ -426,6 +414,8 @@ pub(crate) fn open(path: &Path, format: LogFormat) -> Result<(LogHeader, Box<dyn
         metadata,
         beacon_markers,
         segment_times,
+        lap_channel: None,
+        start_line: None,
         notes,
     };
     Ok((header, Box::new(samples)))
@@ -452,11 +442,6 @@ mod tests {
             Some(LogFormat::RaceCapture)
         );
         assert_eq!(sniff(b"time,speed\n0,1\n"), None);
-        let e = unknown_dialect(Path::new("x.csv")).to_string();
-        assert!(
-            e.contains("AiM CSV File") && e.contains("MoTeC CSV File") && e.contains("RaceCapture"),
-            "{e}"
-        );
     }
 
     #[test]

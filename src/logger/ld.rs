@@ -349,6 +349,8 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         metadata,
         beacon_markers: Vec::new(),
         segment_times: Vec::new(),
+        lap_channel: None,
+        start_line: None,
         notes,
     };
     let samples = LdSamples {

@@ -10,8 +10,11 @@
 //! checked on the real MoTeC `Sample1.ld`: `G Force Lat` and `Gyro Yaw Velocity` agree in
 //! sign with each other (a_lat ≈ v·yaw rate, 99.6 % of cornering samples) and the yaw rate
 //! is positive when the front right wheel turns faster than the front left (a left-hand
-//! corner, 96 %), so both are already ISO and are not flipped. The AiM and RaceCapture
-//! conventions have not been checked on a real file; their channels are taken as logged.
+//! corner, 96 %), so both are already ISO and are not flipped. RaceChrono's `lateral_acc`
+//! (calculated from GPS) agrees in sign with the turning of the GPS path on the real
+//! Tianma export (99.7 % of samples above 0.3 g): ISO, not flipped. The AiM and
+//! RaceCapture conventions have not been checked on a real file; their channels are
+//! taken as logged. A VBOX file usually has no IMU: its accelerations are then missing.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -83,6 +86,12 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Vehicle Speed",
                 "Speed",
                 "GPS_Speed",
+                // RaceChrono: one speed per source, GPS first.
+                "speed (gps)",
+                "speed (calc)",
+                "speed (obd)",
+                // VBOX (GPS).
+                "velocity",
             ],
             Quantity::Speed,
         ),
@@ -95,6 +104,7 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Long Accel",
                 "G_LON",
                 "Accel Long",
+                "longitudinal_acc",
             ],
             Quantity::Acceleration,
         ),
@@ -106,6 +116,8 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Lat Accel",
                 "G_LAT",
                 "Accel Lat",
+                "lateral_acc",
+                "latacc",
             ],
             Quantity::Acceleration,
         ),
@@ -119,6 +131,8 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Throttle Position",
                 "PPS",
                 "Accelerator Pedal",
+                "throttle_pos",
+                "accelerator_pos",
             ],
             Quantity::Ratio,
         ),
@@ -393,6 +407,10 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             if !rejected.is_empty() {
                 why.push_str(&format!(" (unit not usable: {})", rejected.join(", ")));
             }
+            if format == Some(LogFormat::Vbox) && matches!(s, Signal::AccelLong | Signal::AccelLat)
+            {
+                why.push_str(" (this VBOX log has no accelerometer channel: GPS only)");
+            }
             missing.push((s, why));
             continue;
         };
@@ -422,7 +440,20 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                     "MoTeC sign is ISO 8855 (left positive), checked on Sample1.ld: not flipped"
                         .into()
                 }
+                Some(LogFormat::RaceChrono) => {
+                    "RaceChrono sign is ISO 8855 (left positive), checked on a real export (Tianma): lateral_acc agrees in sign with the GPS path's turning on 99.7 % of cornering samples: not flipped".into()
+                }
                 _ => "sign taken as logged (left positive); not checked for this logger".into(),
+            };
+        }
+        if format == Some(LogFormat::RaceChrono)
+            && (same_name(&l.title, "lateral_acc") || same_name(&l.title, "longitudinal_acc"))
+        {
+            let calc = "source 'calc': RaceChrono derives it from GPS (speed and heading), not an accelerometer: smoothed and late in fast transients";
+            note = if note.is_empty() {
+                calc.to_string()
+            } else {
+                format!("{note}; {calc}")
             };
         }
         if s == Signal::Distance && same_name(&l.title, "Lap Distance") {

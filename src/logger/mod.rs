@@ -1,5 +1,6 @@
-//! Motorsport logger files into MCAP: MoTeC `.ld` (through the `motec-i2` crate) and the
-//! CSV exports of AiM Race Studio, MoTeC i2 and RaceCapture. Every channel is kept at its
+//! Motorsport logger files into MCAP: MoTeC `.ld` (through the `motec-i2` crate), the
+//! CSV exports of AiM Race Studio, MoTeC i2, RaceCapture and RaceChrono, and Racelogic
+//! VBOX `.vbo` text files. Every channel is kept at its
 //! own rate, grouped by rate into JSON topics (`/motec/20hz`) whose JSON Schema keeps each
 //! channel's name and unit; the header becomes MCAP metadata; the logger's own lap timing
 //! becomes `/logger/laps`; GPS positions are projected to `/logger/xy`. The conversion
@@ -8,6 +9,7 @@
 //! [`builtin_map`] then reads such a file with no user map.
 //!
 //! Layout: `ld.rs` (MoTeC `.ld`), `csvlog.rs` (AiM and MoTeC CSV), `racecapture.rs`,
+//! `racechrono.rs` (RaceChrono CSV, format 3), `vbox.rs` (VBOX `.vbo`),
 //! `timing.rs` (line crossings), `write.rs` (the MCAP writer), `proto.rs` (its protobuf
 //! encoding), `map.rs` (built-in maps),
 //! `header.rs` (dates, channel keys, header metadata helpers).
@@ -18,7 +20,9 @@ mod ld;
 pub mod map;
 mod proto;
 mod racecapture;
+mod racechrono;
 pub mod timing;
+mod vbox;
 mod write;
 
 use std::collections::BTreeMap;
@@ -44,6 +48,10 @@ pub enum LogFormat {
     AimCsv,
     /// RaceCapture (Autosport Labs) CSV log.
     RaceCapture,
+    /// RaceChrono Pro CSV export (format 3).
+    RaceChrono,
+    /// Racelogic VBOX `.vbo` text file.
+    Vbox,
 }
 
 impl LogFormat {
@@ -54,6 +62,8 @@ impl LogFormat {
             LogFormat::MotecCsv => "MoTeC i2 CSV export",
             LogFormat::AimCsv => "AiM CSV export",
             LogFormat::RaceCapture => "RaceCapture CSV log",
+            LogFormat::RaceChrono => "RaceChrono CSV export",
+            LogFormat::Vbox => "VBOX .vbo file",
         }
     }
 
@@ -63,6 +73,8 @@ impl LogFormat {
             LogFormat::MotecLd | LogFormat::MotecCsv => "motec",
             LogFormat::AimCsv => "aim",
             LogFormat::RaceCapture => "racecapture",
+            LogFormat::RaceChrono => "racechrono",
+            LogFormat::Vbox => "vbox",
         }
     }
 
@@ -73,6 +85,8 @@ impl LogFormat {
             LogFormat::MotecCsv => "motec-csv",
             LogFormat::AimCsv => "aim-csv",
             LogFormat::RaceCapture => "racecapture-csv",
+            LogFormat::RaceChrono => "racechrono-csv",
+            LogFormat::Vbox => "vbox-vbo",
         }
     }
 
@@ -83,6 +97,8 @@ impl LogFormat {
             LogFormat::MotecCsv,
             LogFormat::AimCsv,
             LogFormat::RaceCapture,
+            LogFormat::RaceChrono,
+            LogFormat::Vbox,
         ]
         .into_iter()
         .find(|f| f.tag() == tag)
@@ -191,6 +207,12 @@ pub(crate) struct LogHeader {
     /// the header, when it has them.
     pub beacon_markers: Vec<f64>,
     pub segment_times: Vec<f64>,
+    /// The logger's own lap-number channel (RaceChrono `lap_number`): a crossing where
+    /// its value changes, at the first sample of the new lap.
+    pub lap_channel: Option<String>,
+    /// A start–finish line the file gives (VBOX `[laptiming]`), as two points across
+    /// the track; used only when the GPS path crosses it.
+    pub start_line: Option<(GeoPoint, GeoPoint)>,
     pub notes: Vec<String>,
 }
 
@@ -226,7 +248,65 @@ fn detect_bytes(head: &[u8], path: &Path) -> Option<LogFormat> {
     if ext_ld {
         return Some(LogFormat::MotecLd);
     }
+    if racechrono::sniff(head) {
+        return Some(LogFormat::RaceChrono);
+    }
+    let ext_vbo = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vbo"));
+    if ext_vbo || vbox::sniff(head) {
+        return Some(LogFormat::Vbox);
+    }
     csvlog::sniff(head)
+}
+
+/// The formats lapmcap reads, for the refusal of a file it does not know.
+pub(crate) const KNOWN: &str = "MoTeC .ld; AiM, MoTeC, RaceCapture, RaceChrono CSV; VBOX .vbo";
+
+/// The first line of a file as it can be quoted in one line of an error: printable
+/// characters only, at most 60 of them.
+pub(crate) fn first_line(head: &[u8]) -> String {
+    let text = String::from_utf8_lossy(head);
+    let line = text
+        .trim_start_matches('\u{feff}')
+        .split(['\n', '\r'])
+        .next()
+        .unwrap_or("");
+    let mut out: String = line
+        .chars()
+        .map(|c| if c.is_control() { '.' } else { c })
+        .take(60)
+        .collect();
+    if line.chars().count() > 60 {
+        out.push('…');
+    }
+    out
+}
+
+/// The error for a file that is neither MCAP nor a logger export lapmcap knows.
+pub(crate) fn unrecognised(path: &Path) -> Error {
+    let mut head = Vec::with_capacity(512);
+    if let Ok(f) = std::fs::File::open(path) {
+        let _ = f.take(512).read_to_end(&mut head);
+    }
+    Error::Unrecognised {
+        path: path.to_path_buf(),
+        known: KNOWN.to_string(),
+        first_line: first_line(&head),
+    }
+}
+
+/// `Err` when `path` is neither an MCAP file (by its magic) nor a logger file: the one
+/// line that says what it is not. An unreadable file is an I/O error.
+pub fn check_known(path: &Path) -> Result<()> {
+    let mut head = Vec::with_capacity(4096);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(4096).read_to_end(&mut head))
+        .map_err(|e| Error::io(path, e))?;
+    if head.starts_with(b"\x89MCAP") || detect_bytes(&head, path).is_some() {
+        return Ok(());
+    }
+    Err(unrecognised(path))
 }
 
 /// Opens a logger file: its header and its sample stream.
@@ -235,7 +315,7 @@ fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         || {
             // Let the CSV sniffer say what was expected.
             std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-            Err(csvlog::unknown_dialect(path))
+            Err(unrecognised(path))
         },
         Ok,
     )?;
@@ -243,6 +323,8 @@ fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         LogFormat::MotecLd => ld::open(path),
         LogFormat::MotecCsv | LogFormat::AimCsv => csvlog::open(path, format),
         LogFormat::RaceCapture => racecapture::open(path),
+        LogFormat::RaceChrono => racechrono::open(path),
+        LogFormat::Vbox => vbox::open(path),
     }
 }
 

@@ -276,6 +276,8 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         metadata: vec![(super::HEADER_RECORD.to_string(), head)],
         beacon_markers: Vec::new(),
         segment_times: Vec::new(),
+        lap_channel: None,
+        start_line: None,
         notes,
     };
     Ok((header, Box::new(samples)))

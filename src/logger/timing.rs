@@ -22,6 +22,12 @@ pub enum LapSource {
     Gps,
     /// A RaceCapture `LapCount` change (at that channel's sample time).
     LapCount,
+    /// A change of the logger's own lap number (RaceChrono `lap_number`), at the first
+    /// sample of the new lap (RaceChrono writes a row at the crossing itself).
+    LapNumber,
+    /// GPS positions crossing the start–finish line given in the file itself (VBOX
+    /// `[laptiming]`).
+    FileLine,
     /// Not a crossing: the lap counter's value at the start of the log.
     LogStart,
 }
@@ -34,6 +40,8 @@ impl LapSource {
             LapSource::RunningLapTime => "running-lap-time",
             LapSource::Gps => "gps",
             LapSource::LapCount => "lap-count",
+            LapSource::LapNumber => "lap-number",
+            LapSource::FileLine => "file-line",
             LapSource::LogStart => "log-start",
         }
     }
@@ -92,6 +100,15 @@ pub(crate) struct Timer {
     prev_lap_time: Option<f64>,
     count_changes: Vec<f64>,
     prev_count: Option<f64>,
+    lap_number: Option<(usize, usize)>,
+    number_changes: Vec<(f64, i64)>,
+    prev_number: Option<i64>,
+    first_number: Option<i64>,
+    /// The file's own start line in x/y (two points across the track).
+    file_line: Option<((f64, f64), (f64, f64))>,
+    file_side: Option<f64>,
+    file_crossings: Vec<f64>,
+    prev_file_xy: Option<(f64, f64, f64)>,
     line: Option<(f64, f64)>,
     prev_xy: Option<(f64, f64, f64)>,
     first_dir: Option<(f64, f64)>,
@@ -116,6 +133,14 @@ impl Timer {
             prev_lap_time: None,
             count_changes: Vec::new(),
             prev_count: None,
+            lap_number: h.lap_channel.as_deref().and_then(|n| find(h, &[n])),
+            number_changes: Vec::new(),
+            prev_number: None,
+            first_number: None,
+            file_line: None,
+            file_side: None,
+            file_crossings: Vec::new(),
+            prev_file_xy: None,
             line: None,
             prev_xy: None,
             first_dir: None,
@@ -128,6 +153,44 @@ impl Timer {
     /// The start–finish line in the local x/y frame, for GPS timing.
     pub(crate) fn set_line(&mut self, x: f64, y: f64) {
         self.line = Some((x, y));
+    }
+
+    /// The file's own start line (VBOX `[laptiming]`) in the local x/y frame.
+    pub(crate) fn set_file_line(&mut self, a: (f64, f64), b: (f64, f64)) {
+        self.file_line = Some((a, b));
+    }
+
+    /// A crossing of the file's line segment by the path step from the previous
+    /// position to (x, y) at time t: the time interpolated along the step, counted only
+    /// in the direction of the first crossing and at least [`GPS_MIN_LAP_S`] apart.
+    fn observe_file_line(&mut self, t: f64, x: f64, y: f64) {
+        let Some(((ax, ay), (bx, by))) = self.file_line else {
+            return;
+        };
+        if let Some((t0, x0, y0)) = self.prev_file_xy {
+            let (ex, ey) = (bx - ax, by - ay);
+            let (dx, dy) = (x - x0, y - y0);
+            let den = dx * ey - dy * ex;
+            if den.abs() > 1e-12 && t > t0 {
+                // Path point p0 + f·d meets line point a + g·e.
+                let f = ((ax - x0) * ey - (ay - y0) * ex) / den;
+                let g = ((ax - x0) * dy - (ay - y0) * dx) / den;
+                if (0.0..1.0).contains(&f) && (0.0..=1.0).contains(&g) {
+                    let side = den.signum();
+                    let same_way = self.file_side.is_none_or(|s| s == side);
+                    let tc = t0 + f * (t - t0);
+                    let spaced = self
+                        .file_crossings
+                        .last()
+                        .is_none_or(|&l| tc - l > GPS_MIN_LAP_S);
+                    if same_way && spaced {
+                        self.file_side.get_or_insert(side);
+                        self.file_crossings.push(tc);
+                    }
+                }
+            }
+        }
+        self.prev_file_xy = Some((t, x, y));
     }
 
     fn close_pending(&mut self) {
@@ -180,6 +243,13 @@ impl Timer {
             }
             self.prev_lap_time = Some(l);
         }
+        if let Some(n) = at(self.lap_number).map(|n| n.round() as i64) {
+            if self.prev_number.is_some_and(|p| p != n) {
+                self.number_changes.push((t, n));
+            }
+            self.first_number.get_or_insert(n);
+            self.prev_number = Some(n);
+        }
         if let Some(c) = at(self.lap_count) {
             if self.prev_count.is_some_and(|p| c > p) {
                 self.count_changes.push(t);
@@ -190,6 +260,7 @@ impl Timer {
 
     /// One projected GPS position.
     pub(crate) fn observe_xy(&mut self, t: f64, x: f64, y: f64) {
+        self.observe_file_line(t, x, y);
         let Some((px, py)) = self.line else { return };
         if let Some((t0, x0, y0)) = self.prev_xy {
             let (dx, dy) = (x - x0, y - y0);
@@ -219,8 +290,25 @@ impl Timer {
         self.prev_xy = Some((t, x, y));
     }
 
-    /// The crossings, from the best source the log had, with notes on what was used.
-    pub(crate) fn finish(mut self) -> (Vec<Crossing>, Vec<String>) {
+    /// The crossings, from the best source the log had, with notes on what was used,
+    /// and the number of the lap before the first crossing (0 unless the logger numbers
+    /// its laps itself).
+    pub(crate) fn finish(self) -> (Vec<Crossing>, Vec<String>, i64) {
+        let first = self.first_number.unwrap_or(0);
+        let line_note = self.file_line.map(|_| self.file_crossings.is_empty());
+        let (c, mut notes) = self.crossings();
+        let first = match c.first() {
+            Some(x) if x.source == LapSource::LapNumber => first,
+            Some(x) => x.lap - 1,
+            None => 0,
+        };
+        if line_note == Some(true) {
+            notes.insert(0, "the start line of the file's [laptiming] section is never crossed by the GPS path (a line left from another circuit?): not used".into());
+        }
+        (c, notes, first)
+    }
+
+    fn crossings(mut self) -> (Vec<Crossing>, Vec<String>) {
         self.close_pending();
         let mut notes = Vec::new();
         let number =
@@ -316,6 +404,32 @@ impl Timer {
                 notes,
             );
         }
+        if !self.file_crossings.is_empty() {
+            notes.push(format!(
+                "line crossings from GPS at the start line of the file's [laptiming] section ({} crossings)",
+                self.file_crossings.len()
+            ));
+            return (
+                number(&self.file_crossings, LapSource::FileLine, &|_, _| None),
+                notes,
+            );
+        }
+        if !self.number_changes.is_empty() {
+            notes.push(
+                "line crossings where the logger's lap number changes, at the first row of the new lap (RaceChrono writes a row at the crossing)".into(),
+            );
+            let c = self
+                .number_changes
+                .iter()
+                .map(|&(t, n)| Crossing {
+                    t_s: t,
+                    lap: n,
+                    source: LapSource::LapNumber,
+                    logged_lap_time_s: None,
+                })
+                .collect();
+            return (c, notes);
+        }
         if !self.count_changes.is_empty() {
             notes
                 .push("line crossings from LapCount changes (quantised to its sample rate)".into());
@@ -325,7 +439,7 @@ impl Timer {
             );
         }
         if self.line.is_none() {
-            notes.push("no logger timing (beacon markers, Running Lap Time, LapCount) and no start-finish line for GPS timing: no line crossings".into());
+            notes.push("no logger timing (beacon markers, Running Lap Time, a lap number, LapCount) and no start-finish line for GPS timing: no line crossings".into());
         } else {
             notes.push("the GPS track never crossed the given start-finish line".into());
         }
@@ -356,6 +470,8 @@ mod tests {
             metadata: Vec::new(),
             beacon_markers: Vec::new(),
             segment_times: Vec::new(),
+            lap_channel: None,
+            start_line: None,
             notes: Vec::new(),
         }
     }
@@ -383,7 +499,7 @@ mod tests {
             let rlt = if (76.0..77.0).contains(&t) { 66.0 } else { rlt };
             timer.observe(0, t, &[Some(rlt), Some(lt)]);
         }
-        let (c, _) = timer.finish();
+        let (c, _, _) = timer.finish();
         assert_eq!(c.len(), 2, "{c:?}");
         assert!((c[0].t_s - 10.3).abs() < 1e-9 && c[0].logged_lap_time_s.is_none());
         assert!((c[1].t_s - 75.45).abs() < 1e-9);
@@ -404,7 +520,7 @@ mod tests {
             let t = k as f64 * 0.1;
             timer.observe_xy(t, 100.0 * (w * t).cos(), 100.0 * (w * t).sin());
         }
-        let (c, _) = timer.finish();
+        let (c, _, _) = timer.finish();
         assert_eq!(c.len(), 3, "{c:?}");
         for (k, x) in c.iter().enumerate() {
             let want = k as f64 * period + period / 4.0;

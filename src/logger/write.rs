@@ -58,6 +58,8 @@ impl Projection {
 /// The GPS latitude and longitude channels (same rate group): (group, lat, lon) indices
 /// within the group.
 fn gps_channels(h: &LogHeader) -> Option<(usize, usize, usize)> {
+    // Compared without case: RaceChrono's `latitude`, VBOX's `lat` (in degrees: the VBOX
+    // reader converts its minutes) match too.
     const LAT: &[&str] = &["GPS Latitude", "GPS_Latitude", "GPS Lat", "Latitude", "Lat"];
     const LON: &[&str] = &[
         "GPS Longitude",
@@ -111,11 +113,11 @@ fn laps_schema() -> Value {
     json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": LAPS_SCHEMA,
-        "description": "Line crossings from the logger's own timing, one message per crossing stamped with the crossing time; a first message with source 'log-start' gives the lap counter (0, the out-lap) at the start of the log",
+        "description": "Line crossings from the logger's own timing, one message per crossing stamped with the crossing time; a first message with source 'log-start' gives the lap number at the start of the log (0, the out-lap, unless the logger numbers its laps)",
         "type": "object",
         "properties": {
             "lap": {"type": "integer", "description": "number of the lap that starts here (0 = out-lap)"},
-            "source": {"type": "string", "enum": ["beacon", "running-lap-time", "gps", "lap-count", "log-start"], "description": "where the crossing time comes from"},
+            "source": {"type": "string", "enum": ["beacon", "running-lap-time", "gps", "lap-count", "lap-number", "file-line", "log-start"], "description": "where the crossing time comes from"},
             "logged_lap_time_s": {"type": ["number", "null"], "unit": "s", "description": "the logger's own time of the lap that ends here, or null"},
         },
         "required": ["lap", "source", "logged_lap_time_s"],
@@ -322,6 +324,9 @@ pub(super) fn convert<W: Write + Seek>(
                                 let (lx, ly) = pr.xy(line);
                                 timer.set_line(lx, ly);
                             }
+                            if let Some((a, b)) = h.start_line {
+                                timer.set_file_line(pr.xy(a), pr.xy(b));
+                            }
                             pr
                         });
                         let (x, y) = proj.xy(p);
@@ -351,13 +356,13 @@ pub(super) fn convert<W: Write + Seek>(
             }
         }
     }
-    let (crossings, timing_notes) = timer.finish();
+    let (crossings, timing_notes, first_lap) = timer.finish();
     let start = first_t.unwrap_or(0.0);
     let mut lap_msgs: Vec<Crossing> = Vec::new();
     if crossings.first().is_some_and(|c| c.t_s > start) {
         lap_msgs.push(Crossing {
             t_s: start,
-            lap: 0,
+            lap: first_lap,
             source: LapSource::LogStart,
             logged_lap_time_s: None,
         });
@@ -371,7 +376,7 @@ pub(super) fn convert<W: Write + Seek>(
         let schema = if proto_out {
             let fields = [
                 ProtoField { name: "lap".into(), ty: proto::Type::Int64, comment: "lap []\nnumber of the lap that starts here (0 = out-lap)".into() },
-                ProtoField { name: "source".into(), ty: proto::Type::String, comment: "source []\nbeacon, running-lap-time, gps, lap-count or log-start".into() },
+                ProtoField { name: "source".into(), ty: proto::Type::String, comment: "source []\nbeacon, running-lap-time, gps, lap-count, lap-number, file-line or log-start".into() },
                 proto::double("logged_lap_time_s", "logged_lap_time_s [s]\nthe logger's own time of the lap that ends here; absent when it does not say".into()),
             ];
             proto::descriptor_set(

@@ -66,6 +66,9 @@ impl Input {
                 }),
             });
         }
+        // Neither a logger file nor MCAP by its magic: one line that says what it is not
+        // (not the MCAP reader's "bad magic").
+        logger::check_known(path)?;
         Ok(Input {
             path: path.to_path_buf(),
             bytes: Bytes::Mapped(reader::map_file(path)?),

@@ -232,13 +232,17 @@ fn malformed_exports_name_the_row_and_column() {
     let (field, msg) = refusal(&dir, "short-units.csv", &join(&short_units));
     assert_eq!(field, format!("row {}", names + 2), "{msg}");
 
-    let (field, msg) = refusal(&dir, "plain.csv", "time,speed\n0,1\n");
-    assert_eq!(field, "row 1");
+    // A CSV of no known dialect: one line saying what it is not, quoting its first line.
+    let plain = dir.join("plain.csv");
+    std::fs::write(&plain, "time,speed\n0,1\n").unwrap();
+    let msg = logger::convert_to_bytes(&plain, &ConvertOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(
         !msg.contains('\n')
-            && msg.contains("\"Format\",\"AiM CSV File\"")
-            && msg.contains("MoTeC CSV File")
-            && msg.contains("|min|max|rate"),
+            && msg.contains("nor a logger export lapmcap knows")
+            && msg.contains("AiM, MoTeC, RaceCapture, RaceChrono CSV")
+            && msg.ends_with("first line: \"time,speed\""),
         "{msg}"
     );
 

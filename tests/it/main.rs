@@ -17,6 +17,8 @@ mod layouts;
 mod logger;
 mod logger_cli;
 mod logger_csv;
+mod logger_racechrono;
+mod logger_vbox;
 mod ocp_cli;
 mod ocp_infeasible;
 mod ocp_qss;

@@ -1,0 +1,183 @@
+//! RaceChrono Pro CSV exports (format 3, issue 20): the real Tianma export of
+//! `../shared/data/real` (read in place, never copied; see its README) keeps every
+//! channel with its unit and source (the three `speed` columns told apart by source), and
+//! its `lap_number` gives lap 13 at the logger's 75.934 s through `convert`, `inspect` and
+//! `ingest`; a generated export (the layout, no third-party data) groups channels by
+//! their own rates, and a malformed one is refused naming the row and column.
+
+use std::process::Command;
+
+use crate::common;
+use crate::logger_util::{self, refusal, series};
+use lapmcap::ingest::Signal;
+use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
+
+const REAL: &str = "killme2008-racechrono-tianma-lap13.csv";
+
+/// The real export and the logger's lap 13 time from `laps.json`, or `None` (skipped).
+fn real(test: &str) -> Option<(std::path::PathBuf, f64, f64)> {
+    let dir = common::shared(test)?.join("data").join("real");
+    let laps: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("laps.json")).unwrap()).unwrap();
+    let e = &laps[REAL];
+    Some((
+        dir.join(REAL),
+        e["logger_lap_times_s"][0].as_f64().unwrap(),
+        e["tolerance_s"].as_f64().unwrap(),
+    ))
+}
+
+#[test]
+fn real_export_keeps_channels_units_sources_and_lap_13() {
+    let Some((p, lap13, tol)) = real("real_export_keeps_channels_units_sources_and_lap_13") else {
+        return;
+    };
+    assert_eq!(logger::detect(&p), Some(LogFormat::RaceChrono));
+    let (bytes, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    assert_eq!(r.format, LogFormat::RaceChrono);
+    // 26 columns, the time axis (timestamp) taken out.
+    assert_eq!(r.channels.len(), 25, "{:?}", r.channels);
+    let ch = |n: &str| {
+        r.channels
+            .iter()
+            .find(|c| c.name == n)
+            .unwrap_or_else(|| panic!("no channel {n}: {:?}", r.channels))
+    };
+    for (n, u) in [
+        ("speed (gps)", "m/s"),
+        ("speed (calc)", "m/s"),
+        ("speed (obd)", "m/s"),
+        ("device_update_rate (gps)", "Hz"),
+        ("device_update_rate (calc)", "Hz"),
+        ("lateral_acc", "G"),
+        ("longitudinal_acc", "G"),
+        ("latitude", "deg"),
+        ("throttle_pos", "%"),
+        ("rpm", "rpm"),
+        ("lap_number", ""),
+        ("elapsed_time", "s"),
+    ] {
+        assert_eq!(ch(n).unit, u, "{n}");
+        assert_eq!(
+            ch(n).samples,
+            6488 - 170,
+            "{n}: one sample per distinct time"
+        );
+    }
+    // The schema keeps the name, unit and source.
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let schema = summary
+        .channels
+        .values()
+        .find(|c| c.topic == ch("speed (obd)").topic)
+        .and_then(|c| c.schema.clone())
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+    let obd = &v["properties"][&ch("speed (obd)").field];
+    assert_eq!(obd["title"], "speed (obd)");
+    assert_eq!(obd["unit"], "m/s");
+    assert!(
+        obd["description"].as_str().unwrap().contains("200: obd"),
+        "{obd}"
+    );
+    assert!(r.xy, "latitude/longitude reach /logger/xy");
+    // The logger's lap numbering: 12 at the start, 13 and 14 begin at their rows.
+    assert_eq!(r.crossings.len(), 2, "{:?}", r.notes);
+    assert!(r.crossings.iter().all(|c| c.source == LapSource::LapNumber));
+    assert_eq!((r.crossings[0].lap, r.crossings[1].lap), (13, 14));
+    let t13 = r.crossings[1].t_s - r.crossings[0].t_s;
+    assert!((t13 - lap13).abs() < tol, "lap 13: {t13} s vs {lap13} s");
+    let laps = series(&bytes, "/logger/laps", "lap");
+    assert_eq!(
+        laps.iter().map(|l| l.1).collect::<Vec<_>>(),
+        vec![12.0, 13.0, 14.0]
+    );
+    // Dated by the Unix timestamp of the first row (1767151198.443).
+    let start = 1_767_151_198_443_000_000i128;
+    assert!((laps[0].0 as i128 - start).abs() < 1_000, "{}", laps[0].0);
+    // The built-in map: GPS speed first, the calculated accelerations, the throttle.
+    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+    let fed = |s: Signal| bm.fed_by.iter().find(|f| f.signal == s).unwrap();
+    assert_eq!(fed(Signal::Speed).channel, "speed (gps)");
+    assert_eq!(fed(Signal::Speed).scale, 1.0);
+    assert_eq!(fed(Signal::AccelLat).channel, "lateral_acc");
+    assert!(fed(Signal::AccelLat).note.contains("from GPS"));
+    assert!(fed(Signal::AccelLat).note.contains("not flipped"));
+    assert!((fed(Signal::AccelLat).scale - 9.80665).abs() < 1e-9);
+    assert_eq!(fed(Signal::AccelLong).channel, "longitudinal_acc");
+    assert_eq!(fed(Signal::Throttle).channel, "throttle_pos");
+    bm.require(&p).unwrap();
+}
+
+#[test]
+fn real_export_inspect_lists_lap_13_complete() {
+    let Some((p, lap13, tol)) = real("real_export_inspect_lists_lap_13_complete") else {
+        return;
+    };
+    let o = Command::new(common::bin())
+        .args(["inspect", p.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let laps = v["telemetry"]["laps"].as_array().unwrap();
+    let l13 = laps
+        .iter()
+        .find(|l| l["number"] == 13)
+        .unwrap_or_else(|| panic!("no lap 13: {laps:?}"));
+    assert_eq!(l13["complete"], true, "{l13}");
+    let t = l13["time_s"].as_f64().unwrap();
+    assert!(
+        (t - lap13).abs() < tol,
+        "inspect lap 13: {t} s vs {lap13} s"
+    );
+    let ch = v["converted"]["channels"].as_array().unwrap();
+    assert!(ch.iter().any(|c| c["name"] == "speed (obd)"));
+}
+
+#[test]
+fn generated_export_groups_channels_by_their_own_rates() {
+    let dir = common::tmp("logger-racechrono");
+    let (rows, truth) = logger_util::drive(-100.0, 70.0, 20.0);
+    let p = dir.join("rc3.csv");
+    std::fs::write(&p, logger_util::racechrono_csv(&rows, &truth)).unwrap();
+    assert_eq!(logger::detect(&p), Some(LogFormat::RaceChrono));
+    let (_, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    let rate = |n: &str| r.channels.iter().find(|c| c.name == n).unwrap().rate_hz;
+    assert_eq!(rate("speed (gps)"), 20.0);
+    assert_eq!(rate("speed (obd)"), 10.0);
+    assert_eq!(rate("lap_number"), 20.0);
+    let topics: Vec<&str> = r.topics.iter().map(|t| t.0.as_str()).collect();
+    assert_eq!(topics, vec!["/racechrono/20hz", "/racechrono/10hz"]);
+    assert_eq!(r.crossings.len(), truth.len());
+    for (c, t) in r.crossings.iter().zip(&truth) {
+        assert!((c.t_s - t).abs() < 2e-3, "{} vs {t}", c.t_s);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn malformed_export_names_the_row_and_column() {
+    let dir = common::tmp("logger-racechrono-bad");
+    let (rows, truth) = logger_util::drive(-50.0, 10.0, 20.0);
+    let good = logger_util::racechrono_csv(&rows, &truth);
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    // Line 16 (the 4th data row): its latitude (column 5) is text.
+    let mut cells: Vec<String> = lines[15].split(',').map(String::from).collect();
+    cells[4] = "north".into();
+    lines[15] = cells.join(",");
+    let (field, msg) = refusal(&dir, "bad.csv", &(lines.join("\n") + "\n"));
+    assert_eq!(field, "row 16, column 5 ('latitude')");
+    assert_eq!(msg, "'north' is not a number");
+    // Format 2 is refused by name.
+    let (field, msg) = refusal(&dir, "v2.csv", &good.replace("Format,3", "Format,2"));
+    assert_eq!(field, "row 2, column 2");
+    assert!(msg.contains("format 3"), "{msg}");
+    // Without the sources row.
+    let mut no_src: Vec<String> = good.lines().map(String::from).collect();
+    no_src.remove(11);
+    let (field, msg) = refusal(&dir, "nosrc.csv", &(no_src.join("\n") + "\n"));
+    assert_eq!(field, "row 12", "{msg}");
+    assert!(msg.contains("missing sources row"), "{msg}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
