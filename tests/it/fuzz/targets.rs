@@ -8,7 +8,11 @@
 //!   compiled, one (mutated) payload extracted; seeded from the fixtures' channels;
 //! - `toml`: the channel map, vehicle and track parsers (first byte chooses);
 //! - `csv`: the curvature profile, GL table and racing-line readers (first byte chooses);
-//! - `logger`: the AiM, MoTeC and RaceCapture CSV and MoTeC `.ld` conversions.
+//! - `logger`: the AiM, MoTeC and RaceCapture CSV and MoTeC `.ld` conversions;
+//! - `vbo`: the Racelogic VBOX `.vbo` conversion (seeded with generated files: with and
+//!   without a `[laptiming]` line, a lap channel, across midnight);
+//! - `racechrono`: the RaceChrono CSV (format 3) conversion (seeded with generated
+//!   exports).
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -364,6 +368,82 @@ fn logger_seeds() -> Vec<Vec<u8>> {
     v
 }
 
+// ---------------------------------------------------------------- vbo, racechrono
+
+fn run_vbo(x: &[u8]) {
+    let p = as_file("log.vbo", x);
+    let _ = lapmcap::logger::convert_to_bytes(&p, &lapmcap::logger::ConvertOptions::default());
+}
+
+fn vbo_seeds() -> Vec<Vec<u8>> {
+    use crate::logger_util as lu;
+    let (rows, crossings) = lu::drive(-20.0, 8.0, 20.0);
+    let line = [lu::geo(0.0, -12.0), lu::geo(0.0, 12.0)];
+    [
+        (None, false, 3600.0),
+        (Some(line), false, 86_396.0),
+        (Some(line), true, 43_200.0),
+    ]
+    .into_iter()
+    .map(|(line, lap_channel, start_sod)| {
+        lu::vbo(
+            &rows,
+            &crossings,
+            &lu::VboOpts {
+                start_sod,
+                line,
+                lap_channel,
+            },
+        )
+        .into_bytes()
+    })
+    .collect()
+}
+
+fn run_racechrono(x: &[u8]) {
+    let p = as_file("log.csv", x);
+    let _ = lapmcap::logger::convert_to_bytes(&p, &lapmcap::logger::ConvertOptions::default());
+}
+
+fn racechrono_seeds() -> Vec<Vec<u8>> {
+    use crate::logger_util as lu;
+    let (rows, crossings) = lu::drive(-20.0, 8.0, 20.0);
+    vec![lu::racechrono_csv(&rows, &crossings).into_bytes()]
+}
+
+const VBO_DICT: &[&[u8]] = &[
+    b"\r\n",
+    b" ",
+    b"[header]",
+    b"[channel units]",
+    b"[comments]",
+    b"[laptiming]",
+    b"[column names]",
+    b"[data]",
+    b"Start ",
+    b"\xac",
+    b"sats time lat long velocity",
+    b"+",
+    b"-",
+    b"235959.99",
+    b"nan",
+    b"1e999",
+];
+const RACECHRONO_DICT: &[&[u8]] = &[
+    b"\n",
+    b",",
+    b"\"",
+    b"Format,3",
+    b"timestamp",
+    b"lap_number",
+    b"100: gps",
+    b"calc",
+    b"speed",
+    b"nan",
+    b"-0",
+    b"1e999",
+];
+
 // ---------------------------------------------------------------- registry
 
 const MCAP_DICT: &[&[u8]] = &[
@@ -474,6 +554,20 @@ pub fn all() -> Vec<Target> {
             dict: TEXT_DICT,
             max_len: 64 << 10,
         },
+        Target {
+            name: "vbo",
+            seeds: vbo_seeds,
+            run: run_vbo,
+            dict: VBO_DICT,
+            max_len: 64 << 10,
+        },
+        Target {
+            name: "racechrono",
+            seeds: racechrono_seeds,
+            run: run_racechrono,
+            dict: RACECHRONO_DICT,
+            max_len: 64 << 10,
+        },
     ]
 }
 
@@ -514,4 +608,14 @@ fn csv_quick() {
 #[test]
 fn logger_quick() {
     quick(&target("logger"), 1_000);
+}
+
+#[test]
+fn vbo_quick() {
+    quick(&target("vbo"), 1_000);
+}
+
+#[test]
+fn racechrono_quick() {
+    quick(&target("racechrono"), 1_000);
 }
