@@ -63,7 +63,7 @@ impl LogFormat {
             LogFormat::AimCsv => "AiM CSV export",
             LogFormat::RaceCapture => "RaceCapture CSV log",
             LogFormat::RaceChrono => "RaceChrono CSV export",
-            LogFormat::Vbox => "VBOX .vbo file",
+            LogFormat::Vbox => "VBOX .vbo",
         }
     }
 

@@ -270,10 +270,15 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
             }
             continue;
         }
-        if !text.is_empty() {
-            if let Some(s) = sections.get_mut(&current) {
-                s.push((line_no, text.to_string()));
-            }
+        // Blank lines are kept (a blank unit is a column without one); those that end a
+        // section are dropped below.
+        if let Some(s) = sections.get_mut(&current) {
+            s.push((line_no, text.to_string()));
+        }
+    }
+    for s in sections.values_mut() {
+        while s.last().is_some_and(|l| l.1.is_empty()) {
+            s.pop();
         }
     }
     if !in_data {
@@ -283,7 +288,10 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
             "no [data] section: a .vbo file has [header], [column names] and [data] sections",
         ));
     }
-    let Some(colnames) = sections.get("column names").and_then(|c| c.first()) else {
+    let Some(colnames) = sections
+        .get("column names")
+        .and_then(|c| c.iter().find(|l| !l.1.is_empty()))
+    else {
         return Err(Error::input(
             path,
             "[column names]",
@@ -376,6 +384,9 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         .collect();
     let mut start = None;
     for (n, l) in sections.get("laptiming").map_or(&[][..], |v| &v[..]) {
+        if l.is_empty() {
+            continue;
+        }
         let key = l
             .split_whitespace()
             .next()
@@ -432,7 +443,12 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         .collect();
     let comments: Vec<String> = sections
         .get("comments")
-        .map(|h| h.iter().map(|l| l.1.clone()).collect())
+        .map(|h| {
+            h.iter()
+                .filter(|l| !l.1.is_empty())
+                .map(|l| l.1.clone())
+                .collect()
+        })
         .unwrap_or_default();
     if let Some(declared) = comments.iter().find_map(|c| {
         let (k, v) = c.split_once(':')?;
@@ -529,9 +545,10 @@ mod tests {
 
     #[test]
     fn reads_times_and_units() {
-        assert_eq!(
-            time_of_day(72148.26),
-            Some(7.0 * 3600.0 + 21.0 * 60.0 + 48.26)
+        let t = time_of_day(72148.26).unwrap();
+        assert!(
+            (t - (7.0 * 3600.0 + 21.0 * 60.0 + 48.26)).abs() < 1e-6,
+            "{t}"
         );
         assert_eq!(time_of_day(235959.99).map(|t| t.round()), Some(86400.0));
         assert_eq!(time_of_day(250000.0), None);

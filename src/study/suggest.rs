@@ -131,6 +131,13 @@ fn score(sig: Signal, topic: &str, path: &str) -> u32 {
     if s == 0 && sub.iter().any(|x| p.contains(x)) {
         s = 1;
     }
+    // A GPS coordinate (VBOX `lat`/`long`, `latitude`, `gps_longitude`) is no
+    // acceleration, whatever the substring says.
+    const COORDS: [&str; 5] = ["lat", "long", "lon", "latitude", "longitude"];
+    let bare = last.trim_start_matches("gps_").trim_start_matches("gps");
+    if matches!(sig, Signal::AccelLong | Signal::AccelLat) && COORDS.contains(&bare) {
+        s = 0;
+    }
     // A pedal field is the throttle only on an accelerator topic, the brake on a brake one.
     if matches!(sig, Signal::Throttle)
         && last.contains("pedal")

@@ -127,6 +127,37 @@ fn vbo_laptiming_line_used_only_when_crossed() {
         r.notes
     );
     assert_eq!(series(&bytes, "/logger/laps", "lap").len(), truth.len() + 1);
+    // From the command line: inspect lists the crossings and says the GPS-only log lacks
+    // the accelerations (its suggested map takes no coordinate for one); ingest refuses
+    // with exit 2 naming the missing signal.
+    let o = std::process::Command::new(common::bin())
+        .args(["inspect", p.to_str().unwrap(), "--json"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        v["converted"]["crossings"].as_array().unwrap().len(),
+        truth.len()
+    );
+    let why = v["telemetry_error"].as_str().unwrap();
+    assert!(
+        why.contains("accel_long") && why.contains("GPS only"),
+        "{why}"
+    );
+    let suggested = v["suggested_map"].as_str().unwrap_or("");
+    assert!(
+        !suggested.contains("field = \"lat\"") && !suggested.contains("field = \"long\""),
+        "{suggested}"
+    );
+    let o = std::process::Command::new(common::bin())
+        .args(["ingest", p.to_str().unwrap(), "--out-dir"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no channel for accel_long"), "{err}");
     // A line left from another circuit (Silverstone, far from this track): noted, not used.
     let far = [(52.0706, -1.0151), (52.0708, -1.0149)];
     let p = dir.join("far.vbo");
