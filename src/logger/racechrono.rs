@@ -263,8 +263,9 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
             continue;
         }
         if !key.is_empty() {
-            let v: Vec<&str> = cells[1..]
+            let v: Vec<&str> = cells
                 .iter()
+                .skip(1)
                 .map(String::as_str)
                 .filter(|c| !c.is_empty())
                 .collect();

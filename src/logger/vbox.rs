@@ -469,7 +469,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
     let (date, created_time) = created
         .as_deref()
         .map(|c| {
-            let rest = c["file created on".len()..].trim();
+            let rest = c.get("file created on".len()..).unwrap_or("").trim();
             let mut parts = rest
                 .split(|ch: char| ch == '@' || ch.is_whitespace())
                 .filter(|p| !p.is_empty() && !p.eq_ignore_ascii_case("at"));
