@@ -17,7 +17,8 @@ use lapmcap::ingest::reader;
 use lapmcap::logger::{self, ConvertOptions};
 use lapmcap::Error;
 
-/// `Sample1.ld` inside the motec-i2 package, located through `cargo metadata`.
+/// `Sample1.ld` inside the motec-i2 package, located through `cargo metadata` (or, when
+/// that fails offline, in cargo's registry sources).
 pub fn sample1() -> PathBuf {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
@@ -31,6 +32,13 @@ pub fn sample1() -> PathBuf {
         .arg(crate::common::repo().join("Cargo.toml"))
         .output()
         .expect("run cargo metadata");
+    if !out.status.success() {
+        // `cargo metadata --offline` needs every package of the graph, for every platform,
+        // in the local cache; the package itself may still be there.
+        if let Some(p) = registry_sample1() {
+            return p;
+        }
+    }
     assert!(
         out.status.success(),
         "{}",
@@ -49,6 +57,19 @@ pub fn sample1() -> PathBuf {
         .unwrap()
         .join("samples")
         .join("Sample1.ld")
+}
+
+/// `Sample1.ld` of motec-i2 0.2.0 in cargo's registry sources (`$CARGO_HOME`, else
+/// `~/.cargo`), when there.
+fn registry_sample1() -> Option<PathBuf> {
+    let home = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))?;
+    std::fs::read_dir(home.join("registry").join("src"))
+        .ok()?
+        .filter_map(|e| e.ok())
+        .map(|e| e.path().join("motec-i2-0.2.0/samples/Sample1.ld"))
+        .find(|p| p.is_file())
 }
 
 /// (log_time ns, value) of a field on a topic.
