@@ -10,14 +10,18 @@
 //! checked on the real MoTeC `Sample1.ld`: `G Force Lat` and `Gyro Yaw Velocity` agree in
 //! sign with each other (a_lat ≈ v·yaw rate, 99.6 % of cornering samples) and the yaw rate
 //! is positive when the front right wheel turns faster than the front left (a left-hand
-//! corner, 96 %), so both are already ISO and are not flipped. AiM's lateral acceleration
-//! is right-positive (a real single-seater export turned against its GPS path in every
-//! cornering sample) and is flipped by default. RaceCapture units are mounted every way
-//! (`AccelX` lateral and `AccelY` longitudinal, either sign; a gyro `Yaw` off in sign,
-//! gain and offset). So whenever the file has a GPS path, every acceleration and
-//! angular-rate channel is also checked against it and the speed ([`super::axes`]): the
-//! data picks the lateral and longitudinal axes and the gyro, their signs, gains and
-//! offsets, and each repair is stated with its evidence ([`AxisNote`]).
+//! corner, 96 %), so both are already ISO and are not flipped. RaceChrono's `lateral_acc`
+//! (calculated from GPS) agrees in sign with the turning of the GPS path on the real
+//! Tianma export (99.7 % of samples above 0.3 g): ISO, not flipped. AiM's lateral
+//! acceleration is right-positive (a real single-seater export turned against its GPS
+//! path in every cornering sample) and is flipped by default. RaceCapture units are
+//! mounted every way (`AccelX` lateral and `AccelY` longitudinal, either sign; a gyro
+//! `Yaw` off in sign, gain and offset). So whenever the file has a GPS path, every
+//! acceleration and angular-rate channel is also checked against it and the speed
+//! ([`super::axes`]): the data picks the lateral and longitudinal axes and the gyro, their
+//! signs, gains and offsets, and each repair is stated with its evidence ([`AxisNote`]).
+//! A VBOX file usually has no IMU: its accelerations are then derived from the speed and
+//! the GPS path (`ingest::derive`).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -120,6 +124,12 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Vehicle Speed",
                 "Speed",
                 "GPS_Speed",
+                // RaceChrono: one speed per source, GPS first.
+                "speed (gps)",
+                "speed (calc)",
+                "speed (obd)",
+                // VBOX (GPS).
+                "velocity",
             ],
             Quantity::Speed,
         ),
@@ -132,6 +142,7 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Long Accel",
                 "G_LON",
                 "Accel Long",
+                "longitudinal_acc",
                 // RaceCapture: Y is the longitudinal axis of the unit (its sign depends on
                 // the mounting, which the GPS check finds).
                 "AccelY",
@@ -146,6 +157,8 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Lat Accel",
                 "G_LAT",
                 "Accel Lat",
+                "lateral_acc",
+                "latacc",
                 // RaceCapture: X is the lateral axis of the unit.
                 "AccelX",
             ],
@@ -161,6 +174,8 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Throttle Position",
                 "PPS",
                 "Accelerator Pedal",
+                "throttle_pos",
+                "accelerator_pos",
             ],
             Quantity::Ratio,
         ),
@@ -464,6 +479,10 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             if !rejected.is_empty() {
                 why.push_str(&format!(" (unit not usable: {})", rejected.join(", ")));
             }
+            if format == Some(LogFormat::Vbox) && matches!(s, Signal::AccelLong | Signal::AccelLat)
+            {
+                why.push_str(" (this VBOX log has no accelerometer channel: GPS only)");
+            }
             missing.push((s, why));
             continue;
         };
@@ -501,7 +520,20 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                     offset = -offset;
                     "AiM lateral is right-positive: flipped to ISO 8855 (checked against the GPS path when the file has one)".into()
                 }
+                Some(LogFormat::RaceChrono) => {
+                    "RaceChrono sign is ISO 8855 (left positive), checked on a real export (Tianma): lateral_acc agrees in sign with the GPS path's turning on 99.7 % of cornering samples: not flipped".into()
+                }
                 _ => "sign taken as logged (left positive); checked against the GPS path when the file has one".into(),
+            };
+        }
+        if format == Some(LogFormat::RaceChrono)
+            && (same_name(&l.title, "lateral_acc") || same_name(&l.title, "longitudinal_acc"))
+        {
+            let calc = "source 'calc': RaceChrono derives it from GPS (speed and heading), not an accelerometer: smoothed and late in fast transients";
+            note = if note.is_empty() {
+                calc.to_string()
+            } else {
+                format!("{note}; {calc}")
             };
         }
         if s == Signal::Distance && same_name(&l.title, "Lap Distance") {
@@ -662,6 +694,12 @@ fn check_axes(
             .iter()
             .find(|f| f.signal == sig)
             .map(|f| f.channel.clone());
+        // The name-based note of the same channel (a logger's convention) is kept.
+        let prev_note = fed_by
+            .iter()
+            .find(|f| f.signal == sig && f.channel == l.title)
+            .map(|f| f.note.clone())
+            .filter(|n| !n.is_empty());
         let mut repairs = Vec::new();
         if let Some(n) = by_name.as_deref().filter(|n| *n != l.title) {
             repairs.push(format!("'{}' instead of '{n}'", l.title));
@@ -722,10 +760,16 @@ fn check_axes(
             unit: l.unit.clone(),
             scale,
             offset,
-            note: if repairs.is_empty() {
-                "checked against the GPS path: as logged".to_string()
-            } else {
-                format!("found from the data: {}", repairs.join(", "))
+            note: {
+                let data = if repairs.is_empty() {
+                    "checked against the GPS path: as logged".to_string()
+                } else {
+                    format!("found from the data: {}", repairs.join(", "))
+                };
+                match &prev_note {
+                    Some(n) => format!("{n}; {data}"),
+                    None => data,
+                }
             },
         });
         notes.push(AxisNote {

@@ -40,6 +40,15 @@ fn source(tel: &Telemetry, sig: Signal) -> String {
         .iter()
         .find(|r| r.signal == sig)
         .map(|r| format!("{}:{}", r.topic, r.field))
+        .or_else(|| {
+            tel.derived
+                .iter()
+                .find(|d| d.signal == sig)
+                .map(|_| match sig {
+                    Signal::AccelLong => "derived as dv/dt of the speed".to_string(),
+                    _ => "derived from the GPS path".to_string(),
+                })
+        })
         .unwrap_or_else(|| "unmapped".to_string())
 }
 

@@ -131,8 +131,10 @@ fn score(sig: Signal, topic: &str, path: &str) -> u32 {
     if s == 0 && sub.iter().any(|x| p.contains(x)) {
         s = 1;
     }
-    // A substring is no evidence against a name that says another quantity: a GPS
-    // latitude or longitude is never an acceleration, a lap time or distance no lap count.
+    // A GPS coordinate (VBOX `lat`/`long`, `latitude`, `gps_longitude`) is no
+    // acceleration, whatever the substring says; nor is a name that says another
+    // quantity (`Latitude` matched by `lat`).
+    const COORDS: [&str; 5] = ["lat", "long", "lon", "latitude", "longitude"];
     const OTHER: &[&str] = &[
         "latitude",
         "longitude",
@@ -141,9 +143,9 @@ fn score(sig: Signal, topic: &str, path: &str) -> u32 {
         "lat_deg",
         "lon_deg",
     ];
-    if s == 1
-        && matches!(sig, Signal::AccelLat | Signal::AccelLong)
-        && OTHER.iter().any(|x| p.contains(x))
+    let bare = last.trim_start_matches("gps_").trim_start_matches("gps");
+    if matches!(sig, Signal::AccelLong | Signal::AccelLat)
+        && (COORDS.contains(&bare) || (s == 1 && OTHER.iter().any(|x| p.contains(x))))
     {
         s = 0;
     }
