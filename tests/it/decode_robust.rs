@@ -5,6 +5,8 @@
 //! always fails; hostile lengths fail at once at their offset; the MCAP conformance
 //! files scan with a decoder (or a clear unknown-encoding error) for every channel.
 
+use std::path::Path;
+
 use crate::common;
 
 use std::collections::BTreeMap;
@@ -302,11 +304,8 @@ fn timestamp_descriptor_set() -> Vec<u8> {
     m.channel.schema.as_ref().unwrap().data.to_vec()
 }
 
-#[test]
-fn conformance_files_scan_with_decoders() {
-    let Some(shared) = common::shared("conformance_files_scan_with_decoders") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn conformance_files_scan_with_decoders(shared: &Path) {
     let mut files = Vec::new();
     for d in std::fs::read_dir(shared.join("data/mcap-conformance")).unwrap() {
         let d = d.unwrap().path();

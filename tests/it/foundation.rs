@@ -118,11 +118,8 @@ fn round_trip_lap_length_time_and_curvature() {
     }
 }
 
-#[test]
-fn real_circuits_xy_curvature_and_lap_length() {
-    let Some(shared) = common::shared("real_circuits_xy_curvature_and_lap_length") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn real_circuits_xy_curvature_and_lap_length(shared: &Path) {
     let dir = common::tmp("racelines");
     let opts = SimOptions {
         laps: 1,
@@ -243,11 +240,8 @@ fn split_layout_twin_matches_canonical() {
     assert!((rate("accel_long") - 100.0).abs() < 0.5 && (rate("speed") - 50.0).abs() < 0.5);
 }
 
-#[test]
-fn conformance_files_read_without_panic() {
-    let Some(shared) = common::shared("conformance_files_read_without_panic") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn conformance_files_read_without_panic(shared: &Path) {
     let mut files = Vec::new();
     for d in std::fs::read_dir(shared.join("data/mcap-conformance")).unwrap() {
         let d = d.unwrap().path();

@@ -5,6 +5,7 @@
 //! `ingest`; a generated export (the layout, no third-party data) groups channels by
 //! their own rates, and a malformed one is refused naming the row and column.
 
+use std::path::Path;
 use std::process::Command;
 
 use crate::common;
@@ -14,24 +15,22 @@ use lapmcap::logger::{self, ConvertOptions, LapSource, LogFormat};
 
 const REAL: &str = "killme2008-racechrono-tianma-lap13.csv";
 
-/// The real export and the logger's lap 13 time from `laps.json`, or `None` (skipped).
-fn real(test: &str) -> Option<(std::path::PathBuf, f64, f64)> {
-    let dir = common::shared(test)?.join("data").join("real");
+/// The real export and the logger's lap 13 time from `laps.json`.
+fn real(shared: &Path) -> (std::path::PathBuf, f64, f64) {
+    let dir = shared.join("data").join("real");
     let laps: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("laps.json")).unwrap()).unwrap();
     let e = &laps[REAL];
-    Some((
+    (
         dir.join(REAL),
         e["logger_lap_times_s"][0].as_f64().unwrap(),
         e["tolerance_s"].as_f64().unwrap(),
-    ))
+    )
 }
 
-#[test]
-fn real_export_keeps_channels_units_sources_and_lap_13() {
-    let Some((p, lap13, tol)) = real("real_export_keeps_channels_units_sources_and_lap_13") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn real_export_keeps_channels_units_sources_and_lap_13(shared: &Path) {
+    let (p, lap13, tol) = real(shared);
     assert_eq!(logger::detect(&p), Some(LogFormat::RaceChrono));
     let (bytes, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
     assert_eq!(r.format, LogFormat::RaceChrono);
@@ -109,11 +108,9 @@ fn real_export_keeps_channels_units_sources_and_lap_13() {
     bm.require(&p).unwrap();
 }
 
-#[test]
-fn real_export_inspect_lists_lap_13_complete() {
-    let Some((p, lap13, tol)) = real("real_export_inspect_lists_lap_13_complete") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn real_export_inspect_lists_lap_13_complete(shared: &Path) {
+    let (p, lap13, tol) = real(shared);
     let o = Command::new(common::bin())
         .args(["inspect", p.to_str().unwrap(), "--json"])
         .output()

@@ -35,4 +35,5 @@ mod robust_hostile;
 mod robust_laps;
 mod robust_mutations;
 mod robust_outputs;
+mod shared_data;
 mod sim_layouts;

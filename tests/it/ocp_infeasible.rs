@@ -2,7 +2,7 @@
 //! Clarabel's certificate rests on, never in an "optimal" lap: on the repository's GP
 //! circuit (10 m grid), and on Silverstone when `../shared` is there.
 
-use crate::common;
+use std::path::Path;
 
 use crate::ocp_util::*;
 use lapmcap::ocp::{solve, Problem, SolveOptions};
@@ -74,10 +74,7 @@ fn impossible_targets_are_named_on_the_gp_circuit() {
     impossible_targets_are_named_on(&gp(10.0));
 }
 
-#[test]
-fn impossible_targets_are_named_at_silverstone() {
-    let Some(shared) = common::shared("ocp_infeasible") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn impossible_targets_are_named_at_silverstone(shared: &Path) {
     impossible_targets_are_named_on(&raceline(&shared, "Silverstone", 10.0));
 }

@@ -4,7 +4,7 @@
 //! power limit bind). Acceptance: within 0.1 %. On the repository's GP circuit, and on
 //! Silverstone and Spa when `../shared` is there.
 
-use crate::common;
+use std::path::Path;
 
 use crate::ocp_util::*;
 use lapmcap::ocp::{solve, Problem, SolveOptions};
@@ -52,11 +52,8 @@ fn gp_simple_power_unit_matches_forward_backward_profile() {
     matches_qss("lapmcap-gp", &gp(5.0));
 }
 
-#[test]
-fn real_circuits_simple_power_unit_matches_forward_backward_profile() {
-    let Some(shared) = common::shared("ocp_qss") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn real_circuits_simple_power_unit_matches_forward_backward_profile(shared: &Path) {
     for track in ["Silverstone", "Spa"] {
         matches_qss(track, &raceline(&shared, track, 5.0));
     }

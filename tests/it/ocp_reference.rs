@@ -81,11 +81,8 @@ fn gp_circuit_lap_times_match_the_cvxpy_reference() {
     compare(&py, &dir, "lapmcap-gp", &prof, 10.0);
 }
 
-#[test]
-fn real_circuit_lap_times_match_the_cvxpy_reference() {
-    let Some(shared) = common::shared("ocp_reference_real") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn real_circuit_lap_times_match_the_cvxpy_reference(shared: &Path) {
     let Some(py) = common::python("ocp_reference_real") else {
         return;
     };

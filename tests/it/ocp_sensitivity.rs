@@ -3,7 +3,7 @@
 //! repository's GP circuit (10 m grid) with a binding fuel target, and on Silverstone
 //! (5 m) when `../shared` is there.
 
-use crate::common;
+use std::path::Path;
 
 use crate::ocp_util::*;
 use lapmcap::lap::GridProfile;
@@ -73,10 +73,7 @@ fn gp_dual_sensitivities_match_finite_differences() {
     sensitivities_match(&gp(10.0), 60e6);
 }
 
-#[test]
-fn silverstone_dual_sensitivities_match_finite_differences() {
-    let Some(shared) = common::shared("ocp_sensitivity") else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn silverstone_dual_sensitivities_match_finite_differences(shared: &Path) {
     sensitivities_match(&raceline(&shared, "Silverstone", 5.0), 75e6);
 }

@@ -18,8 +18,8 @@ use lapmcap::vehicle::Vehicle;
 const T0: u64 = 1_700_000_000_000_000_000;
 const RC: &str = "autosportlabs-racecapture-ridge-37laps.log";
 
-fn real(test: &str, name: &str) -> Option<PathBuf> {
-    common::shared(test).map(|d| d.join("data").join("real").join(name))
+fn real(shared: &Path, name: &str) -> PathBuf {
+    shared.join("data").join("real").join(name)
 }
 
 /// The logger's own lap times of a real file (`laps.json`).
@@ -38,11 +38,9 @@ fn logger_laps(shared_file: &Path) -> (Vec<f64>, f64) {
     (times, e["tolerance_s"].as_f64().unwrap())
 }
 
-#[test]
-fn racecapture_axes_are_found_against_the_gps_path() {
-    let Some(path) = real("racecapture_axes_are_found_against_the_gps_path", RC) else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn racecapture_axes_are_found_against_the_gps_path(shared: &Path) {
+    let path = real(shared, RC);
     let (bytes, _) = logger::convert_to_bytes_with_report(&path, &ConvertOptions::default())
         .expect("convert the RaceCapture log");
     let b = logger::builtin_map(&path, &bytes)
@@ -80,11 +78,9 @@ fn racecapture_axes_are_found_against_the_gps_path() {
     assert!(src.scale < -5.0 && src.scale > -15.0, "{src:?}");
 }
 
-#[test]
-fn racecapture_laps_match_the_loggers_times() {
-    let Some(path) = real("racecapture_laps_match_the_loggers_times", RC) else {
-        return;
-    };
+/// Needs `../shared`: run by `shared_data` (one test per shared data set).
+pub fn racecapture_laps_match_the_loggers_times(shared: &Path) {
+    let path = real(shared, RC);
     let (want, tol) = logger_laps(&path);
     let out = Command::new(common::bin())
         .arg("inspect")
