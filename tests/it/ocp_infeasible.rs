@@ -76,5 +76,5 @@ fn impossible_targets_are_named_on_the_gp_circuit() {
 
 /// Needs `../shared`: run by `shared_data` (one test per shared data set).
 pub fn impossible_targets_are_named_at_silverstone(shared: &Path) {
-    impossible_targets_are_named_on(&raceline(&shared, "Silverstone", 10.0));
+    impossible_targets_are_named_on(&raceline(shared, "Silverstone", 10.0));
 }

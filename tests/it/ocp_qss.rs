@@ -55,6 +55,6 @@ fn gp_simple_power_unit_matches_forward_backward_profile() {
 /// Needs `../shared`: run by `shared_data` (one test per shared data set).
 pub fn real_circuits_simple_power_unit_matches_forward_backward_profile(shared: &Path) {
     for track in ["Silverstone", "Spa"] {
-        matches_qss(track, &raceline(&shared, track, 5.0));
+        matches_qss(track, &raceline(shared, track, 5.0));
     }
 }

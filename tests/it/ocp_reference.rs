@@ -88,11 +88,11 @@ pub fn real_circuit_lap_times_match_the_cvxpy_reference(shared: &Path) {
     };
     let dir = common::tmp("ocp_reference_real");
     for track in ["Silverstone", "Spa"] {
-        let prof = raceline(&shared, track, 5.0);
+        let prof = raceline(shared, track, 5.0);
         compare(&py, &dir, track, &prof, 5.0);
     }
     let p1 = solve(
-        &raceline(&shared, "Silverstone", 5.0),
+        &raceline(shared, "Silverstone", 5.0),
         &Vehicle::f1_hybrid(),
         Problem::P1(f1_envelope()),
         &SolveOptions::default(),

@@ -75,5 +75,5 @@ fn gp_dual_sensitivities_match_finite_differences() {
 
 /// Needs `../shared`: run by `shared_data` (one test per shared data set).
 pub fn silverstone_dual_sensitivities_match_finite_differences(shared: &Path) {
-    sensitivities_match(&raceline(&shared, "Silverstone", 5.0), 75e6);
+    sensitivities_match(&raceline(shared, "Silverstone", 5.0), 75e6);
 }
