@@ -10,8 +10,11 @@ use std::path::Path;
 
 use crate::common;
 
+/// A check of one area on the shared folder, by name.
+type Check = (&'static str, fn(&Path));
+
 /// Runs each named check, all of them, and fails listing those that failed.
-fn run_all(test: &str, checks: &[(&str, fn(&Path))]) {
+fn run_all(test: &str, checks: &[Check]) {
     let Some(shared) = common::shared(test) else {
         return;
     };
