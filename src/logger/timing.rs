@@ -86,6 +86,59 @@ struct Pending {
     started: f64,
 }
 
+/// A start line as a segment in x/y and the path's crossings of it.
+#[derive(Debug)]
+struct SegmentGate {
+    a: (f64, f64),
+    b: (f64, f64),
+    side: Option<f64>,
+    crossings: Vec<f64>,
+}
+
+impl SegmentGate {
+    fn new(a: (f64, f64), b: (f64, f64)) -> SegmentGate {
+        SegmentGate {
+            a,
+            b,
+            side: None,
+            crossings: Vec::new(),
+        }
+    }
+
+    /// A crossing by the path step from `p0` to `p1` (time, x, y): the time interpolated
+    /// along the step, counted only in the direction of the first crossing, at more than
+    /// 30° to the line (a path running along it is not crossing it) and at least
+    /// [`GPS_MIN_LAP_S`] apart.
+    fn observe(&mut self, p0: (f64, f64, f64), p1: (f64, f64, f64)) {
+        let ((ax, ay), (bx, by)) = (self.a, self.b);
+        let ((t0, x0, y0), (t, x, y)) = (p0, p1);
+        let (ex, ey) = (bx - ax, by - ay);
+        let (dx, dy) = (x - x0, y - y0);
+        let den = dx * ey - dy * ex;
+        let norms = dx.hypot(dy) * ex.hypot(ey);
+        if norms <= 1e-12 || den.abs() < 0.5 * norms || t <= t0 {
+            return;
+        }
+        // Path point p0 + f·d meets line point a + g·e.
+        let f = ((ax - x0) * ey - (ay - y0) * ex) / den;
+        let g = ((ax - x0) * dy - (ay - y0) * dx) / den;
+        if !((0.0..1.0).contains(&f) && (0.0..=1.0).contains(&g)) {
+            return;
+        }
+        let side = den.signum();
+        let tc = t0 + f * (t - t0);
+        let same_way = self.side.is_none_or(|s| s == side);
+        let spaced = self
+            .crossings
+            .last()
+            .is_none_or(|&l| tc - l > GPS_MIN_LAP_S);
+        if same_way && spaced {
+            self.side.get_or_insert(side);
+            self.crossings.push(tc);
+        }
+    }
+}
+
 /// Watches the sample stream for the logger's timing.
 pub(crate) struct Timer {
     rlt: Option<(usize, usize)>,
@@ -104,10 +157,8 @@ pub(crate) struct Timer {
     number_changes: Vec<(f64, i64)>,
     prev_number: Option<i64>,
     first_number: Option<i64>,
-    /// The file's own start line in x/y (two points across the track).
-    file_line: Option<((f64, f64), (f64, f64))>,
-    file_side: Option<f64>,
-    file_crossings: Vec<f64>,
+    /// The file's own start line in x/y, read two ways (see [`Timer::set_file_line`]).
+    file_gates: Vec<SegmentGate>,
     prev_file_xy: Option<(f64, f64, f64)>,
     line: Option<(f64, f64)>,
     prev_xy: Option<(f64, f64, f64)>,
@@ -137,9 +188,7 @@ impl Timer {
             number_changes: Vec::new(),
             prev_number: None,
             first_number: None,
-            file_line: None,
-            file_side: None,
-            file_crossings: Vec::new(),
+            file_gates: Vec::new(),
             prev_file_xy: None,
             line: None,
             prev_xy: None,
@@ -155,39 +204,23 @@ impl Timer {
         self.line = Some((x, y));
     }
 
-    /// The file's own start line (VBOX `[laptiming]`) in the local x/y frame.
+    /// The file's own start line (VBOX `[laptiming]`) in the local x/y frame: two points
+    /// across the track, or (as RaceChrono writes it) the crossing point and a point on
+    /// the approach, i.e. the line through `a` across the direction from `b` to `a`.
     pub(crate) fn set_file_line(&mut self, a: (f64, f64), b: (f64, f64)) {
-        self.file_line = Some((a, b));
+        let (ex, ey) = (a.0 - b.0, a.1 - b.1);
+        let len = ex.hypot(ey).max(1e-9);
+        let (nx, ny) = (-ey / len * GATE_M, ex / len * GATE_M);
+        self.file_gates = vec![
+            SegmentGate::new(a, b),
+            SegmentGate::new((a.0 - nx, a.1 - ny), (a.0 + nx, a.1 + ny)),
+        ];
     }
 
-    /// A crossing of the file's line segment by the path step from the previous
-    /// position to (x, y) at time t: the time interpolated along the step, counted only
-    /// in the direction of the first crossing and at least [`GPS_MIN_LAP_S`] apart.
     fn observe_file_line(&mut self, t: f64, x: f64, y: f64) {
-        let Some(((ax, ay), (bx, by))) = self.file_line else {
-            return;
-        };
-        if let Some((t0, x0, y0)) = self.prev_file_xy {
-            let (ex, ey) = (bx - ax, by - ay);
-            let (dx, dy) = (x - x0, y - y0);
-            let den = dx * ey - dy * ex;
-            if den.abs() > 1e-12 && t > t0 {
-                // Path point p0 + f·d meets line point a + g·e.
-                let f = ((ax - x0) * ey - (ay - y0) * ex) / den;
-                let g = ((ax - x0) * dy - (ay - y0) * dx) / den;
-                if (0.0..1.0).contains(&f) && (0.0..=1.0).contains(&g) {
-                    let side = den.signum();
-                    let same_way = self.file_side.is_none_or(|s| s == side);
-                    let tc = t0 + f * (t - t0);
-                    let spaced = self
-                        .file_crossings
-                        .last()
-                        .is_none_or(|&l| tc - l > GPS_MIN_LAP_S);
-                    if same_way && spaced {
-                        self.file_side.get_or_insert(side);
-                        self.file_crossings.push(tc);
-                    }
-                }
+        if let Some(p) = self.prev_file_xy {
+            for g in &mut self.file_gates {
+                g.observe(p, (t, x, y));
             }
         }
         self.prev_file_xy = Some((t, x, y));
@@ -295,7 +328,8 @@ impl Timer {
     /// its laps itself).
     pub(crate) fn finish(self) -> (Vec<Crossing>, Vec<String>, i64) {
         let first = self.first_number.unwrap_or(0);
-        let line_note = self.file_line.map(|_| self.file_crossings.is_empty());
+        let line_note = (!self.file_gates.is_empty())
+            .then(|| self.file_gates.iter().all(|g| g.crossings.is_empty()));
         let (c, mut notes) = self.crossings();
         let first = match c.first() {
             Some(x) if x.source == LapSource::LapNumber => first,
@@ -404,13 +438,31 @@ impl Timer {
                 notes,
             );
         }
-        if !self.file_crossings.is_empty() {
+        // The reading the path crosses more often (a line across the track is crossed
+        // once a lap, one along it hardly ever); the first on a tie.
+        let best = self
+            .file_gates
+            .iter()
+            .enumerate()
+            .filter(|(_, g)| !g.crossings.is_empty())
+            .max_by(|x, y| {
+                x.1.crossings
+                    .len()
+                    .cmp(&y.1.crossings.len())
+                    .then(y.0.cmp(&x.0))
+            });
+        if let Some((k, g)) = best {
             notes.push(format!(
-                "line crossings from GPS at the start line of the file's [laptiming] section ({} crossings)",
-                self.file_crossings.len()
+                "line crossings from GPS at the start line of the file's [laptiming] section ({} crossings; {})",
+                g.crossings.len(),
+                if k == 0 {
+                    "its two points taken as a line across the track"
+                } else {
+                    "its two points taken as the crossing point and a point on the approach, as RaceChrono writes them"
+                }
             ));
             return (
-                number(&self.file_crossings, LapSource::FileLine, &|_, _| None),
+                number(&g.crossings, LapSource::FileLine, &|_, _| None),
                 notes,
             );
         }

@@ -13,7 +13,10 @@
 //! (`hhmmss.ss` UTC, crossing midnight adds 24 h) is the time axis and, with the
 //! creation date, dates the log. Everything else is kept as logged. The `[laptiming]`
 //! line is used for the logger's timing only when the GPS path crosses it (it can be left
-//! from another circuit): else the car's own lap channel, else no logger timing.
+//! from another circuit): else the car's own lap channel, else no logger timing. Its two
+//! points are read as a line across the track, or (as RaceChrono writes them) as the
+//! crossing point and a point on the approach; the reading the path crosses is used
+//! (`timing.rs`).
 
 use std::collections::BTreeMap;
 use std::fs::File;

@@ -158,6 +158,25 @@ fn vbo_laptiming_line_used_only_when_crossed() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no channel for accel_long"), "{err}");
+    // RaceChrono writes the line as the crossing point and a point 50 m back on the
+    // approach: read that way, the same crossings.
+    let p = dir.join("rc-style.vbo");
+    let rc_style = [logger_util::geo(0.0, 0.0), logger_util::geo(-50.0, 0.0)];
+    std::fs::write(
+        &p,
+        logger_util::vbo(&rows, &truth, &opts(Some(rc_style), false)),
+    )
+    .unwrap();
+    let (_, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    assert_eq!(r.crossings.len(), truth.len(), "{:?}", r.notes);
+    for (c, t) in r.crossings.iter().zip(&truth) {
+        assert!((c.t_s - t).abs() < 0.05, "{} vs {t}", c.t_s);
+    }
+    assert!(
+        r.notes.iter().any(|n| n.contains("on the approach")),
+        "{:?}",
+        r.notes
+    );
     // A line left from another circuit (Silverstone, far from this track): noted, not used.
     let far = [(52.0706, -1.0151), (52.0708, -1.0149)];
     let p = dir.join("far.vbo");
