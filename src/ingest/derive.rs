@@ -1,78 +1,17 @@
 //! Accelerations derived from the speed and the GPS path, for a session that logs no IMU
-//! axes (issue 20: GPS-only laps are a first-class case). a_long = dv/dt, the
-//! slope of a local quadratic least-squares fit of the speed over ±[`LONG_HALF_WIDTH_S`] (the window of the lap's
-//! own dv/dt, `lap::accel`); a_lat = v·ψ̇, ψ the heading of the x/y path, its x/y
-//! velocities the windowed slopes of x and y over ±[`HALF_WIDTH_S`], and ψ̇ the windowed
-//! slope of the unwrapped heading. The window is stated with every derived
-//! column ([`Derived::how`]): inspect, stderr and the summary say so. Pure functions.
+//! axes (issue 20: GPS-only laps are a first-class case). Every derivative is the slope
+//! of a local quadratic least-squares fit ([`window_quadratic_slope`]: unbiased on a
+//! curved signal even where the window is lopsided). a_long = dv/dt over
+//! ±[`LONG_HALF_WIDTH_S`] (the window of the lap's own dv/dt, `lap::accel`); a_lat = v·ψ̇,
+//! ψ the heading of the x/y path from the slopes of x and y over ±[`HALF_WIDTH_S`], and ψ̇
+//! the slope of the unwrapped heading. The window is stated with every derived column
+//! ([`Derived::how`]): inspect, stderr and the summary say so. Pure functions.
 
 use serde::Serialize;
 
 use super::map::{ChannelMap, Signal};
-use crate::numeric::stats::window_slope;
-
-/// dy/dt at every sample from a local quadratic least-squares fit over the samples within
-/// ±`half_width` (the slope at the sample itself, so a window made lopsided by irregular
-/// time stamps or the ends of the log does not bias it on a curved signal); the linear
-/// slope where the window holds fewer than 4 samples.
-fn quadratic_slope(t: &[f64], y: &[f64], half_width: f64) -> Vec<f64> {
-    let n = t.len().min(y.len());
-    let linear = window_slope(t, y, half_width);
-    let (mut lo, mut hi) = (0, 0);
-    (0..n)
-        .map(|i| {
-            while t[i] - t[lo] > half_width {
-                lo += 1;
-            }
-            while hi + 1 < n && t[hi + 1] - t[i] <= half_width {
-                hi += 1;
-            }
-            if hi + 1 - lo < 4 {
-                return linear[i];
-            }
-            // Normal equations in τ = (t − t_i)/h, centred on the window's mean of y.
-            let h = half_width;
-            let mut m = [[0.0f64; 3]; 3];
-            let mut b = [0.0f64; 3];
-            for j in lo..=hi {
-                let tau = (t[j] - t[i]) / h;
-                let f = [1.0, tau, tau * tau];
-                for r in 0..3 {
-                    for c in 0..3 {
-                        m[r][c] += f[r] * f[c];
-                    }
-                    b[r] += f[r] * y[j];
-                }
-            }
-            match solve3(m, b) {
-                Some(x) => x[1] / h,
-                None => linear[i],
-            }
-        })
-        .collect()
-}
-
-/// Solves a 3×3 system by Cramer's rule; `None` when singular.
-fn solve3(m: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
-    let det = |a: &[[f64; 3]; 3]| {
-        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
-    };
-    let d = det(&m);
-    if d.abs() < 1e-12 || !d.is_finite() {
-        return None;
-    }
-    let mut x = [0.0; 3];
-    for (k, xk) in x.iter_mut().enumerate() {
-        let mut a = m;
-        for r in 0..3 {
-            a[r][k] = b[r];
-        }
-        *xk = det(&a) / d;
-    }
-    Some(x)
-}
+use crate::numeric::path::unwrap_angles;
+use crate::numeric::stats::window_quadratic_slope;
 
 /// Half-width of the least-squares windows [s]: ±0.5 s passes the ~1 Hz content of
 /// braking and cornering and averages GPS position noise over 1 s.
@@ -103,7 +42,7 @@ pub fn derivable(map: &ChannelMap, sig: Signal) -> bool {
 
 /// dv/dt of the speed.
 pub fn accel_long(t: &[f64], v: &[f64]) -> Vec<f64> {
-    quadratic_slope(t, v, LONG_HALF_WIDTH_S)
+    window_quadratic_slope(t, v, LONG_HALF_WIDTH_S)
         .into_iter()
         .map(|a| if a.is_finite() { a } else { 0.0 })
         .collect()
@@ -112,29 +51,30 @@ pub fn accel_long(t: &[f64], v: &[f64]) -> Vec<f64> {
 /// v·ψ̇ of the x/y path (ISO 8855: positive turning left, i.e. anticlockwise seen from
 /// above with x east and y north).
 pub fn accel_lat(t: &[f64], v: &[f64], x: &[f64], y: &[f64]) -> Vec<f64> {
-    let vx = quadratic_slope(t, x, HALF_WIDTH_S);
-    let vy = quadratic_slope(t, y, HALF_WIDTH_S);
-    let mut psi: Vec<f64> = vx.iter().zip(&vy).map(|(a, b)| b.atan2(*a)).collect();
+    let vx = window_quadratic_slope(t, x, HALF_WIDTH_S);
+    let vy = window_quadratic_slope(t, y, HALF_WIDTH_S);
     let moving: Vec<bool> = vx
         .iter()
         .zip(&vy)
         .map(|(a, b)| a.hypot(*b) > MIN_SPEED_MPS)
         .collect();
-    // Unwrap over the moving samples; a stop holds the last heading.
-    let mut last: Option<f64> = None;
-    for (p, &m) in psi.iter_mut().zip(&moving) {
-        match (last, m && p.is_finite()) {
-            (Some(l), true) => {
-                let two_pi = 2.0 * std::f64::consts::PI;
-                *p = l + (*p - l + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
-                last = Some(*p);
-            }
-            (None, true) => last = Some(*p),
-            (Some(l), false) => *p = l,
-            (None, false) => *p = 0.0,
+    // The heading where moving, unwrapped; a stop holds the last heading (0 before any).
+    let mut psi: Vec<f64> = vx
+        .iter()
+        .zip(&vy)
+        .zip(&moving)
+        .map(|((a, b), m)| if *m { b.atan2(*a) } else { f64::NAN })
+        .collect();
+    unwrap_angles(&mut psi);
+    let mut last = 0.0;
+    for p in &mut psi {
+        if p.is_finite() {
+            last = *p;
+        } else {
+            *p = last;
         }
     }
-    let rate = quadratic_slope(t, &psi, HALF_WIDTH_S);
+    let rate = window_quadratic_slope(t, &psi, HALF_WIDTH_S);
     rate.iter()
         .zip(v)
         .zip(&moving)

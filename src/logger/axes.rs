@@ -16,6 +16,9 @@
 
 use serde::Serialize;
 
+use crate::numeric::path::unwrap_angles;
+use crate::numeric::smooth::gaussian_uniform as smooth;
+
 /// Samples slower than this are not used [m/s].
 const MOVING_MPS: f64 = 10.0;
 /// The grid step [s].
@@ -91,32 +94,6 @@ pub struct References {
     pub valid: Vec<bool>,
 }
 
-/// A Gaussian smoothing of a uniformly sampled series (σ in samples), edges renormalised.
-fn smooth(y: &[f64], sigma: f64) -> Vec<f64> {
-    let half = (3.0 * sigma).ceil() as isize;
-    let w: Vec<f64> = (-half..=half)
-        .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
-        .collect();
-    let n = y.len() as isize;
-    (0..n)
-        .map(|i| {
-            let (mut s, mut ws) = (0.0, 0.0);
-            for (j, wk) in (-half..=half).zip(&w) {
-                let k = i + j;
-                if k >= 0 && k < n && y[k as usize].is_finite() {
-                    s += wk * y[k as usize];
-                    ws += wk;
-                }
-            }
-            if ws > 0.0 {
-                s / ws
-            } else {
-                f64::NAN
-            }
-        })
-        .collect()
-}
-
 /// A series on the grid: linear between samples, NaN in gaps longer than 1 s and outside.
 fn on_grid(s: &[(u64, f64)], t: &[u64]) -> Vec<f64> {
     let gap = 1_000_000_000u64;
@@ -175,19 +152,7 @@ pub fn references(speed: &[(u64, f64)], x: &[(u64, f64)], y: &[(u64, f64)]) -> O
     let gy = smooth(&on_grid(y, &t_ns), sig);
     let (vx, vy) = (derivative(&gx, STEP_S), derivative(&gy, STEP_S));
     let mut psi: Vec<f64> = vx.iter().zip(&vy).map(|(a, b)| b.atan2(*a)).collect();
-    // Unwrap.
-    for i in 1..n {
-        if psi[i].is_finite() && psi[i - 1].is_finite() {
-            let mut d = psi[i] - psi[i - 1];
-            while d > std::f64::consts::PI {
-                d -= 2.0 * std::f64::consts::PI;
-            }
-            while d < -std::f64::consts::PI {
-                d += 2.0 * std::f64::consts::PI;
-            }
-            psi[i] = psi[i - 1] + d;
-        }
-    }
+    unwrap_angles(&mut psi);
     let yaw = derivative(&psi, STEP_S);
     let longitudinal = derivative(&v, STEP_S);
     let lateral: Vec<f64> = v.iter().zip(&yaw).map(|(a, b)| a * b).collect();
@@ -234,14 +199,19 @@ fn moments(a: &[f64], b: &[f64]) -> (f64, f64, f64, f64, f64) {
     (ma, sa, mb, sb, c)
 }
 
-/// A channel against one reference.
-pub fn fit(refs: &References, which: Reference, channel: &[(u64, f64)]) -> Option<Fit> {
+/// A channel on the references' grid, smoothed as they are (once per channel, whichever
+/// references it is compared with).
+fn prepare(refs: &References, channel: &[(u64, f64)]) -> Vec<f64> {
+    smooth(&on_grid(channel, &refs.t_ns), SIGMA_S / STEP_S)
+}
+
+/// A channel (as [`prepare`]d) against one reference.
+fn fit(refs: &References, which: Reference, c: &[f64]) -> Option<Fit> {
     let r = match which {
         Reference::Lateral => &refs.lateral,
         Reference::Longitudinal => &refs.longitudinal,
         Reference::Yaw => &refs.yaw,
     };
-    let c = smooth(&on_grid(channel, &refs.t_ns), SIGMA_S / STEP_S);
     let max_lag = (MAX_LAG_S / STEP_S).round() as isize;
     let n = refs.t_ns.len() as isize;
     let mut best: Option<Fit> = None;
@@ -335,45 +305,36 @@ pub struct Found {
 
 /// Finds the lateral and longitudinal axes (distinct channels) and the yaw gyro.
 pub fn find(refs: &References, accels: &[Series], gyros: &[Series]) -> Found {
-    let lat: Vec<Option<Fit>> = accels
+    let prepared: Vec<Vec<f64>> = accels.iter().map(|c| prepare(refs, c)).collect();
+    let lat: Vec<Option<Fit>> = prepared
         .iter()
         .map(|c| fit(refs, Reference::Lateral, c))
         .collect();
-    let long: Vec<Option<Fit>> = accels
+    let long: Vec<Option<Fit>> = prepared
         .iter()
         .map(|c| fit(refs, Reference::Longitudinal, c))
         .collect();
     // The pair (lateral, longitudinal) of distinct channels with the largest summed
-    // correlation; a channel alone when no second one qualifies.
+    // correlation; either may be absent (`None`) when no channel qualifies for it.
     let score = |f: &Option<Fit>, min: f64| f.filter(|f| f.corr.abs() >= min).map(|f| f.corr.abs());
+    let choices = |fits: &[Option<Fit>], min: f64| -> Vec<(Option<usize>, Option<f64>)> {
+        std::iter::once((None, None))
+            .chain(
+                fits.iter()
+                    .enumerate()
+                    .map(|(k, f)| (Some(k), score(f, min))),
+            )
+            .collect()
+    };
     let mut best: Option<(f64, Option<usize>, Option<usize>)> = None;
-    // `None` as the longitudinal choice: the lateral channel alone.
-    let long_choices: Vec<(Option<usize>, Option<f64>)> = std::iter::once((None, None))
-        .chain(
-            long.iter()
-                .enumerate()
-                .map(|(j, f)| (Some(j), score(f, MIN_CORR_LONG))),
-        )
-        .collect();
-    for (i, lat_fit) in lat.iter().enumerate() {
-        for &(j, sj) in &long_choices {
-            if j == Some(i) {
+    for &(i, si) in &choices(&lat, MIN_CORR_LAT) {
+        for &(j, sj) in &choices(&long, MIN_CORR_LONG) {
+            if i.is_some() && i == j {
                 continue;
             }
-            let si = score(lat_fit, MIN_CORR_LAT);
             let total = si.unwrap_or(0.0) + sj.unwrap_or(0.0);
             if total > 0.0 && best.as_ref().is_none_or(|b| total > b.0) {
-                best = Some((total, si.map(|_| i), sj.and(j)));
-            }
-        }
-    }
-    // A longitudinal axis alone (no lateral channel qualified).
-    if best.is_none() {
-        for (j, f) in long.iter().enumerate() {
-            if let Some(s) = score(f, MIN_CORR_LONG) {
-                if best.as_ref().is_none_or(|b| s > b.0) {
-                    best = Some((s, None, Some(j)));
-                }
+                best = Some((total, si.and(i), sj.and(j)));
             }
         }
     }
@@ -381,7 +342,7 @@ pub fn find(refs: &References, accels: &[Series], gyros: &[Series]) -> Found {
     let yaw = gyros
         .iter()
         .enumerate()
-        .filter_map(|(k, g)| fit(refs, Reference::Yaw, g).map(|f| (k, f)))
+        .filter_map(|(k, g)| fit(refs, Reference::Yaw, &prepare(refs, g)).map(|f| (k, f)))
         .filter(|(_, f)| f.corr.abs() >= MIN_CORR_YAW)
         .max_by(|a, b| a.1.corr.abs().total_cmp(&b.1.corr.abs()));
     Found {

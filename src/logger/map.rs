@@ -350,26 +350,9 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
 
 /// The largest value of a field on a topic (for normalising brake pressure).
 fn field_max(path: &Path, data: &[u8], topic: &str, field: &str) -> Result<Option<f64>> {
-    let mut max: Option<f64> = None;
-    let mut extractor: Option<decode::Extractor> = None;
-    reader::read_topics(path, data, &[topic], &|_, _| {}, |m| {
-        let ex = match &mut extractor {
-            Some(e) => e,
-            None => {
-                let d = decode::Decoder::new(&decode::ChannelSchema::of(m.channel))
-                    .map_err(|e| e.into_error(path))?;
-                extractor.insert(d.compile(&[field], None).map_err(|e| e.into_error(path))?)
-            }
-        };
-        let mut v = [None];
-        if ex.extract(m.data, &mut v).is_ok() {
-            if let Some(x) = v[0].filter(|x| x.is_finite()) {
-                max = Some(max.map_or(x, |m: f64| m.max(x)));
-            }
-        }
-        Ok(())
-    })?;
-    Ok(max)
+    let wanted = [(topic.to_string(), field.to_string())];
+    let series = read_fields(path, data, &wanted)?;
+    Ok(series[0].iter().map(|p| p.1).reduce(f64::max))
 }
 
 /// The built-in channel map of a converted logger MCAP, or `None` when the file was not
@@ -583,14 +566,14 @@ fn read_fields(
     }
     let topics: Vec<&str> = by_topic.keys().copied().collect();
     let mut out = vec![Vec::new(); wanted.len()];
-    // Channel id → (its compiled fields, their indices in `wanted`, the values buffer).
-    type Compiled = (decode::Extractor, Vec<usize>, Vec<Option<f64>>);
-    let mut extractors: BTreeMap<u16, Compiled> = BTreeMap::new();
+    // Channel id → its compiled fields (those of its topic in `wanted`, in order) and the
+    // values buffer.
+    let mut extractors: BTreeMap<u16, (decode::Extractor, Vec<Option<f64>>)> = BTreeMap::new();
     reader::read_topics(path, data, &topics, &|_, _| {}, |m| {
         let Some(idx) = by_topic.get(m.channel.topic.as_str()) else {
             return Ok(());
         };
-        let (ex, which, vals) = match extractors.entry(m.channel.id) {
+        let (ex, vals) = match extractors.entry(m.channel.id) {
             std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
             std::collections::btree_map::Entry::Vacant(e) => {
                 let d = decode::Decoder::new(&decode::ChannelSchema::of(m.channel))
@@ -598,11 +581,11 @@ fn read_fields(
                 let fields: Vec<&str> = idx.iter().map(|&i| wanted[i].1.as_str()).collect();
                 let ex = d.compile(&fields, None).map_err(|e| e.into_error(path))?;
                 let n = ex.len();
-                e.insert((ex, idx.clone(), vec![None; n]))
+                e.insert((ex, vec![None; n]))
             }
         };
         if ex.extract(m.data, vals).is_ok() {
-            for (k, &i) in which.iter().enumerate() {
+            for (k, &i) in idx.iter().enumerate() {
                 if let Some(x) = vals[k].filter(|x| x.is_finite()) {
                     out[i].push((m.log_time, x));
                 }
@@ -628,7 +611,7 @@ fn check_axes(
     fed_by: &mut Vec<FedBy>,
     missing: &mut Vec<(Signal, String)>,
 ) -> Result<Vec<AxisNote>> {
-    use super::axes::{self, Reference};
+    use super::axes;
     let accels: Vec<(&Logged, units::Unit)> = logged
         .iter()
         .filter_map(|l| units::lookup_as(&l.unit, Quantity::Acceleration).map(|u| (l, u)))
@@ -652,32 +635,25 @@ fn check_axes(
             .chain(&gyros)
             .map(|(l, _)| (l.topic.clone(), l.field.clone())),
     );
-    let mut series = read_fields(path, data, &wanted)?;
+    let mut series = read_fields(path, data, &wanted)?.into_iter();
     let si = |s: Vec<(u64, f64)>, scale: f64, offset: f64| -> Vec<(u64, f64)> {
         s.into_iter()
             .map(|(t, x)| (t, x * scale + offset))
             .collect()
     };
-    let rest = series.split_off(3);
-    let mut it = series.into_iter();
-    let (v, x, y) = (
-        si(it.next().unwrap_or_default(), speed.scale, speed.offset),
-        it.next().unwrap_or_default(),
-        it.next().unwrap_or_default(),
-    );
+    let mut next = || series.next().unwrap_or_default();
+    let v = si(next(), speed.scale, speed.offset);
+    let (x, y) = (next(), next());
     let Some(refs) = axes::references(&v, &x, &y) else {
         return Ok(Vec::new());
     };
-    let (acc_raw, gyro_raw) = rest.split_at(accels.len());
-    let acc_si: Vec<axes::Series> = acc_raw
+    let acc_si: Vec<axes::Series> = accels
         .iter()
-        .zip(&accels)
-        .map(|(s, (_, u))| si(s.clone(), u.scale, u.offset))
+        .map(|(_, u)| si(next(), u.scale, u.offset))
         .collect();
-    let gyro_si: Vec<axes::Series> = gyro_raw
+    let gyro_si: Vec<axes::Series> = gyros
         .iter()
-        .zip(&gyros)
-        .map(|(s, (_, u))| si(s.clone(), u.scale, u.offset))
+        .map(|(_, u)| si(next(), u.scale, u.offset))
         .collect();
     let found = axes::find(&refs, &acc_si, &gyro_si);
     let mut notes = Vec::new();
@@ -723,11 +699,7 @@ fn check_axes(
                 axis.offset_applied
             ));
         }
-        let reference = match axis.reference {
-            Reference::Lateral => "v·ψ̇ of the GPS path",
-            Reference::Longitudinal => "dv/dt of the speed",
-            Reference::Yaw => "ψ̇ of the GPS path",
-        };
+        let reference = axis.reference.describe();
         let evidence = format!(
             "correlation {:+.2} with {reference} over {} samples (GPS lag {:.1} s), reads {:+.3}·reference {:+.3} {si_unit}",
             axis.fit.corr, axis.fit.samples, axis.fit.lag_s, axis.fit.gain, axis.fit.offset

@@ -1,7 +1,8 @@
 //! The closed path of a heading profile: positions from heading increments along a lap
 //! (midpoint heading per step), with the small closing gap between the lap's end and its
 //! start spread linearly over the lap. The simulator builds its tracks with it and the
-//! Rerun track map draws a lap without x/y from its curvature.
+//! Rerun track map draws a lap without x/y from its curvature. Also the unwrapping of a
+//! heading series (GPS headings into a continuous angle).
 
 /// Positions at the n nodes of a closed lap with spacing `step`, from the heading change
 /// `dtheta[k]` over step k (node k to node k+1). Node 0 is at the origin with heading 0;
@@ -44,5 +45,18 @@ mod tests {
             let r = px.hypot(py - 100.0);
             assert!((r - 100.0).abs() < 0.05, "radius {r}");
         }
+    }
+}
+
+/// Unwraps angles in place: each finite value is moved by whole turns to within ±π of the
+/// previous finite one; non-finite values are left as they are (and skipped).
+pub fn unwrap_angles(psi: &mut [f64]) {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut last: Option<f64> = None;
+    for p in psi.iter_mut().filter(|p| p.is_finite()) {
+        if let Some(l) = last {
+            *p = l + (*p - l + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
+        }
+        last = Some(*p);
     }
 }

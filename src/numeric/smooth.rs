@@ -1,5 +1,6 @@
 //! Periodic Gaussian smoothing over distance: the kernel the curvature reconstruction
-//! and the x/y path use on a closed lap (samples near the line see across it).
+//! and the x/y path use on a closed lap (samples near the line see across it); and a
+//! plain Gaussian of a uniformly sampled series (the IMU axis check's common filter).
 
 /// Periodic Gaussian-kernel smoothing (σ = `sigma`, cut at ±5σ and shifted to reach zero
 /// there) of samples y(s) (NaN = unusable) onto `at`. Weights that vanish continuously
@@ -72,6 +73,34 @@ fn fill_gaps(x: &[f64], y: &mut [f64], period: f64) {
             y[i] = super::interp::periodic(&rel, &gy, period, x[i] - x0);
         }
     }
+}
+
+/// Gaussian smoothing of a uniformly sampled series (σ = `sigma` samples, cut at ±3σ),
+/// NaN samples left out and the weights renormalised (at the ends too); NaN where no
+/// finite sample is within reach.
+pub fn gaussian_uniform(y: &[f64], sigma: f64) -> Vec<f64> {
+    let half = (3.0 * sigma).ceil() as isize;
+    let w: Vec<f64> = (-half..=half)
+        .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
+        .collect();
+    let n = y.len() as isize;
+    (0..n)
+        .map(|i| {
+            let (mut s, mut ws) = (0.0, 0.0);
+            for (j, wk) in (-half..=half).zip(&w) {
+                let k = i + j;
+                if k >= 0 && k < n && y[k as usize].is_finite() {
+                    s += wk * y[k as usize];
+                    ws += wk;
+                }
+            }
+            if ws > 0.0 {
+                s / ws
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]

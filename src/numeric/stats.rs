@@ -1,6 +1,6 @@
 //! Small statistics of measured samples: quantiles (NaN-free, nearest rank on the
-//! sorted values), the local least-squares slope of a time series (a derivative that
-//! averages out sample noise), and dense linear least squares with optional weights
+//! sorted values), the local least-squares slope of a time series, linear or from a
+//! local quadratic (a derivative that averages out sample noise), and dense linear least squares with optional weights
 //! (normal equations, Gaussian elimination with partial pivoting) for the few-parameter
 //! models of the pipeline.
 
@@ -30,36 +30,103 @@ pub fn median(values: impl IntoIterator<Item = f64>) -> Option<f64> {
     quantile(values, 0.5)
 }
 
+/// For every sample i, the index range `lo..=hi` of the samples within ±`half_width` of
+/// it (times `t` non-decreasing): the windows of the local slopes below.
+fn windows(t: &[f64], half_width: f64) -> impl Iterator<Item = (usize, usize, usize)> + '_ {
+    let n = t.len();
+    let (mut lo, mut hi) = (0, 0);
+    (0..n).map(move |i| {
+        while t[i] - t[lo] > half_width {
+            lo += 1;
+        }
+        while hi + 1 < n && t[hi + 1] - t[i] <= half_width {
+            hi += 1;
+        }
+        (i, lo, hi)
+    })
+}
+
+/// The least-squares slope of y over t[lo..=hi]; NaN for fewer than two distinct times.
+fn linear_slope(t: &[f64], y: &[f64], lo: usize, hi: usize) -> f64 {
+    let w = lo..=hi;
+    let m = (hi - lo + 1) as f64;
+    let tm = t[w.clone()].iter().sum::<f64>() / m;
+    let ym = y[w.clone()].iter().sum::<f64>() / m;
+    let (mut sxy, mut sxx) = (0.0, 0.0);
+    for j in w {
+        sxy += (t[j] - tm) * (y[j] - ym);
+        sxx += (t[j] - tm) * (t[j] - tm);
+    }
+    if sxx > 0.0 {
+        sxy / sxx
+    } else {
+        f64::NAN
+    }
+}
+
 /// dy/dt at every sample: the least-squares slope of y over the samples within
 /// ±`half_width` of it (times `t` non-decreasing). NaN where the window holds fewer than
 /// two distinct times.
 pub fn window_slope(t: &[f64], y: &[f64], half_width: f64) -> Vec<f64> {
     let n = t.len().min(y.len());
-    let (mut lo, mut hi) = (0, 0);
-    (0..n)
-        .map(|i| {
-            while t[i] - t[lo] > half_width {
-                lo += 1;
+    windows(&t[..n], half_width)
+        .map(|(_, lo, hi)| linear_slope(t, y, lo, hi))
+        .collect()
+}
+
+/// dy/dt at every sample from a local quadratic least-squares fit over the samples within
+/// ±`half_width` (the slope at the sample itself, so a window made lopsided by irregular
+/// time stamps or the ends of the series does not bias it on a curved signal); the
+/// linear slope where the window holds fewer than 4 samples or the fit is singular.
+pub fn window_quadratic_slope(t: &[f64], y: &[f64], half_width: f64) -> Vec<f64> {
+    let n = t.len().min(y.len());
+    let h = half_width;
+    windows(&t[..n], half_width)
+        .map(|(i, lo, hi)| {
+            if hi + 1 - lo < 4 {
+                return linear_slope(t, y, lo, hi);
             }
-            while hi + 1 < n && t[hi + 1] - t[i] <= half_width {
-                hi += 1;
+            // Normal equations in τ = (t − t_i)/h.
+            let mut m = [[0.0f64; 3]; 3];
+            let mut b = [0.0f64; 3];
+            for j in lo..=hi {
+                let tau = (t[j] - t[i]) / h;
+                let f = [1.0, tau, tau * tau];
+                for r in 0..3 {
+                    for c in 0..3 {
+                        m[r][c] += f[r] * f[c];
+                    }
+                    b[r] += f[r] * y[j];
+                }
             }
-            let w = lo..=hi;
-            let m = (hi - lo + 1) as f64;
-            let tm = t[w.clone()].iter().sum::<f64>() / m;
-            let ym = y[w.clone()].iter().sum::<f64>() / m;
-            let (mut sxy, mut sxx) = (0.0, 0.0);
-            for j in w {
-                sxy += (t[j] - tm) * (y[j] - ym);
-                sxx += (t[j] - tm) * (t[j] - tm);
-            }
-            if sxx > 0.0 {
-                sxy / sxx
-            } else {
-                f64::NAN
+            match solve3(m, b) {
+                Some(x) => x[1] / h,
+                None => linear_slope(t, y, lo, hi),
             }
         })
         .collect()
+}
+
+/// Solves a 3×3 system by Cramer's rule; `None` when singular.
+fn solve3(m: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: &[[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(&m);
+    if d.abs() < 1e-12 || !d.is_finite() {
+        return None;
+    }
+    let mut x = [0.0; 3];
+    for (k, xk) in x.iter_mut().enumerate() {
+        let mut a = m;
+        for row in a.iter_mut().zip(&b) {
+            row.0[k] = *row.1;
+        }
+        *xk = det(&a) / d;
+    }
+    Some(x)
 }
 
 /// Least-squares x of rows·x ≈ b with weights w (all 1 when `None`): the normal
