@@ -30,6 +30,19 @@ pub fn closed_path(step: f64, dtheta: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (x, y)
 }
 
+/// Unwraps angles in place: each finite value is moved by whole turns to within ±π of the
+/// previous finite one; non-finite values are left as they are (and skipped).
+pub fn unwrap_angles(psi: &mut [f64]) {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut last: Option<f64> = None;
+    for p in psi.iter_mut().filter(|p| p.is_finite()) {
+        if let Some(l) = last {
+            *p = l + (*p - l + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
+        }
+        last = Some(*p);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -45,18 +58,5 @@ mod tests {
             let r = px.hypot(py - 100.0);
             assert!((r - 100.0).abs() < 0.05, "radius {r}");
         }
-    }
-}
-
-/// Unwraps angles in place: each finite value is moved by whole turns to within ±π of the
-/// previous finite one; non-finite values are left as they are (and skipped).
-pub fn unwrap_angles(psi: &mut [f64]) {
-    let two_pi = 2.0 * std::f64::consts::PI;
-    let mut last: Option<f64> = None;
-    for p in psi.iter_mut().filter(|p| p.is_finite()) {
-        if let Some(l) = last {
-            *p = l + (*p - l + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
-        }
-        last = Some(*p);
     }
 }
