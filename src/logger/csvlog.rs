@@ -139,6 +139,56 @@ pub(super) fn next_record<R: std::io::Read>(
     }
 }
 
+/// The cells of a sparse logger row as numbers (a blank cell is `None`): a cell that is
+/// not a finite number is an error naming the row, the column and its channel. The row's
+/// time cell must hold a value: (its value, the values).
+pub(super) fn sparse_cells(
+    rec: &csv::StringRecord,
+    path: &Path,
+    line: u64,
+    names: &[String],
+    time_col: usize,
+) -> Result<(f64, Vec<Option<f64>>)> {
+    let place = |col: usize| format!("row {line}, column {} ('{}')", col + 1, names[col]);
+    let mut vals = Vec::with_capacity(names.len());
+    for (col, cell) in rec.iter().enumerate() {
+        let c = cell.trim();
+        vals.push(if c.is_empty() {
+            None
+        } else {
+            Some(
+                c.parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| {
+                        Error::input(path, place(col), format!("'{c}' is not a number"))
+                    })?,
+            )
+        });
+    }
+    let Some(t) = vals[time_col] else {
+        return Err(Error::input(
+            path,
+            place(time_col),
+            "the time cell is empty",
+        ));
+    };
+    Ok((t, vals))
+}
+
+/// A row's time `t` [s] after the previous row's `last`, or the error naming the time
+/// cell (`place`).
+pub(super) fn forward_in_time(path: &Path, place: String, t: f64, last: f64) -> Result<f64> {
+    if t < last {
+        return Err(Error::input(
+            path,
+            place,
+            format!("time runs backwards ({t} s after {last} s)"),
+        ));
+    }
+    Ok(t)
+}
+
 impl CsvSamples {
     /// The next data row: (time [s], values of the channels after the time column).
     fn row(&mut self) -> Result<Option<(f64, Vec<Option<f64>>)>> {

@@ -169,6 +169,83 @@ pub(crate) fn parse_clock(s: &str) -> Option<f64> {
     total.is_finite().then_some(total)
 }
 
+/// Seconds of the day of a GPS time written as the number `hhmmss.ss` (VBOX `time`,
+/// RaceCapture `Time`); `None` when it is not one.
+pub(crate) fn time_of_day(v: f64) -> Option<f64> {
+    if !(0.0..240_000.0).contains(&v) {
+        return None;
+    }
+    let h = (v / 10_000.0).floor();
+    let m = ((v - h * 10_000.0) / 100.0).floor();
+    let s = v - h * 10_000.0 - m * 100.0;
+    (h < 24.0 && m < 60.0 && s < 61.0).then_some(h * 3600.0 + m * 60.0 + s)
+}
+
+/// Times of the day made continuous across midnight (UTC): a time more than 12 h before
+/// the previous one is the next day.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Midnight {
+    prev: f64,
+    days: f64,
+}
+
+impl Midnight {
+    pub fn new() -> Midnight {
+        Midnight {
+            prev: f64::NEG_INFINITY,
+            days: 0.0,
+        }
+    }
+
+    /// Seconds since the first day's midnight of a time of the day [s].
+    pub fn continuous(&mut self, sod: f64) -> f64 {
+        if sod < self.prev - 43_200.0 {
+            self.days += 1.0;
+        }
+        self.prev = sod;
+        sod + 86_400.0 * self.days
+    }
+}
+
+/// Rows of a sparse log (a cell per channel, blank where the channel has no sample)
+/// split into samples of rate groups: a group's sample is the row's values of its
+/// channels, given when at least one of them has a value. RaceCapture and RaceChrono.
+#[derive(Debug, Clone)]
+pub(crate) struct SparseGroups {
+    /// Channel indices per group.
+    groups: Vec<Vec<usize>>,
+    /// The row column of each channel.
+    cols: Vec<usize>,
+    queue: std::collections::VecDeque<(usize, f64, Vec<Option<f64>>)>,
+}
+
+impl SparseGroups {
+    pub fn new(groups: Vec<Vec<usize>>, cols: Vec<usize>) -> SparseGroups {
+        SparseGroups {
+            groups,
+            cols,
+            queue: Default::default(),
+        }
+    }
+
+    /// The next group sample of the rows given so far, into `out`.
+    pub fn pop(&mut self, out: &mut Vec<Option<f64>>) -> Option<(usize, f64)> {
+        let (g, t, v) = self.queue.pop_front()?;
+        *out = v;
+        Some((g, t))
+    }
+
+    /// Splits one row (time, value per column) into its groups' samples.
+    pub fn push_row(&mut self, t: f64, vals: &[Option<f64>]) {
+        for (g, chans) in self.groups.iter().enumerate() {
+            let v: Vec<Option<f64>> = chans.iter().map(|&c| vals[self.cols[c]]).collect();
+            if v.iter().any(Option::is_some) {
+                self.queue.push_back((g, t, v));
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

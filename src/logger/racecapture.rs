@@ -16,7 +16,7 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
-use super::header::{group_by_rate, record};
+use super::header::{group_by_rate, record, time_of_day, Midnight, SparseGroups};
 use super::{Channel, LogFormat, LogHeader, Samples};
 use crate::error::{Error, Result};
 
@@ -75,28 +75,11 @@ pub(crate) struct ClockRate {
     pub span_s: f64,
 }
 
-/// Seconds of the day of an `hhmmss.sss` cell.
-fn hhmmss(x: f64) -> Option<f64> {
-    if !(0.0..240000.0).contains(&x) {
-        return None;
-    }
-    let h = (x / 10000.0).floor();
-    let m = ((x - h * 10000.0) / 100.0).floor();
-    let s = x - h * 10000.0 - m * 100.0;
-    (m < 60.0 && s < 61.0).then_some(h * 3600.0 + m * 60.0 + s)
-}
-
-/// Least-squares line y = a + b·x; `None` for fewer than 2 distinct x.
+/// Least-squares line y = a + b·x: `(a, b)`; `None` when x does not vary.
 fn line_fit(p: &[(f64, f64)]) -> Option<(f64, f64)> {
-    let n = p.len() as f64;
-    let mx = p.iter().map(|q| q.0).sum::<f64>() / n;
-    let my = p.iter().map(|q| q.1).sum::<f64>() / n;
-    let sxx: f64 = p.iter().map(|q| (q.0 - mx).powi(2)).sum();
-    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
-    (sxx > 0.0).then(|| {
-        let b = sxy / sxx;
-        (my - b * mx, b)
-    })
+    let rows: Vec<Vec<f64>> = p.iter().map(|q| vec![1.0, q.0]).collect();
+    let y: Vec<f64> = p.iter().map(|q| q.1).collect();
+    crate::numeric::stats::least_squares(&rows, &y, None).map(|x| (x[0], x[1]))
 }
 
 /// The rate of the `Interval` clock against GPS time, from a pre-pass over the rows:
@@ -112,8 +95,8 @@ fn clock_rate(path: &Path, time_col: usize, gps_col: usize, utc_ms: bool) -> Opt
         .from_reader(BufReader::with_capacity(1 << 16, file));
     let mut rec = csv::StringRecord::new();
     let mut pairs: Vec<(f64, f64)> = Vec::new();
-    let (mut last_gps, mut day) = (f64::NEG_INFINITY, 0.0);
-    let mut last_raw: Option<f64> = None;
+    let mut last_gps = f64::NEG_INFINITY;
+    let mut midnight = Midnight::new();
     while r.read_record(&mut rec).ok()? {
         let num = |c: usize| rec.get(c).and_then(|x| x.trim().parse::<f64>().ok());
         let (Some(ms), Some(g)) = (num(time_col), num(gps_col)) else {
@@ -122,13 +105,7 @@ fn clock_rate(path: &Path, time_col: usize, gps_col: usize, utc_ms: bool) -> Opt
         let gps = if utc_ms {
             (g > 0.0).then_some(g * 1e-3)
         } else {
-            hhmmss(g).map(|s| {
-                if last_raw.is_some_and(|p| s + 43200.0 < p) {
-                    day += 86400.0;
-                }
-                last_raw = Some(s);
-                s + day
-            })
+            time_of_day(g).map(|s| midnight.continuous(s))
         };
         let Some(gps) = gps else { continue };
         if gps > last_gps {
@@ -172,12 +149,10 @@ struct RcSamples {
     path: PathBuf,
     names: Vec<String>,
     time_col: usize,
-    /// Column of each channel (all columns but the time axis).
-    cols: Vec<usize>,
-    groups: Vec<Vec<usize>>,
+    /// Rows into rate-group samples.
+    split: SparseGroups,
     t0_ms: Option<f64>,
     last_t: f64,
-    queue: VecDeque<(usize, f64, Vec<Option<f64>>)>,
     ahead: VecDeque<(f64, Vec<Option<f64>>)>,
 }
 
@@ -193,50 +168,20 @@ impl RcSamples {
         else {
             return Ok(None);
         };
-        let mut vals = Vec::with_capacity(self.names.len());
-        for (col, cell) in self.rec.iter().enumerate() {
-            let c = cell.trim();
-            vals.push(if c.is_empty() {
-                None
-            } else {
-                Some(
-                    c.parse::<f64>()
-                        .ok()
-                        .filter(|v| v.is_finite())
-                        .ok_or_else(|| {
-                            Error::input(
-                                &self.path,
-                                format!("row {line}, column {} ('{}')", col + 1, self.names[col]),
-                                format!("'{c}' is not a number"),
-                            )
-                        })?,
-                )
-            });
-        }
-        let Some(tms) = vals[self.time_col] else {
-            return Err(Error::input(
-                &self.path,
-                format!(
-                    "row {line}, column {} ('{}')",
-                    self.time_col + 1,
-                    self.names[self.time_col]
-                ),
-                "the time cell is empty",
-            ));
-        };
+        let (tms, vals) =
+            super::csvlog::sparse_cells(&self.rec, &self.path, line, &self.names, self.time_col)?;
         let t0 = *self.t0_ms.get_or_insert(tms);
-        let t = (tms - t0) * 1e-3 * self.clock;
-        if t < self.last_t {
-            return Err(Error::input(
-                &self.path,
-                format!(
-                    "row {line}, column {} ('{}')",
-                    self.time_col + 1,
-                    self.names[self.time_col]
-                ),
-                format!("time runs backwards ({t} s after {} s)", self.last_t),
-            ));
-        }
+        let place = format!(
+            "row {line}, column {} ('{}')",
+            self.time_col + 1,
+            self.names[self.time_col]
+        );
+        let t = super::csvlog::forward_in_time(
+            &self.path,
+            place,
+            (tms - t0) * 1e-3 * self.clock,
+            self.last_t,
+        )?;
         self.last_t = t;
         Ok(Some((t, vals)))
     }
@@ -245,9 +190,8 @@ impl RcSamples {
 impl Samples for RcSamples {
     fn next_sample(&mut self, out: &mut Vec<Option<f64>>) -> Result<Option<(usize, f64)>> {
         loop {
-            if let Some((g, t, v)) = self.queue.pop_front() {
-                *out = v;
-                return Ok(Some((g, t)));
+            if let Some(s) = self.split.pop(out) {
+                return Ok(Some(s));
             }
             let next = match self.ahead.pop_front() {
                 Some(r) => Some(r),
@@ -256,12 +200,7 @@ impl Samples for RcSamples {
             let Some((t, vals)) = next else {
                 return Ok(None);
             };
-            for (g, chans) in self.groups.iter().enumerate() {
-                let v: Vec<Option<f64>> = chans.iter().map(|&c| vals[self.cols[c]]).collect();
-                if v.iter().any(Option::is_some) {
-                    self.queue.push_back((g, t, v));
-                }
-            }
+            self.split.push_row(t, &vals);
         }
     }
 }
@@ -366,11 +305,9 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         path: path.to_path_buf(),
         names,
         time_col,
-        cols,
-        groups: groups.clone(),
+        split: SparseGroups::new(groups.clone(), cols),
         t0_ms: None,
         last_t: f64::NEG_INFINITY,
-        queue: VecDeque::new(),
         ahead: VecDeque::new(),
     };
     // The start time: the first row with a UTC fix, back-dated to the first row.

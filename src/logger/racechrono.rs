@@ -16,7 +16,7 @@ use std::fs::File;
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
-use super::header::{group_by_rate, rate_text, record};
+use super::header::{group_by_rate, rate_text, record, SparseGroups};
 use super::{Channel, LogFormat, LogHeader, Samples};
 use crate::error::{Error, Result};
 
@@ -67,15 +67,13 @@ struct RcSamples {
     path: PathBuf,
     names: Vec<String>,
     time_col: usize,
-    /// Column of each channel.
-    cols: Vec<usize>,
-    groups: Vec<Vec<usize>>,
+    /// Rows into rate-group samples.
+    split: SparseGroups,
     t0: Option<f64>,
     last_t: f64,
     /// A row read but not yet given out (to merge the next one when its time repeats).
     pending: Option<(f64, Vec<Option<f64>>)>,
     ahead: VecDeque<(f64, Vec<Option<f64>>)>,
-    queue: VecDeque<(usize, f64, Vec<Option<f64>>)>,
     merged: u64,
     done: bool,
 }
@@ -92,39 +90,15 @@ impl RcSamples {
         else {
             return Ok(None);
         };
-        let place = |col: usize| format!("row {line}, column {} ('{}')", col + 1, self.names[col]);
-        let mut vals = Vec::with_capacity(self.names.len());
-        for (col, cell) in self.rec.iter().enumerate() {
-            let c = cell.trim();
-            vals.push(if c.is_empty() {
-                None
-            } else {
-                Some(
-                    c.parse::<f64>()
-                        .ok()
-                        .filter(|v| v.is_finite())
-                        .ok_or_else(|| {
-                            Error::input(&self.path, place(col), format!("'{c}' is not a number"))
-                        })?,
-                )
-            });
-        }
-        let Some(ts) = vals[self.time_col] else {
-            return Err(Error::input(
-                &self.path,
-                place(self.time_col),
-                "the time cell is empty",
-            ));
-        };
+        let (ts, vals) =
+            super::csvlog::sparse_cells(&self.rec, &self.path, line, &self.names, self.time_col)?;
         let t0 = *self.t0.get_or_insert(ts);
-        let t = ts - t0;
-        if t < self.last_t {
-            return Err(Error::input(
-                &self.path,
-                place(self.time_col),
-                format!("time runs backwards ({t} s after {} s)", self.last_t),
-            ));
-        }
+        let place = format!(
+            "row {line}, column {} ('{}')",
+            self.time_col + 1,
+            self.names[self.time_col]
+        );
+        let t = super::csvlog::forward_in_time(&self.path, place, ts - t0, self.last_t)?;
         self.last_t = t;
         Ok(Some((t, vals)))
     }
@@ -171,19 +145,13 @@ impl RcSamples {
 impl Samples for RcSamples {
     fn next_sample(&mut self, out: &mut Vec<Option<f64>>) -> Result<Option<(usize, f64)>> {
         loop {
-            if let Some((g, t, v)) = self.queue.pop_front() {
-                *out = v;
-                return Ok(Some((g, t)));
+            if let Some(s) = self.split.pop(out) {
+                return Ok(Some(s));
             }
             let Some((t, vals)) = self.row()? else {
                 return Ok(None);
             };
-            for (g, chans) in self.groups.iter().enumerate() {
-                let v: Vec<Option<f64>> = chans.iter().map(|&c| vals[self.cols[c]]).collect();
-                if v.iter().any(Option::is_some) {
-                    self.queue.push_back((g, t, v));
-                }
-            }
+            self.split.push_row(t, &vals);
         }
     }
 }
@@ -346,13 +314,12 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         path: path.to_path_buf(),
         names: names.clone(),
         time_col,
-        cols: cols.clone(),
-        groups: Vec::new(),
+        // The groups are known once the rates are, after the rows read ahead.
+        split: SparseGroups::new(Vec::new(), cols.clone()),
         t0: None,
         last_t: f64::NEG_INFINITY,
         pending: None,
         ahead: VecDeque::new(),
-        queue: VecDeque::new(),
         merged: 0,
         done: false,
     };
@@ -398,7 +365,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         })
         .collect();
     let (groups, group_rates) = group_by_rate(&rates);
-    samples.groups = groups.clone();
+    samples.split = SparseGroups::new(groups.clone(), cols.clone());
     if filled && !samples.ahead.is_empty() {
         notes.push(format!(
             "every row has a value in every column (RaceChrono filled the rows, the union of the channels' sample times, by interpolation): each channel's own sampling is not recoverable, so all share the rows' rate of {} Hz",

@@ -23,7 +23,7 @@ use std::fs::File;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
-use super::header::{rate_text, record, start_ns};
+use super::header::{rate_text, record, start_ns, time_of_day, Midnight};
 use super::{Channel, GeoPoint, LogFormat, LogHeader, Samples};
 use crate::error::{Error, Result};
 
@@ -39,17 +39,6 @@ pub(crate) fn sniff(head: &[u8]) -> bool {
 
 /// Names of a car's lap-number channel.
 const LAP_CHANNELS: [&str; 5] = ["lap", "lap number", "lapnumber", "lap_number", "lapcount"];
-
-/// Seconds of the day of a VBOX `hhmmss.ss` time.
-fn time_of_day(v: f64) -> Option<f64> {
-    if !(0.0..240_000.0).contains(&v) {
-        return None;
-    }
-    let h = (v / 10_000.0).floor();
-    let m = ((v - h * 10_000.0) / 100.0).floor();
-    let s = v - h * 10_000.0 - m * 100.0;
-    (h < 24.0 && m < 60.0 && s < 61.0).then_some(h * 3600.0 + m * 60.0 + s)
-}
 
 /// A unit as the unit table spells it.
 fn unit_text(u: &str) -> String {
@@ -98,8 +87,8 @@ struct VboSamples {
     lon_col: Option<usize>,
     cols: Vec<usize>,
     first_sod: Option<f64>,
-    prev_sod: f64,
-    days: f64,
+    /// Past midnight (UTC) the day goes on.
+    midnight: Midnight,
     last_t: f64,
     ahead: std::collections::VecDeque<(f64, Vec<Option<f64>>)>,
 }
@@ -166,19 +155,12 @@ impl VboSamples {
                 )
             })?;
             let first = *self.first_sod.get_or_insert(sod);
-            if sod < self.prev_sod - 43_200.0 {
-                // Past midnight (UTC).
-                self.days += 1.0;
-            }
-            self.prev_sod = sod;
-            let t = sod + 86_400.0 * self.days - first;
-            if t < self.last_t {
-                return Err(Error::input(
-                    &self.path,
-                    place(self.time_col),
-                    format!("time runs backwards ({t} s after {} s)", self.last_t),
-                ));
-            }
+            let t = super::csvlog::forward_in_time(
+                &self.path,
+                place(self.time_col),
+                self.midnight.continuous(sod) - first,
+                self.last_t,
+            )?;
             self.last_t = t;
             let out = self
                 .cols
@@ -413,8 +395,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         lon_col,
         cols: cols.clone(),
         first_sod: None,
-        prev_sod: f64::NEG_INFINITY,
-        days: 0.0,
+        midnight: Midnight::new(),
         last_t: f64::NEG_INFINITY,
         ahead: Default::default(),
     };
