@@ -59,14 +59,13 @@ pub fn range_of(tel: &Telemetry, sig: Signal, lo: f64, hi: f64) -> (f64, f64) {
     let (Some(th), Some(v)) = (tel.col(Signal::Throttle), tel.col(Signal::Speed)) else {
         return (lo, hi);
     };
-    let moving = th
-        .iter()
-        .zip(v)
-        .filter(|(t, v)| **v > 15.0 && t.is_finite())
-        .map(|(t, _)| *t);
-    match crate::numeric::stats::quantile(moving, super::grip::throttle::FULL_THROTTLE_QUANTILE) {
-        Some(full) if full > 1.0 && full < 2.0 => (lo * full, hi * full),
-        _ => (lo, hi),
+    // The grip-limited set's own calibration, at its default speed floor.
+    let cal = super::grip::throttle::calibrate(th, v, &super::GripOptions::default());
+    let full = cal.full_throttle;
+    if full > 1.0 && full < 2.0 {
+        (lo * full, hi * full)
+    } else {
+        (lo, hi)
     }
 }
 
