@@ -129,21 +129,32 @@ fn solve3(m: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
     Some(x)
 }
 
-/// Least-squares x of rows·x ≈ b with weights w (all 1 when `None`): the normal
-/// equations solved by Gaussian elimination with partial pivoting. `None` when the rows
-/// do not determine x (a singular or non-finite system).
-pub fn least_squares(rows: &[Vec<f64>], b: &[f64], w: Option<&[f64]>) -> Option<Vec<f64>> {
+/// The normal equations of rows·x ≈ b with weights w (all 1 when `None`), augmented by
+/// `extra` zero columns: p rows of [AᵀWA | AᵀWb | 0…].
+fn normal_equations(
+    rows: &[Vec<f64>],
+    b: Option<&[f64]>,
+    w: Option<&[f64]>,
+    extra: usize,
+) -> Option<Vec<Vec<f64>>> {
     let p = rows.first()?.len();
-    let mut m = vec![vec![0.0; p + 1]; p];
+    let mut m = vec![vec![0.0; p + 1 + extra]; p];
     for (i, r) in rows.iter().enumerate() {
         let wi = w.map_or(1.0, |w| w[i]);
         for j in 0..p {
             for k in 0..p {
                 m[j][k] += wi * r[j] * r[k];
             }
-            m[j][p] += wi * r[j] * b[i];
+            m[j][p] += wi * r[j] * b.map_or(0.0, |b| b[i]);
         }
     }
+    Some(m)
+}
+
+/// Gauss–Jordan elimination with partial pivoting of the p×p left block of `m` (every
+/// column right of it carried along); `None` when a pivot vanishes (a singular or
+/// non-finite system). Row j then reads m[j][j]·x_j = the right-hand columns.
+fn gauss_jordan(m: &mut [Vec<f64>], p: usize) -> Option<()> {
     let scale = (0..p).map(|j| m[j][j].abs()).fold(0.0, f64::max);
     for c in 0..p {
         let piv = (c..p).max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))?;
@@ -161,8 +172,31 @@ pub fn least_squares(rows: &[Vec<f64>], b: &[f64], w: Option<&[f64]>) -> Option<
             }
         }
     }
+    Some(())
+}
+
+/// Least-squares x of rows·x ≈ b with weights w (all 1 when `None`): the normal
+/// equations solved by Gaussian elimination with partial pivoting. `None` when the rows
+/// do not determine x (a singular or non-finite system).
+pub fn least_squares(rows: &[Vec<f64>], b: &[f64], w: Option<&[f64]>) -> Option<Vec<f64>> {
+    let p = rows.first()?.len();
+    let mut m = normal_equations(rows, Some(b), w, 0)?;
+    gauss_jordan(&mut m, p)?;
     let x: Vec<f64> = (0..p).map(|j| m[j][p] / m[j][j]).collect();
     x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+/// The diagonal of (AᵀA)⁻¹ of the rows A (the variances of a least-squares fit's
+/// parameters per unit residual variance); `None` when AᵀA is singular.
+pub fn gram_inverse_diag(rows: &[Vec<f64>]) -> Option<Vec<f64>> {
+    let p = rows.first()?.len();
+    let mut m = normal_equations(rows, None, None, p)?;
+    for (j, row) in m.iter_mut().enumerate() {
+        row[p + 1 + j] = 1.0;
+    }
+    gauss_jordan(&mut m, p)?;
+    let d: Vec<f64> = (0..p).map(|j| m[j][p + 1 + j] / m[j][j]).collect();
+    d.iter().all(|v| v.is_finite() && *v >= 0.0).then_some(d)
 }
 
 #[cfg(test)]

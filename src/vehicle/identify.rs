@@ -33,7 +33,7 @@ use serde::Serialize;
 
 use super::{Vehicle, G};
 use crate::error::{Error, Result};
-use crate::numeric::stats::{least_squares, median};
+use crate::numeric::stats::{gram_inverse_diag, least_squares, median};
 
 /// The mass written when none is given [kg]. Lap times do not depend on it.
 pub const DEFAULT_MASS_KG: f64 = 1000.0;
@@ -233,9 +233,12 @@ fn trimmed_fit(
             })
             .unzip()
     };
+    // The design of the rows kept, while it still matches `keep`.
+    let mut last: Option<Vec<Vec<f64>>> = None;
     for _ in 0..30 {
         let (a, b) = design(&keep);
         let sol = least_squares(&a, &b, None)?;
+        last = Some(a);
         for k in 0..3 {
             x[k] = fixed[k].unwrap_or(0.0);
         }
@@ -267,9 +270,10 @@ fn trimmed_fit(
         if !changed {
             break;
         }
+        last = None;
     }
     // Standard errors: σ²·(AᵀA)⁻¹ of the rows used.
-    let (a, _) = design(&keep);
+    let a = last.unwrap_or_else(|| design(&keep).0);
     let used: Vec<usize> = (0..rows.len()).filter(|&i| keep[i]).collect();
     let dof = used.len().saturating_sub(free.len()).max(1) as f64;
     let s2 = used
@@ -283,42 +287,6 @@ fn trimmed_fit(
         se[k] = inv.as_ref().map(|d| (s2 * d[j]).sqrt());
     }
     Some((x, keep, se))
-}
-
-/// The diagonal of (AᵀA)⁻¹ (Gauss–Jordan on the Gram matrix); `None` when singular.
-fn gram_inverse_diag(a: &[Vec<f64>]) -> Option<Vec<f64>> {
-    let p = a.first()?.len();
-    let mut m = vec![vec![0.0; 2 * p]; p];
-    for r in a {
-        for j in 0..p {
-            for k in 0..p {
-                m[j][k] += r[j] * r[k];
-            }
-        }
-    }
-    for (j, row) in m.iter_mut().enumerate() {
-        row[p + j] = 1.0;
-    }
-    for c in 0..p {
-        let piv = (c..p).max_by(|&x, &y| m[x][c].abs().total_cmp(&m[y][c].abs()))?;
-        if m[piv][c].abs() <= 0.0 || m[piv][c].is_nan() {
-            return None;
-        }
-        m.swap(c, piv);
-        let pivot = m[c].clone();
-        for (r, row) in m.iter_mut().enumerate() {
-            let f = if r == c {
-                1.0 / pivot[c]
-            } else {
-                row[c] / pivot[c]
-            };
-            for (x, q) in row.iter_mut().zip(&pivot) {
-                *x = if r == c { q * f } else { *x - f * q };
-            }
-        }
-    }
-    let d: Vec<f64> = (0..p).map(|j| m[j][p + j]).collect();
-    d.iter().all(|v| v.is_finite() && *v >= 0.0).then_some(d)
 }
 
 fn residual(r: &Row, x: &[f64; 3]) -> f64 {
