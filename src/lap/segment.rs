@@ -81,6 +81,17 @@ pub const COMPLETE_SIGMAS: f64 = 5.0;
 pub const COMPLETE_TOL_MAX: f64 = 0.03;
 pub const SPREAD_MIN_LAPS: usize = 8;
 
+/// The lengths of the segments between two crossings (neither the file's first nor its
+/// last): the laps the reference length and the spread are measured on.
+fn inner_lengths(laps: &[LapInfo]) -> Vec<f64> {
+    let n = laps.len();
+    laps.iter()
+        .enumerate()
+        .filter(|(j, _)| *j > 0 && *j + 1 < n)
+        .map(|(_, l)| l.length_m)
+        .collect()
+}
+
 /// The tolerance of a complete lap on this session (see [`COMPLETE_SIGMAS`]) and the
 /// robust relative spread of its lap lengths, when measured.
 pub fn complete_tol(lengths: &[f64], reference: f64) -> (f64, Option<f64>) {
@@ -182,12 +193,7 @@ pub fn segment(
             mk(bounds[j].1, bounds[j].0, end, LapKind::Incomplete)
         })
         .collect();
-    let inner: Vec<f64> = laps
-        .iter()
-        .enumerate()
-        .filter(|(j, _)| *j > 0 && *j + 1 < nseg)
-        .map(|(_, l)| l.length_m)
-        .collect();
+    let inner = inner_lengths(&laps);
     let consensus = consensus_length(&inner);
     let reference = match (track_length_m, consensus) {
         (Some(t), c) => {
@@ -260,12 +266,7 @@ pub fn segment(
         }
     }
     let nseg = laps.len();
-    let inner: Vec<f64> = laps
-        .iter()
-        .enumerate()
-        .filter(|(j, _)| *j > 0 && *j + 1 < nseg)
-        .map(|(_, l)| l.length_m)
-        .collect();
+    let inner = inner_lengths(&laps);
     let (tol, spread) = complete_tol(&inner, reference);
     if let (true, Some(sigma)) = (tol > COMPLETE_TOL, spread) {
         notes.push(format!(
