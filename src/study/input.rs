@@ -95,6 +95,21 @@ impl Input {
     /// The map that reads this input: `given` (a map and its name), else the built-in map
     /// of a logger file, else the canonical layout.
     pub fn map(&self, given: Option<&(ChannelMap, String)>) -> Result<MapChoice> {
+        let builtin = match given {
+            Some(_) => None,
+            None => logger::builtin_map(&self.path, self.bytes())?,
+        };
+        self.map_with(given, builtin)
+    }
+
+    /// [`Self::map`] with the built-in map already made (`None` when there is none, or a
+    /// map is given): the built-in map reads the file's channels, so a caller that also
+    /// reports it makes it once.
+    pub fn map_with(
+        &self,
+        given: Option<&(ChannelMap, String)>,
+        builtin: Option<BuiltinMap>,
+    ) -> Result<MapChoice> {
         if let Some((map, name)) = given {
             return Ok(MapChoice {
                 map: map.clone(),
@@ -102,7 +117,7 @@ impl Input {
                 builtin: None,
             });
         }
-        if let Some(b) = logger::builtin_map(&self.path, self.bytes())? {
+        if let Some(b) = builtin {
             let map = b.require(&self.path)?.clone();
             let name = format!(
                 "built-in {} map",

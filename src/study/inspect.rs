@@ -58,7 +58,11 @@ pub fn inspect(path: &Path, given: Option<&(ChannelMap, String)>) -> Result<Insp
     let input = Input::open(path)?;
     let data = input.bytes();
     let channels = reader::scan_channels(path, data)?;
-    let (map, map_name, builtin) = match input.map(given) {
+    let builtin = match given {
+        Some(_) => None,
+        None => crate::logger::builtin_map(path, data)?,
+    };
+    let (map, map_name, builtin) = match input.map_with(given, builtin.clone()) {
         Ok(c) => (c.map, c.name, c.builtin),
         // A built-in map that lacks a required signal still gets a report.
         Err(e @ Error::NoTelemetry { .. }) => {
@@ -68,7 +72,7 @@ pub fn inspect(path: &Path, given: Option<&(ChannelMap, String)>) -> Result<Insp
                 channels,
                 map: "built-in logger map".to_string(),
                 converted: input.converted.clone(),
-                builtin_map: crate::logger::builtin_map(path, data)?,
+                builtin_map: builtin,
                 telemetry: None,
                 telemetry_error: Some(e.to_string()),
                 suggested_map: suggested_map(&suggestions),
