@@ -322,7 +322,8 @@ pub struct LapArgs {
     #[arg(long, default_value_t = CurvatureOptions::default().source,
           value_parser = choice::<CurvatureSource>(&CurvatureSource::NAMES))]
     pub curvature_source: CurvatureSource,
-    /// σ of the distance-domain (Gaussian) curvature smoothing [m]; default 4 (a-lat, yaw-rate), 8 (xy).
+    /// σ of the distance-domain (Gaussian) curvature smoothing [m]; default: chosen by
+    /// cross-validation (1-8 m) for a measured a-lat or yaw rate, 4 for a derived one, 8 (xy).
     #[arg(long, value_name = "M")]
     pub curvature_smoothing: Option<f64>,
     /// Samples below this speed do not contribute to the curvature [m/s].

@@ -203,7 +203,7 @@ fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {
     let c = &r.curvature;
     let _ = writeln!(
         o,
-        "gamma    source {} ({}), smoothing σ = {} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m{}",
+        "gamma    source {} ({}), smoothing σ = {} m, floor {} m/s ({} samples below), RMS {:.3e} 1/m{}\nsmooth   {}",
         c.source,
         c.choice,
         c.smoothing_m,
@@ -214,7 +214,8 @@ fn render_measured(r: &MeasuredReport, table: Option<&Path>) -> String {
             format!(", scaled by {:.4} to close the lap", c.heading_scale)
         } else {
             String::new()
-        }
+        },
+        c.smoothing
     );
     for h in &c.closures {
         let _ = writeln!(

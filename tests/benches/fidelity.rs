@@ -21,7 +21,8 @@
 //!
 //! Run: `cargo bench --bench fidelity` (every case), `-- --quick` (the GP circuit only),
 //! `-- --only TEXT` (the simulated cases whose name contains TEXT), `-- --curvature SOURCE`
-//! (the simulated cases' curvature source instead of `auto`), `-- --verbose` (the
+//! (the simulated cases' curvature source instead of `auto`), `-- --smoothing M` (their
+//! curvature σ instead of the cross-validated one), `-- --verbose` (the
 //! derivations and the identification of each case on stderr), `-- --json PATH` (the
 //! rows as JSON too, for a before/after comparison).
 
@@ -201,6 +202,9 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
     if let Some(src) = curvature_arg() {
         sopts.table.curvature.source = src;
     }
+    if let Some(h) = arg_value("--smoothing") {
+        sopts.table.curvature.smoothing_m = Some(h.parse().expect("--smoothing: metres"));
+    }
     let study = match Input::open(&path).and_then(|i| Study::run(&i, &sopts, &NoProgress)) {
         Ok(s) => s,
         Err(e) => {
@@ -235,6 +239,25 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
         .zip(&t.gamma_1pm)
         .map(|(s, g)| g - track.gamma_at(*s)))
         / track.rms_curvature();
+    if std::env::args().any(|a| a == "--verbose") {
+        eprintln!("  {}: {}", case.name, t.curvature.smoothing);
+        let len = t.s_m.len() as f64 * t.ds;
+        let k = track.length_m / len;
+        let scaled = rms(t
+            .s_m
+            .iter()
+            .zip(&t.gamma_1pm)
+            .map(|(s, g)| g - track.gamma_at(*s * k)))
+            / track.rms_curvature();
+        eprintln!(
+            "  {}: lap length {:.1} m vs the track's {:.1} m ({:+.3} %); γ error with s scaled to the track {:.2} %",
+            case.name,
+            len,
+            track.length_m,
+            (len / track.length_m - 1.0) * 100.0,
+            scaled * 100.0
+        );
+    }
     let kappa = session
         .truth
         .laps

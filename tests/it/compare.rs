@@ -89,7 +89,7 @@ fn compare_gates_the_fixtures_with_junit_and_markdown() {
         2
     );
 
-    // Tight: P1 of the GP fixture is 0.158 s off the measurement, so 0.05 s fails there;
+    // Tight: P1 of the GP fixture is 0.145 s off the measurement, so 0.05 s fails there;
     // P3 (0.007 s) holds.
     let (junit2, md2) = (dir.join("tight.xml"), dir.join("tight.md"));
     let o = run(&[
@@ -142,9 +142,10 @@ for path in sys.argv[1:]:
     let lines: Vec<&str> = got.lines().collect();
     assert_eq!(lines[0], "loose.xml 8 0 8 0", "{got}");
     assert_eq!(lines[1], "tight.xml 4 2 4 2", "{got}");
-    // P1 of the GP fixture is 0.26 s off the measured lap.
+    // P1 of the GP fixture is 0.145 s off the measured lap (0.26 s with the curvature
+    // smoothed at a fixed 4 m).
     assert!(
-        lines[2].contains("gp.mcap lap 1 p1.lap_time_delta p1.lap_time_delta = 0.2")
+        lines[2].contains("gp.mcap lap 1 p1.lap_time_delta p1.lap_time_delta = 0.14")
             && lines[2].ends_with(" s exceeds 0.0500 s"),
         "{got}"
     );

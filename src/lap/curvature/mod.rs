@@ -109,7 +109,8 @@ const CLOSURE_TIE: f64 = 0.002;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CurvatureOptions {
     pub source: CurvatureSource,
-    /// σ of the Gaussian smoothing kernel [m]; `None` = the source's default.
+    /// σ of the Gaussian smoothing kernel [m]; `None`: chosen by cross-validation for a
+    /// measured a_lat or yaw rate, else the source's default.
     pub smoothing_m: Option<f64>,
     /// Samples below this speed do not contribute (a_lat and yaw-rate methods) [m/s].
     pub min_speed_mps: f64,
@@ -166,6 +167,9 @@ pub struct CurvatureReport {
     /// The source asked for (`auto` or the same as `source`).
     pub requested: CurvatureSource,
     pub smoothing_m: f64,
+    /// How σ was chosen: as asked, by cross-validation on the source's samples (with its
+    /// noise), or the source's default.
+    pub smoothing: String,
     pub min_speed_mps: f64,
     /// Samples not used (below the speed floor).
     pub excluded_samples: usize,
@@ -228,11 +232,43 @@ pub fn lap_curvature(
             )));
         }
     }
-    let sigma = |s: CurvatureSource| opts.smoothing_m.unwrap_or(s.default_smoothing_m());
+    // σ per source: as asked, else cross-validated on the inertial sources' own samples,
+    // else the source's default.
+    let chosen_sigma: Vec<(CurvatureSource, f64, String)> = CurvatureSource::MEASURED
+        .into_iter()
+        .map(|s| match opts.smoothing_m {
+            Some(h) => (s, h, format!("σ = {h} m as asked")),
+            None => match source::cv_sigma(lap, s, opts.min_speed_mps) {
+                Some((h, why)) => (s, h, why),
+                None => (
+                    s,
+                    s.default_smoothing_m(),
+                    format!("σ = {} m, the {s} default", s.default_smoothing_m()),
+                ),
+            },
+        })
+        .collect();
+    let sigma = |s: CurvatureSource| {
+        chosen_sigma
+            .iter()
+            .find(|c| c.0 == s)
+            .map_or(s.default_smoothing_m(), |c| c.1)
+    };
+    let smoothing_of = |s: CurvatureSource| {
+        chosen_sigma
+            .iter()
+            .find(|c| c.0 == s)
+            .map_or_else(String::new, |c| c.2.clone())
+    };
     // Every source the lap carries (the one asked for must be among them).
     let mut candidates = Vec::new();
     for s in CurvatureSource::MEASURED {
-        let g = || source::gamma(lap, grid_s, s, sigma(s), opts.min_speed_mps, path);
+        let g = || {
+            source::gamma(lap, grid_s, s, sigma(s), opts.min_speed_mps, path).map(|mut c| {
+                c.smoothing = smoothing_of(s);
+                c
+            })
+        };
         if opts.source == s {
             // The source asked for fails here, naming its missing signal.
             candidates.push(g()?);
@@ -317,6 +353,11 @@ pub fn lap_curvature(
                     source: CurvatureSource::Fused,
                     gamma,
                     smoothing_m: sigma(CurvatureSource::Fused),
+                    smoothing: format!(
+                        "σ = {} m on the path; {}",
+                        sigma(CurvatureSource::Fused),
+                        smoothing_of(report.inertial)
+                    ),
                     excluded: candidates
                         .iter()
                         .find(|c| c.source == report.inertial)
@@ -437,6 +478,7 @@ fn finish(
         source: chosen.source,
         requested: opts.source,
         smoothing_m: chosen.smoothing_m,
+        smoothing: chosen.smoothing,
         min_speed_mps: opts.min_speed_mps,
         excluded_samples: chosen.excluded,
         rms_1pm: rms,
@@ -492,6 +534,7 @@ mod tests {
             source: CurvatureSource::YawRate,
             requested: CurvatureSource::Auto,
             smoothing_m: 4.0,
+            smoothing: String::new(),
             min_speed_mps: 10.0,
             excluded_samples: 0,
             rms_1pm: 0.01,

@@ -14,6 +14,8 @@ pub(super) struct SourceGamma {
     pub source: CurvatureSource,
     pub gamma: Vec<f64>,
     pub smoothing_m: f64,
+    /// How σ was chosen, in words.
+    pub smoothing: String,
     /// Samples below the speed floor.
     pub excluded: usize,
     /// Length of the smoothed x/y path (x/y only) [m].
@@ -34,6 +36,89 @@ fn needs(source: CurvatureSource) -> &'static [Signal] {
 pub(super) fn available(lap: &LapSamples, source: CurvatureSource) -> bool {
     !matches!(source, CurvatureSource::Auto | CurvatureSource::Fused)
         && needs(source).iter().all(|s| lap.col(*s).is_some())
+}
+
+/// Kernel widths [m] the cross-validated smoothing chooses from.
+pub(super) const CV_SIGMAS_M: [f64; 7] = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
+
+/// The largest block of neighbours the cross-validation leaves out [samples].
+const CV_MAX_BLOCK: usize = 10;
+
+/// Samples the cross-validation score is evaluated on, at most.
+const CV_SAMPLES: usize = 4000;
+
+/// The σ of an inertial source (a_lat/v², yaw_rate/v) chosen by leave-one-out
+/// cross-validation over [`CV_SIGMAS_M`], those at least half the median distance between
+/// samples; and its note (the per-sample noise of the raw γ that the score reads).
+/// None for the x/y path (positions are differentiated twice: their score would not
+/// measure the curvature's error), for a signal derived from another (already smooth),
+/// and when too few samples have neighbours.
+pub(super) fn cv_sigma(
+    lap: &LapSamples,
+    source: CurvatureSource,
+    min_speed_mps: f64,
+) -> Option<(f64, String)> {
+    let (sig, pow) = match source {
+        CurvatureSource::ALat => (Signal::AccelLat, 2),
+        CurvatureSource::YawRate => (Signal::YawRate, 1),
+        _ => return None,
+    };
+    if lap.derived.contains(&sig) {
+        return None;
+    }
+    let num = lap.col(sig)?;
+    let v = lap.col(Signal::Speed)?;
+    let n = lap.s.len().saturating_sub(1).min(v.len()).min(num.len());
+    let raw: Vec<f64> = (0..n)
+        .map(|i| {
+            if v[i] >= min_speed_mps {
+                num[i] / v[i].powi(pow)
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    let s = &lap.s[..n];
+    let mut gaps: Vec<f64> = s
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| *d > 0.0)
+        .collect();
+    if gaps.len() < 100 {
+        return None;
+    }
+    gaps.sort_by(f64::total_cmp);
+    let spacing = gaps[gaps.len() / 2];
+    let stride = n.div_ceil(CV_SAMPLES).max(1);
+    // Samples whose differences still correlate share their noise: an interpolated
+    // channel's values stay correlated for twice the differences' lag.
+    let block = 2 * smooth::decorrelation_lag(&raw, CV_MAX_BLOCK) - 1;
+    let scored: Vec<(f64, f64)> = CV_SIGMAS_M
+        .iter()
+        .filter(|h| **h >= 0.5 * spacing)
+        .filter_map(|h| {
+            smooth::loo_score(s, &raw, lap.length_m, *h, stride, block).map(|c| (*h, c))
+        })
+        .collect();
+    // The least score; an exact tie goes to the wider kernel.
+    let (h, score) = scored
+        .iter()
+        .copied()
+        .reduce(|a, b| if b.1 <= a.1 { b } else { a })?;
+    let list: Vec<String> = scored
+        .iter()
+        .map(|(h, c)| format!("{h} m {:.3e}", c.sqrt()))
+        .collect();
+    Some((
+        h,
+        format!(
+            "σ = {h} m chosen by cross-validation of the raw {source} γ, leaving out {} neighbour(s) each side (RMS residual per σ: {}; its noise ≈ {:.2e} 1/m per sample, samples {:.2} m apart)",
+            block - 1,
+            list.join(", "),
+            score.sqrt(),
+            spacing
+        ),
+    ))
 }
 
 /// 1/v^`pow` at `grid_s`, smoothed as the inertial sources' γ is (σ = `h` [m], samples
@@ -142,6 +227,7 @@ pub(super) fn gamma(
         source,
         gamma,
         smoothing_m: h,
+        smoothing: format!("σ = {h} m"),
         excluded,
         xy_length_m,
     })
