@@ -19,6 +19,7 @@ use lapmcap::ocp::ProblemKind;
 use lapmcap::outputs::OutputEncoding;
 use lapmcap::sim::write::Layout;
 use lapmcap::sim::SimOptions;
+use lapmcap::study::AxisRange;
 
 /// A flag whose values are `names`, parsed into the library type `T`.
 fn choice<T>(names: &'static [&'static str]) -> impl TypedValueParser<Value = T>
@@ -66,6 +67,10 @@ pub enum Command {
     /// resistance per mass, from full-throttle and coasting samples) and write it as a
     /// vehicle TOML.
     Identify(IdentifyArgs),
+    /// Solve Problem 1 at every point of a grid of fuel targets, battery delta targets,
+    /// grip scales and masses on one lap: lap times, marginal values of energy (s/MJ),
+    /// tightness; JSON, CSV or Parquet, and the front and marginal-value plots.
+    Sweep(Box<SweepArgs>),
 }
 
 /// The options of a study, shared by `ingest`, `compare` and `report`.
@@ -415,6 +420,82 @@ pub struct SolveArgs {
     /// Also write the JSON to this file (stdout then gets a one-line summary).
     #[arg(long, value_name = "OUT.json")]
     pub json: Option<PathBuf>,
+}
+
+/// An `A:B:N` range (or a single value) of a sweep axis.
+fn parse_range(s: &str) -> Result<AxisRange, String> {
+    s.parse()
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// A logged session (MCAP or a logger file), studied as `ingest` does up to the
+    /// envelope (its lap, grid, fitted envelope or --envelope); or give --curvature.
+    #[arg(
+        value_name = "LAP.mcap",
+        required_unless_present = "curvature",
+        conflicts_with = "curvature"
+    )]
+    pub input: Option<PathBuf>,
+    /// Curvature CSV (as `lapmcap solve` takes it): s_m, gamma_1pm [, slope_rad, ...].
+    #[arg(long, value_name = "C.csv", requires = "envelope")]
+    pub curvature: Option<PathBuf>,
+    /// Envelope JSON {"c1","c2","c3","r_pos","r_neg"} (with a LAP: instead of fitting).
+    #[arg(long, value_name = "E.json")]
+    pub envelope: Option<PathBuf>,
+    #[command(flatten)]
+    pub vehicle: VehicleArg,
+    #[command(flatten)]
+    pub grid: GridArg,
+    /// Fuel energy targets E_f,target [MJ]: N values from A to B, or one value.
+    #[arg(long, value_name = "A:B:N", value_parser = parse_range)]
+    pub fuel_mj: AxisRange,
+    /// Battery delta targets ΔE_b,target [MJ] (default: the vehicle's).
+    #[arg(long, value_name = "A:B:N", value_parser = parse_range, allow_hyphen_values = true)]
+    pub battery_delta_mj: Option<AxisRange>,
+    /// Grip scales κ (multiply c1, c2, c3; default 1).
+    #[arg(long, value_name = "A:B:N", value_parser = parse_range)]
+    pub kappa: Option<AxisRange>,
+    /// Vehicle masses [kg] (default: the vehicle's).
+    #[arg(long, value_name = "A:B:N", value_parser = parse_range)]
+    pub mass_kg: Option<AxisRange>,
+    /// Write the sweep JSON to this file; `--json` alone (or `-`) prints it on stdout
+    /// (no progress display).
+    #[arg(long, value_name = "OUT.json", num_args = 0..=1, default_missing_value = "-")]
+    pub json: Option<PathBuf>,
+    /// Write the points as CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    pub csv: Option<PathBuf>,
+    /// Write the points as Parquet.
+    #[arg(long, value_name = "OUT.parquet")]
+    pub parquet: Option<PathBuf>,
+    /// Directory of the plots (front and marginal values, PNG and SVG; created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Build the program and a fresh solver at every point instead of updating one
+    /// persistent solver per worker (for comparison; same results).
+    #[arg(long)]
+    pub no_persistent: bool,
+    /// Number of workers (default: one per core).
+    #[arg(long, value_name = "N")]
+    pub workers: Option<usize>,
+    /// Lap number to study with a LAP; default: the fastest complete lap.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub lap: Option<i64>,
+    #[command(flatten)]
+    pub map: MapArg,
+    #[command(flatten)]
+    pub limit: LimitArg,
+    #[command(flatten)]
+    pub lap_args: LapArgs,
+    #[command(flatten)]
+    pub fit: FitSettings,
+    /// Go on when the data break a units or sign check (with a LAP).
+    #[arg(long)]
+    pub accept_warnings: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]

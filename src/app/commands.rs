@@ -21,7 +21,7 @@ use lapmcap::{Error, Result};
 use crate::cli::{
     Cli, Command, CompareArgs, ConvertArgs, EnvelopeArgs, FitArgs, FitSettings, GridArg,
     IdentifyArgs, IngestArgs, InspectArgs, LapArgs, MapArg, ReportArgs, SimulateArgs, SolveArgs,
-    StudyArgs, VehicleArg,
+    StudyArgs, SweepArgs, VehicleArg,
 };
 use crate::render;
 
@@ -37,6 +37,7 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Compare(a) => compare(*a),
         Command::Report(a) => report(a),
         Command::Identify(a) => identify(a),
+        Command::Sweep(a) => sweep(*a),
     }
 }
 
@@ -305,6 +306,109 @@ fn solve(a: SolveArgs) -> Result<u8> {
         }
     }
     Ok(0)
+}
+
+/// `sweep`: exit 0 when every point solved, 3 when one failed (the outputs, which
+/// report each point's error, are written either way).
+fn sweep(a: SweepArgs) -> Result<u8> {
+    use lapmcap::ocp::SweepOptions;
+    use lapmcap::study::{SweepInput, SweepRequest};
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
+    let veh = vehicle(&a.vehicle)?;
+    let input = match (&a.input, &a.curvature, &a.envelope) {
+        (None, Some(c), Some(e)) => SweepInput::Profile {
+            curvature: c.clone(),
+            envelope: e.clone(),
+        },
+        (Some(lap), _, given) => SweepInput::Lap {
+            input: lap.clone(),
+            study: Box::new(StudyOptions {
+                map: map(&a.map)?,
+                vehicle: veh.clone(),
+                lap: a.lap,
+                table: table_options(&a.grid, &a.lap_args),
+                envelope: EnvelopeRequest {
+                    fit: fit_options(&a.fit),
+                    given: match given {
+                        Some(p) => Some((read_envelope_json(p)?, p.display().to_string())),
+                        None => None,
+                    },
+                    kappa: None,
+                    identify_kappa: false,
+                },
+                solve: false,
+                accept_warnings: a.accept_warnings,
+                ..StudyOptions::default()
+            }),
+        },
+        _ => {
+            return Err(Error::Usage(
+                "sweep needs a LAP, or --curvature C.csv with --envelope E.json".into(),
+            ))
+        }
+    };
+    let json_stdout = a.json.as_deref().is_some_and(|p| p.as_os_str() == "-");
+    let req = SweepRequest {
+        input,
+        ds: a.grid.ds,
+        vehicle: veh,
+        fuel_mj: a.fuel_mj,
+        battery_delta_mj: a.battery_delta_mj,
+        kappa: a.kappa,
+        mass_kg: a.mass_kg,
+        options: SweepOptions {
+            persistent: !a.no_persistent,
+            workers: a.workers.unwrap_or(0),
+            ..SweepOptions::default()
+        },
+    };
+    // Every output path checked before the solves, so a typo fails in a second.
+    let files: Vec<std::path::PathBuf> = [&a.csv, &a.parquet]
+        .into_iter()
+        .flatten()
+        .cloned()
+        .chain(a.json.clone().filter(|_| !json_stdout))
+        .collect();
+    lapmcap::atomic::check_writable(&files)?;
+    let bar = Bar::new(json_stdout || a.quiet);
+    let report = study::run_sweep(&req, &bar)?;
+    let text = render::to_json(&report)?;
+    let mut staged = Vec::new();
+    if let Some(p) = &a.csv {
+        staged.push(report.stage_table(p, false)?);
+    }
+    if let Some(p) = &a.parquet {
+        staged.push(report.stage_table(p, true)?);
+    }
+    if let Some(p) = a.json.as_ref().filter(|_| !json_stdout) {
+        staged.push(
+            lapmcap::atomic::stage(p, |f| {
+                use std::io::Write;
+                f.write_all(text.as_bytes()).map_err(|e| Error::io(p, e))
+            })?
+            .0,
+        );
+    }
+    let figures = match &a.out {
+        Some(dir) => lapmcap::report::sweep::write_sweep_figures(&report, dir)?,
+        None => Vec::new(),
+    };
+    lapmcap::atomic::commit_all(staged)?;
+    if json_stdout {
+        render::emit(&text);
+    } else {
+        let written: Vec<&std::path::Path> = files
+            .iter()
+            .map(|p| p.as_path())
+            .chain(
+                figures
+                    .iter()
+                    .flat_map(|f| [f.png.as_path(), f.svg.as_path()]),
+            )
+            .collect();
+        render::emit(&render::sweep_text(&report, &written));
+    }
+    Ok(if report.failed() > 0 { 3 } else { 0 })
 }
 
 fn simulate(a: SimulateArgs) -> Result<u8> {

@@ -468,3 +468,51 @@ fn render_builtin(o: &mut String, b: &BuiltinMap) {
         }
     }
 }
+
+/// The text of `sweep`: one line per point, then the paths taken and what was written.
+pub fn sweep_text(r: &lapmcap::study::SweepReport, written: &[&Path]) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "sweep    {} points on {} ({} nodes, ds {:.3} m, lap {:.0} m), vehicle {}, envelope {}",
+        r.points.len(),
+        r.input,
+        r.n_nodes,
+        r.ds_m,
+        r.lap_length_m,
+        r.vehicle,
+        r.envelope_source
+    );
+    let _ = writeln!(
+        o,
+        "{:>8} {:>8} {:>6} {:>7} {:>10} {:>10} {:>10}  {:<12} {:<5} path",
+        "fuel MJ", "batt MJ", "kappa", "mass kg", "T [s]", "dT/dEf", "dT/dEb", "status", "tight"
+    );
+    let opt = |x: Option<f64>, p: usize| x.map_or("-".to_string(), |v| format!("{v:.p$}"));
+    for p in &r.points {
+        let _ = writeln!(
+            o,
+            "{:>8.3} {:>8.3} {:>6.3} {:>7.1} {:>10} {:>10} {:>10}  {:<12} {:<5} {}{}",
+            p.fuel_mj,
+            p.battery_delta_mj,
+            p.kappa,
+            p.mass_kg,
+            opt(p.lap_time_s, 4),
+            opt(p.dt_dfuel_s_per_mj, 4),
+            opt(p.dt_dbattery_s_per_mj, 4),
+            p.status,
+            p.tight,
+            p.path,
+            p.error.as_ref().map_or(String::new(), |e| format!(": {e}"))
+        );
+    }
+    let _ = writeln!(
+        o,
+        "solved   {} with the persistent solver, {} by the full path, {} failed; {} workers, {:.2} s",
+        r.paths.persistent, r.paths.full, r.paths.failed, r.workers, r.wall_s
+    );
+    for p in written {
+        let _ = writeln!(o, "wrote    {}", p.display());
+    }
+    o
+}

@@ -21,7 +21,8 @@
 //!
 //! Layout: `model/` (one file per constraint family, by paper equation), `assembly.rs`
 //! (the generic sparse/cone builder), `solve.rs` (Clarabel and its settings ladder),
-//! `result.rs` (SI solution and gaps), `sensitivity.rs` (duals). The curvature CSV is read in [`crate::lap::profile`], the
+//! `result.rs` (SI solution and gaps), `sensitivity.rs` (duals), `sweep.rs` (Problem 1 over a
+//! grid of targets, grip and mass with one persistent solver per worker). The curvature CSV is read in [`crate::lap::profile`], the
 //! `solve` command runs in [`crate::study::solve`].
 
 mod assembly;
@@ -32,8 +33,14 @@ mod result;
 mod scaling;
 mod sensitivity;
 mod solve;
+mod sweep;
 
 use std::time::Instant;
+
+pub use sweep::{
+    grid_points, sweep, PointResult, SweepOptions, SweepPoint, SWEEP_FAILED, SWEEP_FULL,
+    SWEEP_PERSISTENT,
+};
 
 pub use result::{
     RelaxationGaps, Sensitivity, Solution, SolverSummary, StageReport, LOSS_GAP_TOL, PATH_FALLBACK,

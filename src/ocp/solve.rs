@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use std::time::Instant;
 
 use clarabel::algebra::CscMatrix;
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus};
+use clarabel::solver::{DefaultSettings, DefaultSolution, DefaultSolver, IPSolver, SolverStatus};
 
 use super::assembly::Program;
 use super::model::Family;
@@ -162,6 +162,48 @@ fn settings(rung: &Rung, opts: &RunOptions, last: bool) -> DefaultSettings<f64> 
     }
 }
 
+/// Relative primal–dual objective gap of a result.
+fn objective_gap(sol: &DefaultSolution<f64>) -> f64 {
+    (sol.obj_val - sol.obj_val_dual).abs() / sol.obj_val.abs().max(1.0)
+}
+
+/// The verdict on a Solved or AlmostSolved result: the caller's `check`, then an
+/// AlmostSolved objective gap above [`ALMOST_OBJ_TOL`] (kept only as a fallback), and on
+/// the fast rung the residuals and objective gap it must reach (anything short of
+/// acceptance there is a rejection).
+fn assess(
+    status: SolverStatus,
+    sol: &DefaultSolution<f64>,
+    fast: bool,
+    check: &impl Fn(&[f64]) -> Verdict,
+) -> Verdict {
+    let obj_gap = objective_gap(sol);
+    let mut verdict = check(&sol.x);
+    if status == SolverStatus::AlmostSolved && obj_gap > ALMOST_OBJ_TOL {
+        verdict = match verdict {
+            Verdict::Accept | Verdict::Loose(_) => Verdict::Soft(
+                format!("AlmostSolved with objective gap {obj_gap:.1e} > {ALMOST_OBJ_TOL:.0e}"),
+                obj_gap,
+            ),
+            v => v,
+        };
+    }
+    if fast {
+        let res = sol.r_prim.max(sol.r_dual);
+        verdict = match verdict {
+            _ if res.is_nan() || res > FAST_RES_TOL => {
+                Verdict::Reject(format!("fast rung residual {res:.1e} > {FAST_RES_TOL:.0e}"))
+            }
+            _ if obj_gap.is_nan() || obj_gap > ALMOST_OBJ_TOL => Verdict::Reject(format!(
+                "fast rung objective gap {obj_gap:.1e} > {ALMOST_OBJ_TOL:.0e}"
+            )),
+            Verdict::Soft(why, _) | Verdict::Loose(why) => Verdict::Reject(why),
+            v => v,
+        };
+    }
+    verdict
+}
+
 /// Solves `prog`, trying the fast rung (if asked) and then the first `rungs` settings
 /// of the ladder until `check(x)` passes. A certificate of primal infeasibility ends
 /// the ladder with [`Error::Infeasible`].
@@ -213,7 +255,7 @@ pub(crate) fn run(
         let elapsed = t.elapsed().as_secs_f64();
         let sol = &solver.solution;
         let status = sol.status;
-        let obj_gap = (sol.obj_val - sol.obj_val_dual).abs() / sol.obj_val.abs().max(1.0);
+        let obj_gap = objective_gap(sol);
         let mut line = format!(
             "{}{}: {:?} after {} iterations in {:.3} s (objective gap {:.1e}, residuals {:.1e}/{:.1e})",
             rung.label,
@@ -231,29 +273,7 @@ pub(crate) fn run(
         );
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                let mut verdict = check(&sol.x);
-                if status == SolverStatus::AlmostSolved && obj_gap > ALMOST_OBJ_TOL {
-                    verdict = match verdict {
-                        Verdict::Accept | Verdict::Loose(_) => Verdict::Soft(
-                            format!("AlmostSolved with objective gap {obj_gap:.1e} > {ALMOST_OBJ_TOL:.0e}"),
-                            obj_gap,
-                        ),
-                        v => v,
-                    };
-                }
-                if fast {
-                    let res = sol.r_prim.max(sol.r_dual);
-                    verdict = match verdict {
-                        _ if res.is_nan() || res > FAST_RES_TOL => Verdict::Reject(format!(
-                            "fast rung residual {res:.1e} > {FAST_RES_TOL:.0e}"
-                        )),
-                        _ if obj_gap.is_nan() || obj_gap > ALMOST_OBJ_TOL => Verdict::Reject(
-                            format!("fast rung objective gap {obj_gap:.1e} > {ALMOST_OBJ_TOL:.0e}"),
-                        ),
-                        Verdict::Soft(why, _) | Verdict::Loose(why) => Verdict::Reject(why),
-                        v => v,
-                    };
-                }
+                let verdict = assess(status, sol, fast, &check);
                 let solved = |attempts: Vec<String>| Solved {
                     x: sol.x.clone(),
                     z: sol.z.clone(),
@@ -321,6 +341,138 @@ pub(crate) fn run(
         attempts.len(),
         attempts.join("; ")
     )))
+}
+
+/// One Clarabel solver kept across many programs of the same sparsity (a sweep of
+/// targets, grip or mass): built once, its data then overwritten in place with
+/// `update_b` (and `update_q`/`update_A` when values but not the pattern change), so its
+/// ordering and symbolic factorisation are reused. It runs the ladder's rungs without
+/// equilibration only (the fast rung, then the first refined rung: both share one
+/// solver through `update_settings`); a result they do not accept is left to the caller,
+/// who falls back to the full path ([`run`] with a fresh solver per equilibration).
+pub(crate) struct Persistent {
+    solver: DefaultSolver<f64>,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    n_b: usize,
+}
+
+/// What the data of a program loaded into a [`Persistent`] solver changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Change {
+    /// Only right-hand sides b (targets).
+    B,
+    /// A, q and b (grip, mass), same sparsity.
+    All,
+}
+
+impl Persistent {
+    /// A solver set up for `prog` with the fast rung's settings.
+    pub fn new(prog: &Program<Family>, opts: &RunOptions) -> Result<Persistent> {
+        let n = prog.q.len();
+        let p = CscMatrix::new(n, n, vec![0; n + 1], vec![], vec![]);
+        let set = settings(&FAST, opts, false);
+        let solver = DefaultSolver::new(&p, &prog.q, &prog.a, &prog.b, &prog.cones, set)
+            .map_err(|e| Error::Solver(format!("Clarabel rejected the problem: {e}")))?;
+        Ok(Persistent {
+            solver,
+            colptr: prog.a.colptr.clone(),
+            rowval: prog.a.rowval.clone(),
+            n_b: prog.b.len(),
+        })
+    }
+
+    /// Loads `prog`'s data into the solver. False when that is not possible: Clarabel
+    /// does not allow data updates (`is_data_update_allowed`: presolve or dropped zeros
+    /// changed the structure) or the sparsity pattern differs; the caller then builds a
+    /// fresh solver.
+    pub fn load(&mut self, prog: &Program<Family>, change: Change) -> bool {
+        if !self.solver.is_data_update_allowed()
+            || prog.b.len() != self.n_b
+            || prog.a.colptr != self.colptr
+            || prog.a.rowval != self.rowval
+        {
+            return false;
+        }
+        match change {
+            Change::B => self.solver.update_b(&prog.b).is_ok(),
+            Change::All => {
+                self.solver.update_A(&prog.a.nzval).is_ok()
+                    && self.solver.update_q(&prog.q).is_ok()
+                    && self.solver.update_b(&prog.b).is_ok()
+            }
+        }
+    }
+
+    /// Solves the loaded program: the fast rung (if `opts.fast_first`), then the first
+    /// refined rung, on this solver; the first result `check` accepts outright is
+    /// returned. `Err` holds one line per attempt when neither is accepted (a loose
+    /// loss cone, a soft result or an infeasibility certificate included: the full path
+    /// decides those).
+    pub fn solve(
+        &mut self,
+        prog: &Program<Family>,
+        opts: RunOptions,
+        check: impl Fn(&[f64]) -> Verdict,
+    ) -> std::result::Result<Solved, Vec<String>> {
+        let n = prog.q.len();
+        let t_all = Instant::now();
+        let mut attempts = Vec::new();
+        let rungs = opts
+            .fast_first
+            .then_some((&FAST, true))
+            .into_iter()
+            .chain(std::iter::once((&LADDER[0], false)));
+        for (rung, fast) in rungs {
+            let t = Instant::now();
+            if self
+                .solver
+                .update_settings(settings(rung, &opts, false))
+                .is_err()
+            {
+                attempts.push(format!("{}: settings not updatable", rung.label));
+                continue;
+            }
+            self.solver.solve();
+            let elapsed = t.elapsed().as_secs_f64();
+            let sol = &self.solver.solution;
+            let status = sol.status;
+            let line = format!(
+                "{} (persistent solver): {:?} after {} iterations in {:.3} s",
+                rung.label, status, sol.iterations, elapsed
+            );
+            let verdict = match status {
+                SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                    assess(status, sol, fast, &check)
+                }
+                _ => Verdict::Reject(format!("{status:?}")),
+            };
+            match verdict {
+                Verdict::Accept => {
+                    attempts.push(line);
+                    return Ok(Solved {
+                        x: sol.x.clone(),
+                        z: sol.z.clone(),
+                        s: sol.s.clone(),
+                        status,
+                        iterations: sol.iterations,
+                        solve_time_s: elapsed,
+                        total_time_s: t_all.elapsed().as_secs_f64(),
+                        kkt: [
+                            n + prog.b.len(),
+                            self.solver.info.linsolver.nnzA,
+                            self.solver.info.linsolver.nnzL,
+                        ],
+                        attempts,
+                    });
+                }
+                Verdict::Reject(why) | Verdict::Loose(why) | Verdict::Soft(why, _) => {
+                    attempts.push(format!("{line}, not accepted: {why}"));
+                }
+            }
+        }
+        Err(attempts)
+    }
 }
 
 /// Turns a certificate of primal infeasibility z (Aᵀz = 0, bᵀz < 0, z ∈ K*) into an

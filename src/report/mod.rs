@@ -2,11 +2,13 @@
 //! the figures inlined as PNG data, no network resource) beside every figure as PNG and
 //! SVG, written into one directory as a set (staged, then committed together). The
 //! figures ([`figures`]) follow the paper's Figs. 7, 8, 9, 11 and 14 plus a track map;
-//! [`plot`] renders them, [`html`] writes the page with the per-segment table.
+//! [`plot`] renders them, [`html`] writes the page with the per-segment table; [`sweep`]
+//! draws the figures of `lapmcap sweep` (the front and the marginal values).
 
 pub mod figures;
 pub mod html;
 pub mod plot;
+pub mod sweep;
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};

@@ -19,6 +19,7 @@ pub mod segments;
 pub mod session;
 pub mod solve;
 pub mod suggest;
+pub mod sweep;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -33,6 +34,7 @@ pub use report::MeasuredReport;
 pub use segments::{Segment, SegmentOptions, SegmentTable};
 pub use session::Session;
 pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
+pub use sweep::{run_sweep, AxisRange, SweepInput, SweepReport, SweepRequest};
 
 use crate::envelope::{EnvelopeChoice, EnvelopeRequest};
 use crate::error::{Error, Result};

@@ -10,6 +10,7 @@ mod ocp_util;
 mod compare;
 mod decode;
 mod decode_robust;
+mod energy_sweep;
 mod envelope_fit;
 mod foundation;
 mod fuzz;

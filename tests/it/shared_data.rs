@@ -68,6 +68,10 @@ fn shared_real_circuits() {
                 crate::ocp_sensitivity::silverstone_dual_sensitivities_match_finite_differences,
             ),
             (
+                "energy_sweep::silverstone_sweep_at_10_m",
+                crate::energy_sweep::silverstone_sweep_at_10_m,
+            ),
+            (
                 "ocp_infeasible::impossible_targets_are_named_at_silverstone",
                 crate::ocp_infeasible::impossible_targets_are_named_at_silverstone,
             ),

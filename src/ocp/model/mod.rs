@@ -378,6 +378,25 @@ impl Model {
         Built { prog, keys }
     }
 
+    /// Sets the hybrid unit's fuel target and battery delta target [J] and rewrites the
+    /// right-hand sides of the two rows of `built` they enter (nothing else depends on
+    /// them). False for a car without the hybrid unit.
+    pub fn set_targets(&mut self, built: &mut Built, fuel_j: f64, batt_delta_j: f64) -> bool {
+        let Pu::Hybrid(u) = &mut self.pu else {
+            return false;
+        };
+        let (Some(fr), Some(br)) = (built.keys.fuel_target, built.keys.batt_target) else {
+            return false;
+        };
+        u.ef_target = fuel_j / J0;
+        u.eb_delta = batt_delta_j / J0;
+        // The rows of `Hybrid::lap_rows`: Ê_f,N − target ≤ 0 and (init + Δ) − Ê_b,N ≤ 0,
+        // b = −(constant).
+        built.prog.b[fr] = u.ef_target;
+        built.prog.b[br] = -(u.eb_init + u.eb_delta);
+        true
+    }
+
     /// mean(λ̂) of a solution vector: the lap-time part of the objective.
     pub fn lap_objective(&self, x: &[f64]) -> f64 {
         (0..self.lay.n).map(|k| self.lam(k).eval(x)).sum::<f64>() / self.lay.n as f64
@@ -466,6 +485,32 @@ mod tests {
             "{w_mj}"
         );
         assert!(w_mj.abs() > 1e-3);
+    }
+
+    #[test]
+    fn set_targets_rewrites_only_the_two_target_rows_as_a_fresh_build_would() {
+        let p = profile(8);
+        let k = vec![1.0; 8];
+        let obj = Objective::LapTime { waste_weight: 1e-5 };
+        let mut m = Model::new(&p, &Vehicle::f1_hybrid(), &P1, &k).unwrap();
+        let mut built = m.build(obj);
+        let before = built.prog.b.clone();
+        assert!(m.set_targets(&mut built, 61.5e6, -0.7e6));
+        let mut veh = Vehicle::f1_hybrid();
+        let t = veh.targets.as_mut().unwrap();
+        t.fuel_energy_j = 61.5e6;
+        t.batt_delta_j = -0.7e6;
+        let fresh = Model::new(&p, &veh, &P1, &k).unwrap().build(obj);
+        assert_eq!(built.prog.b, fresh.prog.b);
+        assert_eq!(built.prog.a.nzval, fresh.prog.a.nzval);
+        assert_eq!(built.prog.q, fresh.prog.q);
+        let changed: Vec<usize> = (0..before.len())
+            .filter(|&i| before[i] != built.prog.b[i])
+            .collect();
+        assert_eq!(changed.len(), 2, "{changed:?}");
+        let mut simple = Model::new(&p, &Vehicle::simple_gt(), &P1, &k).unwrap();
+        let mut b2 = simple.build(obj);
+        assert!(!simple.set_targets(&mut b2, 1.0, 0.0));
     }
 
     #[test]

@@ -62,6 +62,25 @@ pub fn gp(ds: f64) -> GridProfile {
     }
 }
 
+/// An oval: two 300 m straights joined by two 60 m-radius half circles, on the grid of
+/// spacing ≈ `ds` (flat, v_max unbounded). Needs no `../shared`.
+pub fn oval_profile(ds: f64) -> GridProfile {
+    let (l, r) = (300.0, 60.0);
+    let arc = std::f64::consts::PI * r;
+    let (n, h) = grid(2.0 * (l + arc), ds);
+    let s_m: Vec<f64> = (0..n).map(|k| k as f64 * h).collect();
+    GridProfile {
+        ds: h,
+        gamma: s_m
+            .iter()
+            .map(|s| if s % (l + arc) < l { 0.0 } else { 1.0 / r })
+            .collect(),
+        slope: vec![0.0; n],
+        v_max: vec![f64::INFINITY; n],
+        s_m,
+    }
+}
+
 /// Problem 3's profile from a "measured" lap: the Problem 1 lap at 95 % grip, v_max
 /// set on its grip-limited nodes.
 pub fn measured_p3(prof: &GridProfile, veh: &Vehicle, env: &Envelope) -> GridProfile {

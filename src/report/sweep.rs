@@ -1,0 +1,163 @@
+//! The figures of `lapmcap sweep --out DIR` (issue 22): the front (optimal lap time
+//! against the fuel energy target, one curve per battery target — and per κ and mass
+//! when those are swept) and the marginal values dT/dE_f and dT/dΔE_b (s/MJ, from the
+//! duals) against the fuel energy, each as PNG and SVG, written as a set.
+
+use std::io::Write as _;
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::plot::{Draw, DrawResult, Panel, Series, GREEN, GREY, MEASURED, P1, P3, PURPLE, RED};
+use super::{make, FigureInfo};
+use crate::atomic::{commit_all, stage};
+use crate::error::{Error, Result};
+use crate::study::SweepReport;
+
+const COLORS: [RGBColor; 7] = [P1, P3, GREEN, RED, PURPLE, GREY, MEASURED];
+
+/// One curve of the sweep: the points of one (battery, κ, mass), by fuel.
+struct Curve {
+    label: String,
+    /// (fuel, lap time, dT/dfuel, dT/dbattery) of the solved points.
+    rows: Vec<(f64, f64, Option<f64>, Option<f64>)>,
+}
+
+fn curves(r: &SweepReport) -> Vec<Curve> {
+    let mut out = Vec::new();
+    for &m in &r.mass_kg {
+        for &k in &r.kappa {
+            for &b in &r.battery_delta_mj {
+                let mut label = format!("ΔE_b = {b:.2} MJ");
+                if r.kappa.len() > 1 {
+                    label.push_str(&format!(", κ = {k:.3}"));
+                }
+                if r.mass_kg.len() > 1 {
+                    label.push_str(&format!(", m = {m:.0} kg"));
+                }
+                let mut rows: Vec<_> = r
+                    .points
+                    .iter()
+                    .filter(|p| p.mass_kg == m && p.kappa == k && p.battery_delta_mj == b)
+                    .filter_map(|p| {
+                        p.lap_time_s
+                            .map(|t| (p.fuel_mj, t, p.dt_dfuel_s_per_mj, p.dt_dbattery_s_per_mj))
+                    })
+                    .collect();
+                rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+                out.push(Curve { label, rows });
+            }
+        }
+    }
+    out
+}
+
+/// Lap time against the fuel energy target.
+pub struct FrontFigure<'a> {
+    pub report: &'a SweepReport,
+}
+
+impl Draw for FrontFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let mut series = Vec::new();
+        for (i, c) in curves(self.report).iter().enumerate() {
+            let color = COLORS[i % COLORS.len()];
+            let pts: Vec<(f64, f64)> = c.rows.iter().map(|r| (r.0, r.1)).collect();
+            series.push(Series::line(&c.label, color, pts.clone()));
+            series.push(Series::dots("", color.to_rgba(), 3, pts));
+        }
+        Panel {
+            title: "Minimum lap time against the fuel energy target (Problem 1)".into(),
+            x_desc: "fuel energy target E_f [MJ]".into(),
+            y_desc: "lap time T* [s]".into(),
+            series,
+            legend: Some(SeriesLabelPosition::UpperRight),
+            ..Panel::default()
+        }
+        .draw(root)
+    }
+}
+
+/// dT/dE_f and dT/dΔE_b against the fuel energy target, side by side.
+pub struct MarginalFigure<'a> {
+    pub report: &'a SweepReport,
+}
+
+impl Draw for MarginalFigure<'_> {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
+        root.fill(&WHITE)?;
+        let areas = root.split_evenly((1, 2));
+        let cs = curves(self.report);
+        for (a, (title, y_desc, pick)) in areas.iter().zip([
+            (
+                "Marginal value of fuel energy",
+                "dT/dE_f [s/MJ]",
+                (|r: &(f64, f64, Option<f64>, Option<f64>)| r.2) as fn(&_) -> Option<f64>,
+            ),
+            (
+                "Marginal cost of the battery target",
+                "dT/dΔE_b [s/MJ]",
+                |r: &(f64, f64, Option<f64>, Option<f64>)| r.3,
+            ),
+        ]) {
+            let mut series = Vec::new();
+            for (i, c) in cs.iter().enumerate() {
+                let color = COLORS[i % COLORS.len()];
+                let pts: Vec<(f64, f64)> = c
+                    .rows
+                    .iter()
+                    .filter_map(|r| pick(r).map(|y| (r.0, y)))
+                    .collect();
+                series.push(Series::line(&c.label, color, pts.clone()));
+                series.push(Series::dots("", color.to_rgba(), 3, pts));
+            }
+            Panel {
+                title: title.into(),
+                x_desc: "fuel energy target E_f [MJ]".into(),
+                y_desc: y_desc.into(),
+                series,
+                legend: Some(SeriesLabelPosition::LowerRight),
+                ..Panel::default()
+            }
+            .draw(a)?;
+        }
+        Ok(())
+    }
+}
+
+/// Draws the sweep's figures into `dir` (created if missing): `sweep_front` and
+/// `sweep_marginal`, PNG and SVG, committed as a set.
+pub fn write_sweep_figures(report: &SweepReport, dir: &Path) -> Result<Vec<FigureInfo>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let made = vec![
+        make(
+            dir,
+            "sweep_front",
+            "Lap time against fuel energy",
+            "The minimum lap time of Problem 1 at each fuel energy target, one curve per battery delta target.",
+            (1100, 700),
+            &FrontFigure { report },
+        )?,
+        make(
+            dir,
+            "sweep_marginal",
+            "Marginal values of energy",
+            "dT/dE_f and dT/dΔE_b from the duals of the target rows at each point, s per MJ.",
+            (1400, 600),
+            &MarginalFigure { report },
+        )?,
+    ];
+    let mut staged = Vec::new();
+    for m in &made {
+        for (path, b) in [
+            (&m.info.png, m.rendered.png.as_slice()),
+            (&m.info.svg, m.rendered.svg.as_bytes()),
+        ] {
+            staged.push(stage(path, |f| f.write_all(b).map_err(|e| Error::io(path, e)))?.0);
+        }
+    }
+    commit_all(staged)?;
+    Ok(made.into_iter().map(|m| m.info).collect())
+}
