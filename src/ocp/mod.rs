@@ -207,25 +207,59 @@ pub fn solve(
     let model = Model::new(profile, vehicle, &problem, &kappa)?;
     let built1 = model.build(Objective::LapTime { waste_weight: eps });
     let build1 = t_build.elapsed().as_secs_f64();
-    let run_opts = RunOptions {
+    let s1 = solve::run(
+        &built1.prog,
+        run_options(opts),
+        solve::LADDER_LEN,
+        stage1_check(&model),
+    )?;
+    complete(profile, vehicle, problem, opts, &model, &built1, s1, build1)
+}
+
+/// The solver options of stage 1.
+fn run_options(opts: &SolveOptions) -> RunOptions {
+    RunOptions {
         max_iter: opts.max_iter,
         verbose: opts.verbose,
         tol_gap: 1e-8,
         refine_tol: (3e-9, 3e-10),
         fast_first: opts.fast_first,
-    };
-    let check1 = |x: &[f64]| {
-        let nv = result::evaluate(&model, x);
+    }
+}
+
+/// Stage 1's validity check: (5) and (13) tight, else rejected; a loss cone still
+/// slack is valid for the stage, with the lexicographic fallback to follow.
+fn stage1_check(model: &Model) -> impl Fn(&[f64]) -> Verdict + '_ {
+    move |x: &[f64]| {
+        let nv = result::evaluate(model, x);
         match (fault_5_13(&nv.gaps), result::loss_cone_fault(&nv)) {
             (Some(why), _) => Verdict::Reject(why),
             (None, Some(why)) => Verdict::Loose(why),
             (None, None) => Verdict::Accept,
         }
-    };
-    let s1 = solve::run(&built1.prog, run_opts, solve::LADDER_LEN, check1)?;
-    let nv1 = result::evaluate(&model, &s1.x);
-    let sens = sensitivity::from_duals(&model, &built1, &s1, &nv1, opts.kappa, eps);
-    let lap_time = lap_time_of(&model, &nv1);
+    }
+}
+
+/// The solution from stage 1's result `s1` on `built1` of `model`: its sensitivities,
+/// and the lexicographic fallback stage when a loss cone is still slack (shared by
+/// [`solve`] and the sweep's persistent solvers).
+#[allow(clippy::too_many_arguments)]
+fn complete(
+    profile: &GridProfile,
+    vehicle: &Vehicle,
+    problem: Problem,
+    opts: &SolveOptions,
+    model: &Model,
+    built1: &model::Built,
+    s1: Solved,
+    build1: f64,
+) -> Result<Solution> {
+    let n = profile.n();
+    let eps = opts.waste_weight;
+    let run_opts = run_options(opts);
+    let nv1 = result::evaluate(model, &s1.x);
+    let sens = sensitivity::from_duals(model, built1, &s1, &nv1, opts.kappa, eps);
+    let lap_time = lap_time_of(model, &nv1);
     let objective1 = if eps > 0.0 {
         format!("lap time + {eps:.0e} x wasted energy [MJ]")
     } else {
@@ -264,7 +298,7 @@ pub fn solve(
             ..run_opts
         };
         let check2 = |x: &[f64]| {
-            let nv = result::evaluate(&model, x);
+            let nv = result::evaluate(model, x);
             match (fault_5_13(&nv.gaps), result::loss_cone_fault(&nv)) {
                 (Some(why), _) => Verdict::Reject(why),
                 (None, Some(why)) => Verdict::Soft(why, nv.slack_j),
@@ -285,8 +319,8 @@ pub fn solve(
             build_time += build2;
             match solve::run(&built2.prog, strict, solve::LADDER_LEN, check2) {
                 Ok(s2) => {
-                    let nv2 = result::evaluate(&model, &s2.x);
-                    let lt2 = lap_time_of(&model, &nv2);
+                    let nv2 = result::evaluate(model, &s2.x);
+                    let lt2 = lap_time_of(model, &nv2);
                     let label = format!("wasted energy, lap time <= T_1*(1 + {slack:.0e})");
                     let mut rep = stage_report(2, &label, 0.0, &s2, build2, lt2, &nv2);
                     rep.attempts.splice(0..0, failures.drain(..));

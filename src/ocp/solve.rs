@@ -406,9 +406,10 @@ impl Persistent {
 
     /// Solves the loaded program: the fast rung (if `opts.fast_first`), then the first
     /// refined rung, on this solver; the first result `check` accepts outright is
-    /// returned. `Err` holds one line per attempt when neither is accepted (a loose
-    /// loss cone, a soft result or an infeasibility certificate included: the full path
-    /// decides those).
+    /// returned, or one valid for stage 1 with a loss cone still slack (the refined
+    /// rung only, as in [`run`]: the caller's fallback stage follows). `Err` holds one
+    /// line per attempt when neither is accepted (a soft result or an infeasibility
+    /// certificate included: the full path decides those).
     pub fn solve(
         &mut self,
         prog: &Program<Family>,
@@ -447,28 +448,32 @@ impl Persistent {
                 }
                 _ => Verdict::Reject(format!("{status:?}")),
             };
-            match verdict {
-                Verdict::Accept => {
-                    attempts.push(line);
-                    return Ok(Solved {
-                        x: sol.x.clone(),
-                        z: sol.z.clone(),
-                        s: sol.s.clone(),
-                        status,
-                        iterations: sol.iterations,
-                        solve_time_s: elapsed,
-                        total_time_s: t_all.elapsed().as_secs_f64(),
-                        kkt: [
-                            n + prog.b.len(),
-                            self.solver.info.linsolver.nnzA,
-                            self.solver.info.linsolver.nnzL,
-                        ],
-                        attempts,
-                    });
-                }
-                Verdict::Reject(why) | Verdict::Loose(why) | Verdict::Soft(why, _) => {
+            let accepted = match verdict {
+                Verdict::Accept => Some(line),
+                // Valid for stage 1, the caller's fallback stage follows (as in `run`).
+                Verdict::Loose(why) => Some(format!("{line}, accepted: {why}")),
+                Verdict::Reject(why) | Verdict::Soft(why, _) => {
                     attempts.push(format!("{line}, not accepted: {why}"));
+                    None
                 }
+            };
+            if let Some(line) = accepted {
+                attempts.push(line);
+                return Ok(Solved {
+                    x: sol.x.clone(),
+                    z: sol.z.clone(),
+                    s: sol.s.clone(),
+                    status,
+                    iterations: sol.iterations,
+                    solve_time_s: elapsed,
+                    total_time_s: t_all.elapsed().as_secs_f64(),
+                    kkt: [
+                        n + prog.b.len(),
+                        self.solver.info.linsolver.nnzA,
+                        self.solver.info.linsolver.nnzL,
+                    ],
+                    attempts,
+                });
             }
         }
         Err(attempts)

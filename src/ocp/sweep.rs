@@ -6,10 +6,12 @@
 //! each keeping one persistent Clarabel solver ([`super::solve::Persistent`]): the
 //! program is built once per worker, and from point to point only b changes (the fuel
 //! and battery targets enter the right-hand sides alone) or, when κ or the mass changes,
-//! the values of A, q and b with the same sparsity. Every point passes the validity
-//! check of [`super::solve`](fn@super::solve) (relaxations (5), (13) and the loss cones
-//! tight, DESIGN.md "Tightness"); a point the persistent fast solve does not settle is
-//! solved again by the full path (settings ladder, lexicographic fallback) from scratch.
+//! the values of A, q and b with the same sparsity. Stage 1 runs on that solver (the
+//! fast rung, then the first refined rung) under the validity check of
+//! [`super::solve`](fn@super::solve) (relaxations (5) and (13) tight) and is completed as
+//! `solve` completes it (the lexicographic fallback stage when a loss cone is still
+//! slack, DESIGN.md "Tightness"); a point the persistent solver does not settle is solved
+//! again by the full path (the whole settings ladder) from scratch.
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
@@ -18,9 +20,9 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::model::{Built, Model, Objective};
-use super::result::{self, LOSS_GAP_TOL, SLACK_ENERGY_TOL_J};
-use super::solve::{Change, Persistent, RunOptions, Verdict};
-use super::{fault_5_13, lap_time_of, sensitivity, Problem, SolveOptions, TIGHTNESS_TOL};
+use super::result::{LOSS_GAP_TOL, SLACK_ENERGY_TOL_J};
+use super::solve::{Change, Persistent};
+use super::{complete, run_options, stage1_check, Problem, Solution, SolveOptions, TIGHTNESS_TOL};
 use crate::envelope::Envelope;
 use crate::error::{Error, Result};
 use crate::lap::GridProfile;
@@ -68,9 +70,12 @@ pub struct PointResult {
     pub tight: bool,
     /// Largest relaxation gap of the reported solution.
     pub max_relaxation_gap: Option<f64>,
-    /// [`SWEEP_PERSISTENT`], [`SWEEP_FULL`] or [`SWEEP_FAILED`].
+    /// [`SWEEP_PERSISTENT`] (stage 1 on the worker's persistent solver), [`SWEEP_FULL`]
+    /// (the whole solve from scratch) or [`SWEEP_FAILED`].
     pub path: String,
-    /// Clarabel iterations of every attempt of the point.
+    /// The solve's own path ([`super::PATH_ONE_SOLVE`] or [`super::PATH_FALLBACK`]).
+    pub solve_path: Option<String>,
+    /// Clarabel iterations of the reported solve (its stages' accepted attempts).
     pub iterations: u32,
     /// Wall time of the point (data update or build, and every solve) [s].
     pub wall_s: f64,
@@ -151,16 +156,6 @@ struct Worker<'a> {
     current: Option<Current>,
 }
 
-fn run_options(opts: &SolveOptions) -> RunOptions {
-    RunOptions {
-        max_iter: opts.max_iter,
-        verbose: opts.verbose,
-        tol_gap: 1e-8,
-        refine_tol: (3e-9, 3e-10),
-        fast_first: opts.fast_first,
-    }
-}
-
 impl Worker<'_> {
     fn kappa_vec(&self, kappa: f64) -> Vec<f64> {
         match &self.opts.solve.kappa_profile {
@@ -227,12 +222,15 @@ impl Worker<'_> {
             tight: false,
             max_relaxation_gap: None,
             path: SWEEP_FAILED.to_string(),
+            solve_path: None,
             iterations: 0,
             wall_s: 0.0,
             error: None,
             error_exit_code: None,
         };
-        let fast = self.prepare(p, &veh).and_then(|_| self.fast(&mut out));
+        let fast = self
+            .prepare(p, &veh)
+            .and_then(|_| self.fast(p, &veh, &mut out));
         match fast {
             Ok(true) => {}
             Ok(false) => self.full(p, &veh, &mut out),
@@ -246,43 +244,39 @@ impl Worker<'_> {
         out
     }
 
-    /// The persistent solver's solve; false when it was not accepted.
-    fn fast(&mut self, out: &mut PointResult) -> Result<bool> {
+    /// Stage 1 on the persistent solver, completed as [`super::solve`](fn@super::solve)
+    /// completes it (sensitivities, the lexicographic fallback when a loss cone is still
+    /// slack); false when the persistent solver settled nothing valid.
+    fn fast(&mut self, p: &SweepPoint, veh: &Vehicle, out: &mut PointResult) -> Result<bool> {
         let Some(c) = self.current.as_mut() else {
             return Ok(false);
         };
-        let model = &c.model;
-        let check = |x: &[f64]| {
-            let nv = result::evaluate(model, x);
-            match (fault_5_13(&nv.gaps), result::loss_cone_fault(&nv)) {
-                (Some(why), _) => Verdict::Reject(why),
-                (None, Some(why)) => Verdict::Loose(why),
-                (None, None) => Verdict::Accept,
-            }
-        };
         let run = run_options(&self.opts.solve);
-        let s = match c.solver.solve(&c.built.prog, run, check) {
+        let s = match c.solver.solve(&c.built.prog, run, stage1_check(&c.model)) {
             Ok(s) => s,
             Err(_) => return Ok(false),
         };
-        let nv = result::evaluate(model, &s.x);
-        let sens = sensitivity::from_duals(
-            model,
+        let opts = SolveOptions {
+            kappa: p.kappa,
+            ..self.opts.solve.clone()
+        };
+        let problem = Problem::P1(self.envelope);
+        match complete(
+            self.profile,
+            veh,
+            problem,
+            &opts,
+            &c.model,
             &c.built,
-            &s,
-            &nv,
-            out.kappa,
-            self.opts.solve.waste_weight,
-        );
-        out.lap_time_s = Some(lap_time_of(model, &nv));
-        out.dt_dfuel_s_per_mj = sens.fuel_target_s_per_mj;
-        out.dt_dbattery_s_per_mj = sens.battery_target_s_per_mj;
-        out.status = format!("{:?}", s.status);
-        out.tight = fault_5_13(&nv.gaps).is_none() && result::loss_cone_fault(&nv).is_none();
-        out.max_relaxation_gap = Some(nv.gaps.max());
-        out.path = SWEEP_PERSISTENT.to_string();
-        out.iterations = s.iterations;
-        Ok(true)
+            s,
+            0.0,
+        ) {
+            Ok(sol) => {
+                record(out, &sol, SWEEP_PERSISTENT);
+                Ok(true)
+            }
+            Err(_) => Ok(false),
+        }
     }
 
     /// The full path of [`super::solve`](fn@super::solve) from scratch.
@@ -292,19 +286,7 @@ impl Worker<'_> {
             ..self.opts.solve.clone()
         };
         match super::solve(self.profile, veh, Problem::P1(self.envelope), &opts) {
-            Ok(sol) => {
-                let g = &sol.gaps;
-                out.lap_time_s = Some(sol.lap_time_s);
-                out.dt_dfuel_s_per_mj = sol.sensitivity.fuel_target_s_per_mj;
-                out.dt_dbattery_s_per_mj = sol.sensitivity.battery_target_s_per_mj;
-                out.status = sol.solver.status.clone();
-                out.tight = g.lethargy.max(g.kinetic_energy) <= TIGHTNESS_TOL
-                    && (g.max_loss() <= LOSS_GAP_TOL
-                        || sol.solver.relaxation_slack_j <= SLACK_ENERGY_TOL_J);
-                out.max_relaxation_gap = Some(g.max());
-                out.path = SWEEP_FULL.to_string();
-                out.iterations += sol.solver.iterations;
-            }
+            Ok(sol) => record(out, &sol, SWEEP_FULL),
             Err(e) => {
                 out.status = status_of(&e);
                 out.error_exit_code = Some(e.exit_code());
@@ -312,6 +294,21 @@ impl Worker<'_> {
             }
         }
     }
+}
+
+/// A point's outcome from its solution.
+fn record(out: &mut PointResult, sol: &Solution, path: &str) {
+    let g = &sol.gaps;
+    out.lap_time_s = Some(sol.lap_time_s);
+    out.dt_dfuel_s_per_mj = sol.sensitivity.fuel_target_s_per_mj;
+    out.dt_dbattery_s_per_mj = sol.sensitivity.battery_target_s_per_mj;
+    out.status = sol.solver.status.clone();
+    out.tight = g.lethargy.max(g.kinetic_energy) <= TIGHTNESS_TOL
+        && (g.max_loss() <= LOSS_GAP_TOL || sol.solver.relaxation_slack_j <= SLACK_ENERGY_TOL_J);
+    out.max_relaxation_gap = Some(g.max());
+    out.path = path.to_string();
+    out.solve_path = Some(sol.solver.path.clone());
+    out.iterations += sol.solver.iterations;
 }
 
 fn status_of(e: &Error) -> String {

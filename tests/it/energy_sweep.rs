@@ -379,3 +379,45 @@ fn tables_and_plots_are_written_and_a_failed_point_is_exit_3() {
         assert!(svg.contains("<svg"));
     }
 }
+
+/// With a logged lap, the sweep studies it as `ingest` does (its grid, fitted envelope
+/// and car): at the vehicle's own targets it finds `ingest`'s Problem 1 lap time.
+#[test]
+fn a_logged_lap_sweeps_as_ingest_studies_it() {
+    let dir = common::tmp("energy_sweep_lap");
+    let oval = common::repo().join("fixtures/oval.mcap");
+    let o = run(&[s(&oval), "--fuel-mj", "15:75:2", "--json"]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("sweep json");
+    assert_eq!(j["envelope_source"], "fit");
+    let pts = j["points"].as_array().expect("points");
+    assert_eq!(pts.len(), 2);
+    let ing = Command::new(common::bin())
+        .args(["ingest", s(&oval), "--json", "--out-dir", s(&dir)])
+        .output()
+        .expect("ingest");
+    assert!(
+        ing.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ing.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&ing.stdout).expect("ingest json");
+    let t_ingest = r["optimal"]["p1"]["lap_time_s"]
+        .as_f64()
+        .expect("p1 lap time");
+    let t75 = pts[1]["lap_time_s"].as_f64().expect("lap time");
+    assert!(
+        (t75 - t_ingest).abs() <= 1e-6 * t_ingest,
+        "sweep {t75} vs ingest {t_ingest}"
+    );
+    assert_eq!(j["ds_m"], r["optimal"]["p1"]["ds_m"]);
+    // 15 MJ binds on this lap: slower, with a negative marginal value of fuel.
+    let t15 = pts[0]["lap_time_s"].as_f64().expect("lap time");
+    assert!(t15 > t75, "{t15} vs {t75}");
+    assert!(pts[0]["dT_dfuel_s_per_mj"].as_f64().unwrap() < 0.0);
+}
