@@ -7,12 +7,14 @@
 //! (laps, the distance grid, curvature, grip-limited set), [`envelope`] (the g-g
 //! envelope and its fit), [`ocp`] (Problems 1 and 3), [`study`] (all of them as one
 //! call), [`outputs`] (MCAP, Rerun, summary), [`compare`] (CI verdicts on studies),
-//! [`report`] (figures and an HTML page). Beside them: [`logger`] (logger files into
+//! [`report`] (figures and an HTML page), [`batch`] (a manifest of sessions as one Parquet
+//! dataset). Beside them: [`logger`] (logger files into
 //! MCAP), [`sim`] (the lap simulator),
 //! [`vehicle`], [`numeric`] (shared numerics), [`csvio`] (small CSV tables), [`atomic`]
 //! (safe file writes), [`schema`].
 
 pub mod atomic;
+pub mod batch;
 pub mod compare;
 pub mod csvio;
 pub mod envelope;

@@ -66,6 +66,58 @@ pub enum Command {
     /// resistance per mass, from full-throttle and coasting samples) and write it as a
     /// vehicle TOML.
     Identify(IdentifyArgs),
+    /// Study every complete lap of every session of a manifest into one hive-partitioned
+    /// Parquet dataset (OUT/laps, OUT/segments), on both cores; shardable for array jobs
+    /// (Slurm, Kubernetes Indexed Jobs); a rerun skips what is up to date. Exit 1 when a
+    /// session failed (its error row is in the dataset).
+    Batch(Box<BatchArgs>),
+}
+
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    /// The sessions: one local path per line, optionally a TAB and that file's channel
+    /// map; `#` starts a comment; relative paths from the manifest's directory.
+    #[arg(long, value_name = "FILES.txt")]
+    pub manifest: PathBuf,
+    /// Directory of the dataset (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub study: StudyArgs,
+    /// Identify the car of each session from its log and use it instead of a vehicle
+    /// file.
+    #[arg(long, conflicts_with = "vehicle")]
+    pub identify_vehicle: bool,
+    /// The car's mass with --identify-vehicle [kg].
+    #[arg(long, value_name = "KG", requires = "identify_vehicle")]
+    pub mass: Option<f64>,
+    /// This task's share of the manifest: every N-th entry from entry K (0-based);
+    /// default: from SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX
+    /// with --shards, else the whole manifest.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
+    /// The number of shards of a Kubernetes Indexed Job (its completions), with the
+    /// task's index from JOB_COMPLETION_INDEX.
+    #[arg(long, value_name = "N")]
+    pub shards: Option<u64>,
+    /// Study every session again, even those whose outputs are up to date.
+    #[arg(long)]
+    pub force: bool,
+    /// Per-session outputs of `ingest` besides the dataset, under OUT/outputs/: none,
+    /// the summary JSON of each studied lap, or all (summary, MCAP, Rerun recording).
+    #[arg(long, default_value_t = lapmcap::batch::SessionOutputs::None,
+          value_parser = choice::<lapmcap::batch::SessionOutputs>(&lapmcap::batch::SessionOutputs::NAMES))]
+    pub outputs: lapmcap::batch::SessionOutputs,
+    /// Encoding of lapmcap's channels in <stem>.lapmcap.mcap (--outputs all).
+    #[arg(long, default_value_t = OutputEncoding::Protobuf,
+          value_parser = choice::<OutputEncoding>(&OutputEncoding::NAMES))]
+    pub output_encoding: OutputEncoding,
+    /// Print the batch report as JSON on stdout (no progress display).
+    #[arg(long)]
+    pub json: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
 }
 
 /// The options of a study, shared by `ingest`, `compare` and `report`.

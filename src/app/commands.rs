@@ -19,7 +19,7 @@ use lapmcap::vehicle::Vehicle;
 use lapmcap::{Error, Result};
 
 use crate::cli::{
-    Cli, Command, CompareArgs, ConvertArgs, EnvelopeArgs, FitArgs, FitSettings, GridArg,
+    BatchArgs, Cli, Command, CompareArgs, ConvertArgs, EnvelopeArgs, FitArgs, FitSettings, GridArg,
     IdentifyArgs, IngestArgs, InspectArgs, LapArgs, MapArg, ReportArgs, SimulateArgs, SolveArgs,
     StudyArgs, VehicleArg,
 };
@@ -37,6 +37,7 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Compare(a) => compare(*a),
         Command::Report(a) => report(a),
         Command::Identify(a) => identify(a),
+        Command::Batch(a) => batch(*a),
     }
 }
 
@@ -55,6 +56,51 @@ fn study_options(a: &StudyArgs, lap: Option<i64>, solve: bool) -> Result<StudyOp
         track_length_m: a.track_length,
         ..StudyOptions::default()
     })
+}
+
+fn batch(a: BatchArgs) -> Result<u8> {
+    let shard =
+        lapmcap::batch::Shard::resolve(a.shard.as_deref(), a.shards, &|k| std::env::var(k).ok())?;
+    let study = StudyOptions {
+        identify: a.identify_vehicle.then(|| IdentifyOptions {
+            mass_kg: a.mass,
+            ..IdentifyOptions::default()
+        }),
+        ..study_options(&a.study, None, true)?
+    };
+    let opts = lapmcap::batch::BatchOptions {
+        study,
+        out_dir: a.out.clone(),
+        shard,
+        force: a.force,
+        outputs: a.outputs,
+        encoding: a.output_encoding,
+    };
+    let bar = SessionBar(progress_bar(
+        a.json || a.quiet,
+        "sessions [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})",
+    ));
+    let done = lapmcap::batch::run(&a.manifest, &opts, &bar)?;
+    if a.json {
+        render::emit(&render::to_json(&done)?);
+    } else {
+        render::emit(&render::batch_text(&done));
+    }
+    Ok(if done.any_failed() { 1 } else { 0 })
+}
+
+/// The session count of a batch.
+struct SessionBar(ProgressBar);
+
+impl Progress for SessionBar {
+    fn update(&self, _stage: &str, done: u64, total: u64) {
+        self.0.set_length(total);
+        self.0.set_position(done);
+    }
+
+    fn finish(&self, _stage: &str) {
+        self.0.finish_and_clear();
+    }
 }
 
 fn report(a: ReportArgs) -> Result<u8> {

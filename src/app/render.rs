@@ -468,3 +468,42 @@ fn render_builtin(o: &mut String, b: &BuiltinMap) {
         }
     }
 }
+
+/// The text of `batch`: one line per session that failed or was studied, then the count.
+pub fn batch_text(r: &lapmcap::batch::BatchReport) -> String {
+    use lapmcap::batch::Status;
+    let mut o = String::new();
+    for s in &r.sessions {
+        let what = match s.status {
+            Status::Studied => format!("studied  {} of {} laps", s.laps_studied, s.laps),
+            Status::Skipped => "up to date".to_string(),
+            Status::Failed => "FAILED".to_string(),
+            Status::SkippedFailed => "up to date, FAILED".to_string(),
+        };
+        let _ = write!(
+            o,
+            "{:<40} {}/{}: {what}",
+            s.input.display(),
+            s.event,
+            s.session
+        );
+        if let Some(e) = &s.error {
+            let _ = write!(o, ": {e}");
+        }
+        o.push('\n');
+    }
+    let _ = writeln!(
+        o,
+        "batch    shard {} ({} of {} sessions): {} studied, {} up to date, {} failed; {} laps in {:.1} s → {}",
+        r.shard,
+        r.shard_entries,
+        r.entries,
+        r.studied,
+        r.skipped,
+        r.failed,
+        r.laps_studied,
+        r.wall_s,
+        r.out_dir.display()
+    );
+    o
+}

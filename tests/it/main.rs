@@ -7,6 +7,7 @@ mod common;
 mod logger_util;
 mod ocp_util;
 
+mod batch;
 mod compare;
 mod decode;
 mod decode_robust;
