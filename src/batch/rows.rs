@@ -212,6 +212,9 @@ impl Frame {
         };
         let same = |v: &str| vec![v.to_string(); n];
         f.push(Column::new("session_id".into(), same(&key.session_id)));
+        // `event` is the hive partition (the directory); `session` is in the file name,
+        // which hive readers do not parse, so it is a column.
+        f.push(Column::new("session".into(), same(&key.session)));
         f.push(Column::new("input".into(), same(&key.input)));
         f.push(Column::new(
             "input_hash".into(),

@@ -351,6 +351,10 @@ fn batch_season_equals_ingest_is_idempotent_and_shards() {
         .map(|(i, (input, map, laps_file, seg_file))| {
             let df = parquet(laps_file);
             let segs = parquet(seg_file);
+            let stem = input.file_stem().unwrap().to_string_lossy().into_owned();
+            assert!(strs(&df, "session")
+                .iter()
+                .all(|s| s.as_deref() == Some(stem.as_str())));
             let lap = i64s(&df, "lap");
             let studied = bools(&df, "studied");
             let mut n = 0;
