@@ -291,7 +291,7 @@ fn entry_options(e: &Entry, base: &StudyOptions) -> Result<StudyOptions> {
 
 /// Studies every complete lap of `input`: the lap rows (every lap of the session) and
 /// the studies that succeeded. `Err`: the session could not be read.
-fn study_session(input: &Input, opts: &StudyOptions) -> Result<(Vec<LapRow>, Vec<Study>)> {
+pub fn study_session(input: &Input, opts: &StudyOptions) -> Result<(Vec<LapRow>, Vec<Study>)> {
     let read = SessionRead::read(input, opts, &NoProgress)?;
     let complete = read.lap_numbers(LapChoice::All).unwrap_or_default();
     let studies: Vec<(i64, Result<Study>)> = complete
@@ -541,8 +541,17 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
 /// ("sessions", done, total). Fails only when the manifest cannot be read or the
 /// dataset's directory cannot be made; a session's failure is in its outcome.
 pub fn run(manifest: &Path, opts: &BatchOptions, progress: &dyn Progress) -> Result<BatchReport> {
+    run_entries(&read_manifest(manifest)?, manifest, opts, progress)
+}
+
+/// [`run`] over entries already parsed (`manifest` names them in the report).
+pub fn run_entries(
+    entries: &[Entry],
+    manifest: &Path,
+    opts: &BatchOptions,
+    progress: &dyn Progress,
+) -> Result<BatchReport> {
     let clock = std::time::Instant::now();
-    let entries = read_manifest(manifest)?;
     std::fs::create_dir_all(&opts.out_dir).map_err(|e| Error::io(&opts.out_dir, e))?;
     let mine: Vec<&Entry> = entries.iter().filter(|e| opts.shard.takes(e)).collect();
     let base_hash = options_hash(&StudyOptions {

@@ -329,3 +329,12 @@ pub fn stage_parquet(path: &Path, mut df: DataFrame) -> Result<Staged> {
     })?;
     Ok(s)
 }
+
+/// `df` as the bytes of a Parquet file (for callers that hand tables on in memory).
+pub fn parquet_bytes(mut df: DataFrame) -> Result<Vec<u8>> {
+    let mut buf = Vec::new();
+    ParquetWriter::new(&mut buf)
+        .finish(&mut df)
+        .map_err(|e| Error::model("parquet", e.to_string()))?;
+    Ok(buf)
+}
