@@ -266,6 +266,20 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
         .map_or(1.0, |l| l.kappa);
     let truth = case.envelope.scaled(kappa);
     let e = study.envelope.envelope;
+    if let (Some(f), true) = (
+        study.envelope.fit.as_ref(),
+        std::env::args().any(|a| a == "--verbose"),
+    ) {
+        let at = |env: &Envelope, v: f64| env.a_lat_max(v);
+        let vs = [f.v_min, 0.5 * (f.v_min + f.v_max), f.v_max];
+        eprintln!(
+            "  {}: a_lat,max at {:.1}/{:.1}/{:.1} m/s fitted {:.2}/{:.2}/{:.2}, truth {:.2}/{:.2}/{:.2}; r+ {:.3} ({:.3}), r- {:.3} ({:.3}); {} points, model {}, active bounds {:?}",
+            case.name, vs[0], vs[1], vs[2],
+            at(&e, vs[0]), at(&e, vs[1]), at(&e, vs[2]),
+            at(&truth, vs[0]), at(&truth, vs[1]), at(&truth, vs[2]),
+            e.r_pos, truth.r_pos, e.r_neg, truth.r_neg, f.n_points, f.speed_model, f.active_bounds
+        );
+    }
     if let Some(f) = study.envelope.fit.as_ref() {
         row.a_lat_max_err = (0..=100)
             .map(|k| f.v_min + (f.v_max - f.v_min) * k as f64 / 100.0)
