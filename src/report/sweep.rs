@@ -90,16 +90,20 @@ impl Draw for MarginalFigure<'_> {
         root.fill(&WHITE)?;
         let areas = root.split_evenly((1, 2));
         let cs = curves(self.report);
-        for (a, (title, y_desc, pick)) in areas.iter().zip([
+        // The fuel dual rises to 0 and the battery dual falls to 0 as fuel grows: each
+        // legend goes in the corner its curves leave free.
+        for (a, (title, y_desc, pick, legend)) in areas.iter().zip([
             (
                 "Marginal value of fuel energy",
                 "dT/dE_f [s/MJ]",
                 (|r: &(f64, f64, Option<f64>, Option<f64>)| r.2) as fn(&_) -> Option<f64>,
+                SeriesLabelPosition::LowerRight,
             ),
             (
                 "Marginal cost of the battery target",
                 "dT/dΔE_b [s/MJ]",
                 |r: &(f64, f64, Option<f64>, Option<f64>)| r.3,
+                SeriesLabelPosition::UpperRight,
             ),
         ]) {
             let mut series = Vec::new();
@@ -118,7 +122,7 @@ impl Draw for MarginalFigure<'_> {
                 x_desc: "fuel energy target E_f [MJ]".into(),
                 y_desc: y_desc.into(),
                 series,
-                legend: Some(SeriesLabelPosition::LowerRight),
+                legend: Some(legend),
                 ..Panel::default()
             }
             .draw(a)?;

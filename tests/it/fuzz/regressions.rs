@@ -20,14 +20,33 @@ fn saved_findings_replay_without_panic() {
             .find(|t| name.starts_with(&format!("{}-", t.name)))
             .unwrap_or_else(|| panic!("{name}: no target of that name"));
         let x = std::fs::read(f.path()).unwrap();
-        let t0 = std::time::Instant::now();
+        // The replay's CPU time on this thread, not the wall clock: a slow finding (the
+        // quadratic VBO header keys) is about the work done, and a loaded machine (CI
+        // beside other builds) stretches the wall clock, not the work.
+        let (t0, c0) = (std::time::Instant::now(), thread_cpu_s());
         (t.run)(&x);
-        let dt = t0.elapsed().as_secs_f64();
-        println!("{name}: {dt:.3} s");
-        assert!(dt < 1.0, "{name} takes {dt:.1} s");
+        let wall = t0.elapsed().as_secs_f64();
+        let dt = match (c0, thread_cpu_s()) {
+            (Some(a), Some(b)) => b - a,
+            _ => wall,
+        };
+        println!("{name}: {dt:.3} s CPU ({wall:.3} s wall)");
+        assert!(dt < 1.0, "{name} takes {dt:.2} s of CPU");
         n += 1;
     }
     println!("{n} saved fuzz findings replayed");
+}
+
+/// CPU time of the calling thread [s] (user + system, from /proc/thread-self/stat, in
+/// clock ticks of 10 ms); None where that file is not there.
+fn thread_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // Fields after the command name (in parentheses, which may hold spaces): state is
+    // field 3, utime 14 and stime 15.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }
 
 /// An attachment record too short for its own header: `mcap::parse_record` slices past
