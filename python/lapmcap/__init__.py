@@ -7,6 +7,8 @@
     s.summary         # dict: the summary document (`<stem>.summary.json`)
     s.write("out")    # the outputs of `lapmcap ingest`
     s.laps.to_pandas()  # FastF1-like columns: LapNumber, LapTime (timedelta), ...
+    lapmcap.batch(["a.mcap"], out="dataset")       # `lapmcap batch` over a list
+    lapmcap.read_manifest("season.txt")            # a manifest's (path, map) pairs
 
 Errors raise LapmcapError (message, exit_code: 1 a check or refusal, 2 bad input,
 3 a solver failure). The GIL is released while lapmcap works; Ctrl-C interrupts between
@@ -23,7 +25,7 @@ import polars as pl
 from . import _lapmcap
 from ._lapmcap import LapmcapError
 
-__all__ = ["LapmcapError", "Laps", "Study", "batch", "solve", "study"]
+__all__ = ["LapmcapError", "Laps", "Study", "batch", "read_manifest", "solve", "study"]
 __version__ = _lapmcap.__version__
 
 LapmcapError.message = property(lambda self: self.args[0])
@@ -133,6 +135,17 @@ def batch(paths, out, *, maps=None, vehicle=None, ds=None, shard=None, force=Fal
                            None if vehicle is None else os.fspath(vehicle), ds, shard,
                            force, outputs)
     )
+
+
+def read_manifest(path) -> list[tuple[str, str | None]]:
+    """The sessions of a `lapmcap batch` manifest as (path, map or None), parsed by the
+    CLI's own parser (`#` comments, PATH[TAB MAP] lines, paths relative to the
+    manifest's directory), in manifest order. An engine that fans a season out (one
+    task per session) hands each task `batch([path], out, maps=[map])`."""
+    return [
+        (os.fspath(p), None if m is None else os.fspath(m))
+        for _line, p, m in _lapmcap.read_manifest(os.fspath(path))
+    ]
 
 
 def solve(curvature, envelope, problem="p1", *, ds=5.0, vehicle=None, kappa=1.0) -> dict:

@@ -1,7 +1,9 @@
 //! `lapmcap._lapmcap`, the native half of the Python package `lapmcap` (pyo3, abi3):
 //! `study` (one session: its lap rows as in the batch's table, the studied lap's
 //! distance-grid table and summary, and its outputs on request), `batch` (a list of
-//! paths as a batch dataset), `solve` (Problem 1 or 3 on a curvature profile). Tables
+//! paths as a batch dataset), `read_manifest` (a batch manifest's entries, parsed by the
+//! CLI's parser, for engines that fan a season out themselves), `solve` (Problem 1 or 3
+//! on a curvature profile). Tables
 //! cross as Parquet bytes, which the Python side reads with polars. The GIL is released
 //! while lapmcap works (and re-taken between laps to honour Ctrl-C); every lapmcap error
 //! raises `LapmcapError(message, exit_code)` with the CLI's exit-code class, and a panic
@@ -276,6 +278,22 @@ fn batch_run(
     })
 }
 
+/// The entries of the batch manifest at `path`, parsed as `lapmcap batch --manifest`
+/// parses it (comments, the TAB map column, paths relative to the manifest's
+/// directory): a list of (line, path, map or None).
+#[pyfunction]
+fn read_manifest(
+    py: Python<'_>,
+    path: PathBuf,
+) -> PyResult<Vec<(usize, PathBuf, Option<PathBuf>)>> {
+    detached(py, || {
+        Ok(batch::read_manifest(&path)?
+            .into_iter()
+            .map(|e| (e.line, e.path, e.map))
+            .collect())
+    })
+}
+
 /// Problem 1 or 3 on a curvature profile; returns the solution as JSON text (as
 /// `lapmcap solve`).
 #[pyfunction]
@@ -334,6 +352,7 @@ fn _lapmcap(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<NativeStudy>()?;
     m.add_function(wrap_pyfunction!(study, m)?)?;
     m.add_function(wrap_pyfunction!(batch_run, m)?)?;
+    m.add_function(wrap_pyfunction!(read_manifest, m)?)?;
     m.add_function(wrap_pyfunction!(solve, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
