@@ -32,6 +32,35 @@ pub(crate) struct Solved {
     pub attempts: Vec<String>,
 }
 
+impl Solved {
+    /// The solver's current solution, with the KKT system's dimension `kkt_dim`, the
+    /// attempt's time and the time since `t_all`.
+    fn of(
+        solver: &DefaultSolver<f64>,
+        kkt_dim: usize,
+        solve_time_s: f64,
+        t_all: Instant,
+        attempts: Vec<String>,
+    ) -> Solved {
+        let sol = &solver.solution;
+        Solved {
+            x: sol.x.clone(),
+            z: sol.z.clone(),
+            s: sol.s.clone(),
+            status: sol.status,
+            iterations: sol.iterations,
+            solve_time_s,
+            total_time_s: t_all.elapsed().as_secs_f64(),
+            kkt: [
+                kkt_dim,
+                solver.info.linsolver.nnzA,
+                solver.info.linsolver.nnzL,
+            ],
+            attempts,
+        }
+    }
+}
+
 /// One rung of the settings ladder.
 struct Rung {
     label: &'static str,
@@ -274,20 +303,8 @@ pub(crate) fn run(
         match status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 let verdict = assess(status, sol, fast, &check);
-                let solved = |attempts: Vec<String>| Solved {
-                    x: sol.x.clone(),
-                    z: sol.z.clone(),
-                    s: sol.s.clone(),
-                    status,
-                    iterations: sol.iterations,
-                    solve_time_s: elapsed,
-                    total_time_s: t_all.elapsed().as_secs_f64(),
-                    kkt: [
-                        n + prog.b.len(),
-                        solver.info.linsolver.nnzA,
-                        solver.info.linsolver.nnzL,
-                    ],
-                    attempts,
+                let solved = |attempts: Vec<String>| {
+                    Solved::of(solver, n + prog.b.len(), elapsed, t_all, attempts)
                 };
                 match verdict {
                     Verdict::Accept => {
@@ -459,21 +476,13 @@ impl Persistent {
             };
             if let Some(line) = accepted {
                 attempts.push(line);
-                return Ok(Solved {
-                    x: sol.x.clone(),
-                    z: sol.z.clone(),
-                    s: sol.s.clone(),
-                    status,
-                    iterations: sol.iterations,
-                    solve_time_s: elapsed,
-                    total_time_s: t_all.elapsed().as_secs_f64(),
-                    kkt: [
-                        n + prog.b.len(),
-                        self.solver.info.linsolver.nnzA,
-                        self.solver.info.linsolver.nnzL,
-                    ],
+                return Ok(Solved::of(
+                    &self.solver,
+                    n + prog.b.len(),
+                    elapsed,
+                    t_all,
                     attempts,
-                });
+                ));
             }
         }
         Err(attempts)

@@ -38,6 +38,21 @@ pub(super) fn available(lap: &LapSamples, source: CurvatureSource) -> bool {
         && needs(source).iter().all(|s| lap.col(*s).is_some())
 }
 
+/// The raw γ of an inertial source per sample, num / v^`pow` (a_lat/v², yaw_rate/v);
+/// NaN below the speed floor.
+fn raw_gamma(num: &[f64], v: &[f64], pow: i32, min_speed_mps: f64) -> Vec<f64> {
+    num.iter()
+        .zip(v)
+        .map(|(x, v)| {
+            if *v >= min_speed_mps {
+                x / v.powi(pow)
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
+}
+
 /// Kernel widths [m] the cross-validated smoothing chooses from.
 pub(super) const CV_SIGMAS_M: [f64; 7] = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
 
@@ -69,15 +84,7 @@ pub(super) fn cv_sigma(
     let num = lap.col(sig)?;
     let v = lap.col(Signal::Speed)?;
     let n = lap.s.len().saturating_sub(1).min(v.len()).min(num.len());
-    let raw: Vec<f64> = (0..n)
-        .map(|i| {
-            if v[i] >= min_speed_mps {
-                num[i] / v[i].powi(pow)
-            } else {
-                f64::NAN
-            }
-        })
-        .collect();
+    let raw = raw_gamma(&num[..n], &v[..n], pow, min_speed_mps);
     let s = &lap.s[..n];
     let mut gaps: Vec<f64> = s
         .windows(2)
@@ -177,16 +184,11 @@ pub(super) fn gamma(
                 CurvatureSource::ALat => (need(Signal::AccelLat)?, 2),
                 _ => (need(Signal::YawRate)?, 1),
             };
-            let raw: Vec<f64> = (0..n)
-                .map(|i| {
-                    if v[i] >= min_speed_mps {
-                        num[i] / v[i].powi(pow)
-                    } else {
-                        excluded += 1;
-                        f64::NAN
-                    }
-                })
-                .collect();
+            let raw = raw_gamma(&num[..n], &v[..n], pow, min_speed_mps);
+            excluded = v[..n]
+                .iter()
+                .filter(|v| v.is_nan() || **v < min_speed_mps)
+                .count();
             smooth::periodic(&lap.s[..n], &raw, period, grid_s, h)
         }
         CurvatureSource::Xy => {
