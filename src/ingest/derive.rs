@@ -67,6 +67,9 @@ pub struct PowerCurve {
     pub v_lo_mps: f64,
     pub v_hi_mps: f64,
     pub bands: usize,
+    /// The averaged share of p0 from which the stand-in throttle reads full (the
+    /// full-power cluster less its noise, [`throttle`]); 1 from [`power_curve`].
+    pub full_share: f64,
 }
 
 impl PowerCurve {
@@ -75,11 +78,16 @@ impl PowerCurve {
     }
 }
 
-/// The session's full-power curve from its speed and longitudinal acceleration: per
-/// [`POWER_BAND_MPS`] band the [`POWER_QUANTILE`] of v·a over the accelerating samples,
-/// and p0, d by least squares through the bands from the one of most power upwards (below
-/// it the car is traction-limited and puts down less than its power). With fewer than
-/// three such bands, d = 0 and p0 the largest band value. `None` when no band counts.
+/// The session's full-power curve from its speed and longitudinal acceleration, in two
+/// passes. First the upper edge: per [`POWER_BAND_MPS`] band the [`POWER_QUANTILE`] of
+/// v·a over the accelerating samples, and p0, d by least squares through the bands from
+/// the one of most power upwards (below it the car is traction-limited and puts down less
+/// than its power). That edge lies above the full-power samples by their noise, so that
+/// every one of them would read part throttle; the second pass takes per band the median
+/// of the samples within [`CLUSTER_SHARE`] of that edge's full power (the full-power
+/// cluster) and fits p0, d through those medians, the centre of the full-power samples.
+/// With fewer than three bands, d = 0 and p0 the largest band value. `None` when no band
+/// counts.
 pub fn power_curve(v: &[f64], a: &[f64]) -> Option<PowerCurve> {
     let top = v
         .iter()
@@ -87,22 +95,23 @@ pub fn power_curve(v: &[f64], a: &[f64]) -> Option<PowerCurve> {
         .filter(|x| x.is_finite())
         .fold(0.0, f64::max);
     let nb = (top / POWER_BAND_MPS).ceil() as usize + 1;
+    let band_of = |vi: f64| ((vi / POWER_BAND_MPS) as usize).min(nb - 1);
+    let centre = |k: usize| (k as f64 + 0.5) * POWER_BAND_MPS;
     let mut bands: Vec<Vec<f64>> = vec![Vec::new(); nb];
     for (vi, ai) in v.iter().zip(a) {
         if vi.is_finite() && ai.is_finite() && *vi > POWER_MIN_SPEED_MPS && *ai > 0.0 {
-            bands[((vi / POWER_BAND_MPS) as usize).min(nb - 1)].push(vi * ai);
+            bands[band_of(*vi)].push(vi * ai);
         }
     }
-    // (band centre, the band's full power including the rolling loss).
-    let pts: Vec<(f64, f64)> = bands
+    // (band, the band's full power including the rolling loss).
+    let pts: Vec<(usize, f64)> = bands
         .iter_mut()
         .enumerate()
         .filter(|(_, b)| b.len() >= MIN_POWER_SAMPLES)
         .map(|(k, b)| {
             b.sort_by(f64::total_cmp);
-            let vc = (k as f64 + 0.5) * POWER_BAND_MPS;
             let q = crate::numeric::stats::quantile_sorted(b, POWER_QUANTILE);
-            (vc, q + G * ROLL_COEFF * vc)
+            (k, q + G * ROLL_COEFF * centre(k))
         })
         .collect();
     let peak = pts
@@ -110,26 +119,67 @@ pub fn power_curve(v: &[f64], a: &[f64]) -> Option<PowerCurve> {
         .enumerate()
         .max_by(|a, b| a.1 .1.total_cmp(&b.1 .1))?
         .0;
-    let upper = &pts[peak..];
+    let edge = fit_curve(&pts[peak..]);
+    // The full-power cluster of each band of the edge's fit, and its median.
+    let cluster: Vec<(usize, f64)> = pts[peak..]
+        .iter()
+        .filter_map(|&(k, _)| {
+            let mut near: Vec<f64> = v
+                .iter()
+                .zip(a)
+                .filter(|(vi, ai)| {
+                    vi.is_finite()
+                        && **vi > POWER_MIN_SPEED_MPS
+                        && band_of(**vi) == k
+                        && power_share(**vi, **ai, &edge) >= CLUSTER_SHARE
+                })
+                .map(|(vi, ai)| vi * ai)
+                .collect();
+            if near.len() < MIN_CLUSTER_SAMPLES {
+                return None;
+            }
+            near.sort_by(f64::total_cmp);
+            let med = crate::numeric::stats::quantile_sorted(&near, 0.5);
+            Some((k, med + G * ROLL_COEFF * centre(k)))
+        })
+        .collect();
+    if cluster.len() == pts.len() - peak {
+        Some(fit_curve(&cluster))
+    } else {
+        Some(edge)
+    }
+}
+
+/// Samples within this share of the upper edge's full power belong to the full-power
+/// cluster of [`power_curve`]'s second pass.
+pub const CLUSTER_SHARE: f64 = 0.9;
+/// Fewest samples of a band's full-power cluster.
+const MIN_CLUSTER_SAMPLES: usize = 5;
+
+/// p0, d through (band, power) points of consecutive speed bands from the band of most
+/// power up: q + g·c_r·v = p0 − d·v³ by least squares; with fewer than three, d = 0 and
+/// p0 the first point's power.
+fn fit_curve(upper: &[(usize, f64)]) -> PowerCurve {
+    let centre = |k: usize| (k as f64 + 0.5) * POWER_BAND_MPS;
     let flat = PowerCurve {
-        p0_wpkg: pts[peak].1,
+        p0_wpkg: upper[0].1,
         drag_per_mass_1pm: 0.0,
-        v_lo_mps: upper[0].0,
-        v_hi_mps: upper[upper.len() - 1].0,
+        v_lo_mps: centre(upper[0].0),
+        v_hi_mps: centre(upper[upper.len() - 1].0),
         bands: upper.len(),
+        full_share: 1.0,
     };
     if upper.len() < 3 {
-        return Some(flat);
+        return flat;
     }
-    // q + g·c_r·v = p0 − d·v³: least squares in (p0, d).
     let n = upper.len() as f64;
     let (sx, sy) = upper
         .iter()
-        .fold((0.0, 0.0), |(a, b), (vc, q)| (a + vc.powi(3), b + q));
+        .fold((0.0, 0.0), |(a, b), (k, q)| (a + centre(*k).powi(3), b + q));
     let (mx, my) = (sx / n, sy / n);
     let (mut sxx, mut sxy) = (0.0, 0.0);
-    for (vc, q) in upper {
-        let x = vc.powi(3) - mx;
+    for (k, q) in upper {
+        let x = centre(*k).powi(3) - mx;
         sxx += x * x;
         sxy += x * (q - my);
     }
@@ -138,39 +188,34 @@ pub fn power_curve(v: &[f64], a: &[f64]) -> Option<PowerCurve> {
     } else {
         0.0
     };
-    Some(PowerCurve {
+    PowerCurve {
         p0_wpkg: my + d * mx,
         drag_per_mass_1pm: d,
         ..flat
-    })
+    }
 }
 
 /// Half-width of the stand-in throttle's smoothing [s].
 pub const THROTTLE_HALF_WIDTH_S: f64 = 0.25;
 
 /// A stand-in throttle for a session without one: the power the car puts down,
-/// v·(a + d·v² + g·c_r), over the full-power curve at that speed ([`power_curve`]),
-/// averaged over ±[`THROTTLE_HALF_WIDTH_S`] and clamped to 0..1. It reads 1 where the car
+/// v·(a + d·v² + g·c_r), over the full power p0 of its curve ([`power_curve`], [`power_share`]),
+/// averaged over ±[`THROTTLE_HALF_WIDTH_S`], over the share that reads full within the
+/// derivation's noise ([`full_share`]), and clamped to 0..1. It reads 1 where the car
 /// accelerates as hard as its power allows at that speed, below 1 where it is held by
 /// its grip or the driver, and 0 off power. `None` (with no curve) when the session never
 /// accelerates above 10 m/s.
 pub fn throttle(t: &[f64], v: &[f64], a: &[f64]) -> Option<(Vec<f64>, PowerCurve)> {
-    let curve = power_curve(v, a)?;
+    let mut curve = power_curve(v, a)?;
     let raw: Vec<f64> = v
         .iter()
         .zip(a)
-        .map(|(vi, ai)| {
-            let full = curve.at(*vi);
-            if !(vi.is_finite() && ai.is_finite()) || *vi <= 0.0 || full <= 0.0 {
-                return 0.0;
-            }
-            vi * (ai + curve.drag_per_mass_1pm * vi * vi + G * ROLL_COEFF) / full
-        })
+        .map(|(vi, ai)| power_share(*vi, *ai, &curve))
         .collect();
     // A moving average over the window.
     let n = t.len();
     let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0);
-    let mut out = Vec::with_capacity(n);
+    let mut avg = Vec::with_capacity(n);
     for i in 0..n {
         while hi < n && t[hi] <= t[i] + THROTTLE_HALF_WIDTH_S {
             sum += raw[hi];
@@ -180,9 +225,56 @@ pub fn throttle(t: &[f64], v: &[f64], a: &[f64]) -> Option<(Vec<f64>, PowerCurve
             sum -= raw[lo];
             lo += 1;
         }
-        out.push((sum / (hi - lo) as f64).clamp(0.0, 1.0));
+        avg.push(sum / (hi - lo) as f64);
     }
+    curve.full_share = full_share(v, &avg);
+    let out = avg
+        .iter()
+        .map(|s| (s / curve.full_share).clamp(0.0, 1.0))
+        .collect();
     Some((out, curve))
+}
+
+/// The averaged share of full power from which the stand-in reads full throttle: the
+/// full-power cluster's centre (the median of the shares above [`CLUSTER_SHARE`], above
+/// [`POWER_MIN_SPEED_MPS`]) less [`FULL_SPREADS`] of its spread (1.4826 × the median
+/// distance above that centre, the half the part-throttle samples do not reach). A sample
+/// at full power then reads 1 within the noise of the derivation; at most 1.
+fn full_share(v: &[f64], avg: &[f64]) -> f64 {
+    let mut top: Vec<f64> = avg
+        .iter()
+        .zip(v)
+        .filter(|(s, vi)| s.is_finite() && **s >= CLUSTER_SHARE && **vi > POWER_MIN_SPEED_MPS)
+        .map(|(s, _)| *s)
+        .collect();
+    if top.len() < MIN_CLUSTER_SAMPLES {
+        return 1.0;
+    }
+    top.sort_by(f64::total_cmp);
+    let centre = crate::numeric::stats::quantile_sorted(&top, 0.5);
+    let mut above: Vec<f64> = top
+        .iter()
+        .filter(|s| **s >= centre)
+        .map(|s| s - centre)
+        .collect();
+    above.sort_by(f64::total_cmp);
+    let spread = 1.4826 * crate::numeric::stats::quantile_sorted(&above, 0.5);
+    (centre - FULL_SPREADS * spread).clamp(CLUSTER_SHARE, 1.0)
+}
+
+/// How many spreads of the full-power cluster below its centre still read full throttle.
+pub const FULL_SPREADS: f64 = 2.0;
+
+/// The share of its full power a sample puts down: the tractive power per mass
+/// v·(a + d·v² + g·c_r) over the curve's p0, the full power it has at every speed (the
+/// curve p0 − d·v³ − g·c_r·v is what is left of p0 for accelerating: dividing the tractive
+/// power by that instead reads part throttle as full where drag is large). 0 for a sample
+/// that is not moving or not finite, or above the curve's top speed.
+fn power_share(v: f64, a: f64, curve: &PowerCurve) -> f64 {
+    if !(v.is_finite() && a.is_finite()) || v <= 0.0 || curve.at(v) <= 0.0 || curve.p0_wpkg <= 0.0 {
+        return 0.0;
+    }
+    v * (a + curve.drag_per_mass_1pm * v * v + G * ROLL_COEFF) / curve.p0_wpkg
 }
 
 /// dv/dt of the speed.
@@ -231,7 +323,8 @@ pub fn accel_lat(t: &[f64], v: &[f64], x: &[f64], y: &[f64]) -> Vec<f64> {
 pub fn how(sig: Signal) -> String {
     match sig {
         Signal::Throttle => format!(
-            "throttle derived from the power the car puts down, v·(a_long + d·v² + g·{ROLL_COEFF}), over the session's full-power curve p0 − d·v³ − g·{ROLL_COEFF}·v (the {:.0}th percentile of v·a_long per {POWER_BAND_MPS} m/s band from the band of most power up), averaged over ±{THROTTLE_HALF_WIDTH_S} s: the file logs no throttle, so full throttle is where the car accelerates as its power allows",
+            "throttle derived from the power the car puts down, v·(a_long + d·v² + g·{ROLL_COEFF}), over p0, the full power of the session's full-power curve p0 − d·v³ − g·{ROLL_COEFF}·v (fitted per {POWER_BAND_MPS} m/s band from the band of most power up to the median of the samples within {:.0} % of the full power of the {:.0}th-percentile edge of v·a_long), averaged over ±{THROTTLE_HALF_WIDTH_S} s: the file logs no throttle, so full throttle is where the car accelerates as its power allows",
+            100.0 * CLUSTER_SHARE,
             100.0 * POWER_QUANTILE
         ),
         Signal::AccelLong => format!(
@@ -294,17 +387,38 @@ mod tests {
                 .collect();
             x.iter().sum::<f64>() / x.len() as f64
         };
-        assert!(
-            mean(1) > 0.97,
-            "full power reads full throttle: {}",
-            mean(1)
-        );
+        // The median: the ±0.25 s average blends the samples next to the braking in.
+        let mut full: Vec<f64> = th
+            .iter()
+            .zip(&phase_of)
+            .filter(|(_, q)| **q == 1)
+            .map(|(x, _)| *x)
+            .collect();
+        full.sort_by(f64::total_cmp);
+        let median = full[full.len() / 2];
+        // Full power reads 1 within the curve's errors (p0 within 1 %, d within 5 %).
+        assert!(median > 0.98, "full power reads full throttle: {median}");
         assert!(
             mean(0) < 0.9,
             "traction-limited reads part throttle: {}",
             mean(0)
         );
         assert!(mean(2) < 0.02, "braking reads no throttle: {}", mean(2));
+        // At speed, where drag takes much of the power: a sample putting down 80 % of the
+        // full power reads 0.8, and full power reads 1.
+        for vs in [30.0, 55.0] {
+            let a_at = |share: f64| share * p / vs - d * vs * vs - G * ROLL_COEFF;
+            let share = power_share(vs, a_at(0.8), &curve);
+            assert!(
+                (share - 0.8).abs() < 0.02,
+                "80 % power at {vs} m/s reads {share}"
+            );
+            let full = power_share(vs, a_at(1.0), &curve);
+            assert!(
+                (full - 1.0).abs() < 0.02,
+                "full power at {vs} m/s reads {full}"
+            );
+        }
         // A session that never accelerates gives no curve.
         assert!(throttle(&t, &v, &vec![-1.0; t.len()]).is_none());
     }

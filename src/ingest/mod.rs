@@ -312,13 +312,15 @@ pub fn read_telemetry_bytes(
         derived.push(derive::Derived {
             signal: Signal::Throttle,
             how: format!(
-                "{} (p0 = {:.1} W/kg, d = {:.2e} 1/m from {} bands at {:.0}–{:.0} m/s)",
+                "{} (p0 = {:.1} W/kg, d = {:.2e} 1/m from {} bands at {:.0}–{:.0} m/s; full throttle from {:.1} % of p0, the full-power samples' centre less {} spreads)",
                 derive::how(Signal::Throttle),
                 curve.p0_wpkg,
                 curve.drag_per_mass_1pm,
                 curve.bands,
                 curve.v_lo_mps,
-                curve.v_hi_mps
+                curve.v_hi_mps,
+                100.0 * curve.full_share,
+                derive::FULL_SPREADS
             ),
         });
     }

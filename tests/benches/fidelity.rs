@@ -24,7 +24,8 @@
 //! (the simulated cases' curvature source instead of `auto`), `-- --smoothing M` (their
 //! curvature σ instead of the cross-validated one), `-- --verbose` (the
 //! derivations and the identification of each case on stderr), `-- --json PATH` (the
-//! rows as JSON too, for a before/after comparison).
+//! rows as JSON too, for a before/after comparison), `-- --keep` (the simulated sessions'
+//! MCAP files are left in the temporary folder it names).
 
 use std::path::{Path, PathBuf};
 
@@ -559,5 +560,12 @@ fn main() {
         std::fs::write(&p, serde_json::to_string_pretty(&v).unwrap())
             .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    if std::env::args().any(|a| a == "--keep") {
+        eprintln!(
+            "fidelity: the simulated sessions are kept in {}",
+            dir.display()
+        );
+    } else {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

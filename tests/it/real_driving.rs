@@ -554,3 +554,62 @@ fn a_vehicle_file_that_does_not_fit_the_car_is_named() {
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(!err.contains("faster than the measured lap"), "{err}");
 }
+
+/// A lap timer's file (speed and x/y only: no throttle, brake or accelerations) of the F1
+/// car driven as a real driver drives it, at Silverstone (the shared racing line). The
+/// throttle is the stand-in of the power the car puts down, and full throttle must mean
+/// full power: the stand-in once divided the tractive power by the power left over for
+/// accelerating, read part throttle as full where drag is large, and identified P/m 24 %
+/// and c_d0/m 34 % low on this session (issue 21). Measured now: P/m +0.05 %, c_d0/m +0.08 %.
+#[test]
+fn a_lap_timer_file_without_throttle_identifies_the_f1_car_driven_as_real_drivers_do() {
+    use lapmcap::lap::curvature::Polyline;
+    let test = "a_lap_timer_file_without_throttle_identifies_the_f1_car_driven_as_real_drivers_do";
+    let Some(shared) = common::shared(test) else {
+        return;
+    };
+    let poly = Polyline::from_csv(&shared.join("data/tracks/racelines/Silverstone.csv")).unwrap();
+    let track = SimTrack::from_polyline("Silverstone", &poly);
+    let car = Vehicle::f1_hybrid();
+    let opts = SimOptions {
+        envelope: sim::default_envelope(),
+        laps: 3,
+        seed: 21,
+        driver: real_driver(),
+        ..SimOptions::default()
+    };
+    let session = sim::simulate(&track, &car, &opts).unwrap();
+    let dir = common::tmp("real_driving_lap_timer");
+    let path = dir.join("silverstone-gps.mcap");
+    sim::write::write_mcap(&path, &session, sim::write::Layout::Canonical, T0).unwrap();
+    let mut map = ChannelMap::canonical();
+    for s in [
+        Signal::AccelLong,
+        Signal::AccelLat,
+        Signal::YawRate,
+        Signal::Throttle,
+        Signal::Brake,
+    ] {
+        map.signals.remove(&s);
+    }
+    let s = study(
+        &path,
+        &StudyOptions {
+            map: Some((map, "a lap timer's".into())),
+            vehicle: car.clone(),
+            identify: Some(IdentifyOptions::default()),
+            ..StudyOptions::default()
+        },
+    )
+    .unwrap();
+    let id = s.identified.as_ref().unwrap();
+    let c = &car.chassis;
+    let p_err = id.power_per_mass_wpkg / (session.truth.power_w / c.mass_kg) - 1.0;
+    let d_err = id.drag_per_mass_1pm / (c.drag_c0_ns2pm2 / c.mass_kg) - 1.0;
+    assert!(
+        p_err.abs() < 0.005 && d_err.abs() < 0.005,
+        "P/m {:+.2} %, c_d0/m {:+.2} %",
+        100.0 * p_err,
+        100.0 * d_err
+    );
+}
