@@ -418,9 +418,11 @@ pub struct LapArgs {
 /// How Problem 2 fits an envelope: its loss and its bounds.
 #[derive(Debug, Args)]
 pub struct FitSettings {
-    /// The loss: the paper's distance Σδ, or asymmetric (points inside the envelope
-    /// weigh --fit-inside-weight, so samples below the limit pull less).
-    #[arg(long, default_value = "asymmetric", value_parser = ["distance", "asymmetric"])]
+    /// The loss: the paper's distance Σδ; asymmetric (points inside the envelope weigh
+    /// --fit-inside-weight, so samples below the limit pull less); or trimmed (the
+    /// distance over the points not farther inside than 2.5 × the points' noise about
+    /// the envelope, read from the points outside it).
+    #[arg(long, default_value = "asymmetric", value_parser = ["distance", "asymmetric", "trimmed"])]
     pub fit_loss: String,
     /// Weight of the points inside the envelope with --fit-loss asymmetric.
     #[arg(long, default_value_t = DEFAULT_INSIDE_WEIGHT, value_name = "W")]

@@ -214,6 +214,9 @@ fn fit_options(a: &FitSettings) -> FitOptions {
             "asymmetric" => Loss::Asymmetric {
                 inside_weight: a.fit_inside_weight,
             },
+            "trimmed" => Loss::Trimmed {
+                sigmas: lapmcap::envelope::fit::DEFAULT_TRIM_SIGMAS,
+            },
             _ => Loss::Distance,
         },
         bounds: match a.fit_bounds.as_str() {

@@ -126,6 +126,15 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
         Loss::Asymmetric { inside_weight } => {
             format!("asymmetric (inside weight {inside_weight})")
         }
+        Loss::Trimmed { sigmas } => match &f.trim {
+            Some(t) => format!(
+                "trimmed distance Σδ (the asymmetric fit, then the distance over the {} of {} points not farther inside than {sigmas} × the noise {:.3} m/s², {} round(s))",
+                t.kept, f.n_points, t.noise_mps2, t.rounds
+            ),
+            None => format!(
+                "trimmed distance Σδ ({sigmas} noise σ; nothing left out: the asymmetric fit)"
+            ),
+        },
     };
     let b = &f.bounds;
     let bounds = match (b.non_decreasing, b.percentile_margin, b.exact) {

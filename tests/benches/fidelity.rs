@@ -24,7 +24,8 @@
 //! (the simulated cases' curvature source instead of `auto`), `-- --smoothing M` (their
 //! curvature σ instead of the cross-validated one), `-- --verbose` (the
 //! derivations and the identification of each case on stderr), `-- --json PATH` (the
-//! rows as JSON too, for a before/after comparison), `-- --keep` (the simulated sessions'
+//! rows as JSON too, for a before/after comparison), `-- --fit-loss distance|asymmetric|trimmed`
+//! (every case's fit loss instead of the default), `-- --keep` (the simulated sessions'
 //! MCAP files are left in the temporary folder it names).
 
 use std::path::{Path, PathBuf};
@@ -206,6 +207,9 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
     if let Some(h) = arg_value("--smoothing") {
         sopts.table.curvature.smoothing_m = Some(h.parse().expect("--smoothing: metres"));
     }
+    if let Some(l) = fit_loss_arg() {
+        sopts.envelope.fit.loss = l;
+    }
     let study = match Input::open(&path).and_then(|i| Study::run(&i, &sopts, &NoProgress)) {
         Ok(s) => s,
         Err(e) => {
@@ -326,11 +330,14 @@ fn run_real(
         bands_outside: 0,
         error: None,
     };
-    let opts = StudyOptions {
+    let mut opts = StudyOptions {
         identify: Some(IdentifyOptions::default()),
         lap,
         ..StudyOptions::default()
     };
+    if let Some(l) = fit_loss_arg() {
+        opts.envelope.fit.loss = l;
+    }
     let study = match Input::open(path).and_then(|i| Study::run(&i, &opts, &NoProgress)) {
         Ok(s) => s,
         Err(e) => {
@@ -354,6 +361,21 @@ fn curvature_arg() -> Option<lapmcap::lap::curvature::CurvatureSource> {
     arg_value("--curvature").map(|s| {
         s.parse()
             .expect("--curvature: auto, a-lat, yaw-rate, xy or fused")
+    })
+}
+
+/// `--fit-loss NAME`: every case's fit loss (the defaults' weights and σ).
+fn fit_loss_arg() -> Option<lapmcap::envelope::fit::Loss> {
+    use lapmcap::envelope::fit::{Loss, DEFAULT_INSIDE_WEIGHT, DEFAULT_TRIM_SIGMAS};
+    arg_value("--fit-loss").map(|s| match s.as_str() {
+        "distance" => Loss::Distance,
+        "asymmetric" => Loss::Asymmetric {
+            inside_weight: DEFAULT_INSIDE_WEIGHT,
+        },
+        "trimmed" => Loss::Trimmed {
+            sigmas: DEFAULT_TRIM_SIGMAS,
+        },
+        other => panic!("--fit-loss: distance, asymmetric or trimmed, not {other}"),
     })
 }
 

@@ -25,7 +25,7 @@ pub use super::distance::normalised_radius;
 use super::{Envelope, GlPoint};
 use crate::{Error, Result};
 use model::{initial_guess, SpeedModel};
-pub use report::{FitReport, FitVerdict, StartReport};
+pub use report::{FitReport, FitVerdict, StartReport, TrimReport};
 use search::{nelder_mead, Cost};
 
 /// Below this speed span [m/s] of the data a constant a_lat,max is fitted.
@@ -51,7 +51,22 @@ pub enum Loss {
     /// the fitted boundary settles where about inside_weight / (1 + inside_weight) of the
     /// points lie outside it, so a cloud of points below the limit pulls less.
     Asymmetric { inside_weight: f64 },
+    /// The paper's Σ δ_i over the points that are not farther inside the envelope than
+    /// `sigmas` × the points' noise about it; the rest were driven inside the limit, not
+    /// measured off it. The noise is the RMS distance of the points outside (half of the
+    /// noise of points centred on the boundary lies outside it). Starts from the
+    /// asymmetric fit and repeats (noise, selection, fit) until the selection settles:
+    /// at the limit nothing but noise is left out, and the boundary goes through the
+    /// centre of the points instead of out by the asymmetric loss's share of the noise.
+    Trimmed { sigmas: f64 },
 }
+
+/// The default of [`Loss::Trimmed`]: points farther inside than 2.5 noise standard
+/// deviations (0.6 % of the points of a lap driven at the limit) are the driver's.
+pub const DEFAULT_TRIM_SIGMAS: f64 = 2.5;
+
+/// Fits of [`Loss::Trimmed`] after its asymmetric start, at most.
+const TRIM_ROUNDS: usize = 4;
 
 /// Bounds that keep the envelope physical over the data's speed range.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -174,7 +189,7 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
     let one = |p: &GlPoint| {
         let d = gg_distance(env, p.a_lat, p.a_p, p.v);
         match loss {
-            Loss::Distance => d,
+            Loss::Distance | Loss::Trimmed { .. } => d,
             Loss::Asymmetric { inside_weight } if normalised_radius(env, p) < 1.0 => {
                 inside_weight * d
             }
@@ -196,6 +211,9 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
 /// acceleration at all, or invalid options.
 pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
     validate(points, opts)?;
+    if let Loss::Trimmed { sigmas } = opts.loss {
+        return fit_trimmed(points, opts, sigmas);
+    }
     let model = SpeedModel::new(points, &opts.bounds);
     let guess = match &opts.initial {
         Some(env) => model.theta(env),
@@ -308,6 +326,115 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         converged: verdict == FitVerdict::Converged,
         verdict,
         termination,
+        trim: None,
+    })
+}
+
+/// Signed distance of a point to the envelope: > 0 outside, < 0 inside [m/s²].
+fn signed_distance(env: &Envelope, p: &GlPoint) -> f64 {
+    let d = gg_distance(env, p.a_lat, p.a_p, p.v);
+    if normalised_radius(env, p) < 1.0 {
+        -d
+    } else {
+        d
+    }
+}
+
+/// [`Loss::Trimmed`]: the asymmetric fit, then (noise, selection, distance fit) until the
+/// selection stops changing. The report's statistics are over every point.
+fn fit_trimmed(points: &[GlPoint], opts: &FitOptions, sigmas: f64) -> Result<FitReport> {
+    let start = fit(
+        points,
+        &FitOptions {
+            loss: Loss::Asymmetric {
+                inside_weight: DEFAULT_INSIDE_WEIGHT,
+            },
+            ..opts.clone()
+        },
+    )?;
+    let mut evaluations = start.evaluations;
+    let mut iterations = start.iterations;
+    let mut best = start;
+    let mut trim = None;
+    let mut kept_before: Option<Vec<bool>> = None;
+    for round in 1..=TRIM_ROUNDS {
+        let env = best.envelope;
+        let signed: Vec<f64> = points.iter().map(|p| signed_distance(&env, p)).collect();
+        let outside: Vec<f64> = signed.iter().copied().filter(|d| *d > 0.0).collect();
+        if outside.is_empty() {
+            break;
+        }
+        let noise = (outside.iter().map(|d| d * d).sum::<f64>() / outside.len() as f64).sqrt();
+        let keep: Vec<bool> = signed.iter().map(|d| *d >= -sigmas * noise).collect();
+        if kept_before.as_ref() == Some(&keep) {
+            break;
+        }
+        let selected: Vec<GlPoint> = points
+            .iter()
+            .zip(&keep)
+            .filter(|(_, k)| **k)
+            .map(|(p, _)| *p)
+            .collect();
+        let distance = FitOptions {
+            loss: Loss::Distance,
+            initial: Some(env),
+            ..opts.clone()
+        };
+        // The selection's band floors can leave the start outside the admissible set:
+        // then the fit starts from its own data-driven guess.
+        let r = match fit(&selected, &distance) {
+            Ok(r) => r,
+            Err(_) => match fit(
+                &selected,
+                &FitOptions {
+                    initial: None,
+                    ..distance.clone()
+                },
+            ) {
+                Ok(r) => r,
+                Err(_) => break,
+            },
+        };
+        evaluations += r.evaluations;
+        iterations += r.iterations;
+        trim = Some(TrimReport {
+            noise_mps2: noise,
+            sigmas,
+            kept: selected.len(),
+            rounds: round,
+        });
+        kept_before = Some(keep);
+        best = r;
+    }
+    // The statistics over every point, as the other losses report them.
+    let envelope = best.envelope;
+    let n = points.len() as f64;
+    let d: Vec<f64> = points
+        .iter()
+        .map(|p| gg_distance(&envelope, p.a_lat, p.a_p, p.v))
+        .collect();
+    let objective: f64 = d.iter().sum();
+    let outside = points
+        .iter()
+        .filter(|p| normalised_radius(&envelope, p) > 1.0)
+        .count();
+    let model = SpeedModel::new(points, &opts.bounds);
+    Ok(FitReport {
+        objective,
+        loss_objective: trim.as_ref().map_or(objective, |_| best.objective),
+        mean_distance: objective / n,
+        rms_distance: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+        max_distance: d.iter().cloned().fold(0.0, f64::max),
+        fraction_outside: outside as f64 / n,
+        n_points: points.len(),
+        v_min: model.v_min,
+        v_max: model.v_max,
+        loss: opts.loss,
+        active_bounds: model.active(&model.theta(&envelope)),
+        iterations,
+        evaluations,
+        trim,
+        ..best
     })
 }
 
@@ -430,6 +557,7 @@ fn validate(points: &[GlPoint], opts: &FitOptions) -> Result<()> {
     let loss_ok = match opts.loss {
         Loss::Distance => true,
         Loss::Asymmetric { inside_weight } => inside_weight > 0.0 && inside_weight <= 1.0,
+        Loss::Trimmed { sigmas } => sigmas.is_finite() && sigmas > 0.0,
     };
     let b = &opts.bounds;
     let bounds_ok = b.percentile_margin.is_none_or(|m| (0.0..1.0).contains(&m))
@@ -564,6 +692,80 @@ mod tests {
             "{:?}",
             bounded.active_bounds
         );
+    }
+
+    /// Worst |A/A_true − 1| over 20–85 m/s and the r± errors of a fit.
+    fn errors(env: &Envelope, truth: &Envelope) -> (f64, f64, f64) {
+        let a = (20..=85)
+            .map(|v| (env.a_lat_max(v as f64) / truth.a_lat_max(v as f64) - 1.0).abs())
+            .fold(0.0, f64::max);
+        (
+            a,
+            env.r_pos / truth.r_pos - 1.0,
+            env.r_neg / truth.r_neg - 1.0,
+        )
+    }
+
+    #[test]
+    fn the_trimmed_loss_is_unbiased_at_the_limit_and_ignores_the_driver_inside_it() {
+        let truth = REFERENCE_ENVELOPE;
+        let noisy = SynthOptions {
+            n: 4000,
+            noise_sigma: 0.4,
+            seed: 7,
+            ..SynthOptions::default()
+        };
+        let fit_with = |pts: &[GlPoint], loss: Loss| {
+            fit(
+                pts,
+                &FitOptions {
+                    loss,
+                    ..FitOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let asym = Loss::Asymmetric {
+            inside_weight: DEFAULT_INSIDE_WEIGHT,
+        };
+        let trimmed = Loss::Trimmed {
+            sigmas: DEFAULT_TRIM_SIGMAS,
+        };
+        // At the limit with noise: the asymmetric loss sits out by its share of the noise,
+        // the trimmed one goes through the centre and reads the noise.
+        let pts = sample_points(&truth, &noisy);
+        let a = errors(&fit_with(&pts, asym).envelope, &truth);
+        let t_report = fit_with(&pts, trimmed);
+        let t = errors(&t_report.envelope, &truth);
+        eprintln!("at the limit: asymmetric {a:?}, trimmed {t:?}");
+        // Measured: asymmetric 1.76 % / +0.71 % / −0.16 %, trimmed 0.43 % / +0.07 % / −0.11 %.
+        assert!(a.0 > 0.015, "asymmetric: {a:?}");
+        assert!(
+            t.0 < 0.006 && t.1.abs() < 0.002 && t.2.abs() < 0.002,
+            "trimmed: {t:?}"
+        );
+        let tr = t_report.trim.expect("a trim report");
+        assert!((tr.noise_mps2 / 0.4 - 1.0).abs() < 0.15, "{tr:?}");
+        assert!(tr.kept as f64 > 0.98 * pts.len() as f64, "{tr:?}");
+        // A fifth of the points driven at 50–80 % of the limit: left out, the fit holds.
+        let inside = sample_points(
+            &truth,
+            &SynthOptions {
+                inside_fraction: 0.2,
+                inside_radius: (0.5, 0.8),
+                ..noisy.clone()
+            },
+        );
+        let t_report = fit_with(&inside, trimmed);
+        let t = errors(&t_report.envelope, &truth);
+        eprintln!("a fifth inside: trimmed {t:?}");
+        // Measured: 0.32 % / +0.00 % / +0.19 %.
+        assert!(
+            t.0 < 0.005 && t.1.abs() < 0.002 && t.2.abs() < 0.003,
+            "trimmed, inside: {t:?}"
+        );
+        let tr = t_report.trim.expect("a trim report");
+        assert!(tr.kept < inside.len() * 82 / 100, "{tr:?}");
     }
 
     #[test]

@@ -81,6 +81,24 @@ pub struct FitReport {
     pub termination: String,
     /// `verdict` is `Converged`.
     pub converged: bool,
+    /// With [`super::Loss::Trimmed`]: the noise read from the points and what was left
+    /// out as driven inside the limit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trim: Option<TrimReport>,
+}
+
+/// What [`super::Loss::Trimmed`] left out, and the noise it read.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrimReport {
+    /// The points' noise about the boundary: the RMS distance of the points outside the
+    /// envelope (the outer half of the noise about a boundary through its centre) [m/s²].
+    pub noise_mps2: f64,
+    /// Points farther inside than `sigmas` × the noise were left out of the last fit.
+    pub sigmas: f64,
+    /// Points the last fit kept.
+    pub kept: usize,
+    /// Fits made after the asymmetric start.
+    pub rounds: usize,
 }
 
 /// The verdict of a search that made `starts` runs, the last of which ended `last`
