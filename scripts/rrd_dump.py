@@ -1,7 +1,8 @@
 """Reads a lapmcap .rrd back with the official Rerun Python SDK (rerun-sdk, the version of
 the `rerun` crate; scripts/requirements-rrd.txt) and prints its content as JSON for
 tests/outputs_rrd.rs: the stores, and per entity the `distance_m` and `lap_time` indexes
-of its temporal rows with their scalars or states, and the sizes of its static 2-D data.
+of its temporal rows (`fuel_kj` for a sweep's recording) with their scalars or states, the
+sizes of its static 2-D data, its static text documents and series names.
 
 Usage: rrd_dump.py REC.rrd
 """
@@ -36,6 +37,9 @@ def main(path: str) -> None:
                 "states": [],
                 "static_points": 0,
                 "static_strips": [],
+                "fuel_kj": [],
+                "texts": [],
+                "names": [],
             },
         )
         if not chunk.is_static:
@@ -43,6 +47,9 @@ def main(path: str) -> None:
             time = column(rb, "lap_time")
             if dist is not None:
                 e["distance_m"] += dist.to_pylist()
+            fuel = column(rb, "fuel_kj")
+            if fuel is not None:
+                e["fuel_kj"] += fuel.to_pylist()
             if time is not None:
                 e["lap_time_s"] += [ns * 1e-9 for ns in time.cast(pa.int64()).to_pylist()]
             scalars = column(rb, "Scalars:scalars")
@@ -55,6 +62,12 @@ def main(path: str) -> None:
             points = column(rb, "Points2D:positions")
             if points is not None:
                 e["static_points"] += sum(len(row) for row in points.to_pylist())
+            names = column(rb, "SeriesLines:names")
+            if names is not None:
+                e["names"] += [n for row in names.to_pylist() for n in row]
+            text = column(rb, "TextDocument:text")
+            if text is not None:
+                e["texts"] += [row[0] for row in text.to_pylist()]
             strips = column(rb, "LineStrips2D:strips")
             if strips is not None:
                 for row in strips.to_pylist():

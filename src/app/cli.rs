@@ -151,9 +151,13 @@ pub struct StudyArgs {
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// The logged session (MCAP or a logger file).
-    #[arg(value_name = "LAP.mcap")]
-    pub input: PathBuf,
+    /// The logged session (MCAP or a logger file); optional with --sweep.
+    #[arg(value_name = "LAP.mcap", required_unless_present = "sweep")]
+    pub input: Option<PathBuf>,
+    /// A sweep's document (what `lapmcap sweep --json` writes): its front and marginal
+    /// values and the table of its points go into the report (after the lap's, with a LAP).
+    #[arg(long, value_name = "SWEEP.json")]
+    pub sweep: Option<PathBuf>,
     #[command(flatten)]
     pub study: StudyArgs,
     /// Directory of index.html and the figures (created if missing).

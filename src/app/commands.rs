@@ -105,9 +105,29 @@ impl Progress for SessionBar {
 }
 
 fn report(a: ReportArgs) -> Result<u8> {
+    let input = match (&a.input, &a.sweep) {
+        (Some(input), _) => input,
+        (None, Some(sweep)) => {
+            let done = lapmcap::report::sweep::write_sweep_report(sweep, &a.out)?;
+            if a.json {
+                render::emit(&render::to_json(&done)?);
+            } else {
+                render::emit(&render::sweep_report_text(&done));
+            }
+            return Ok(0);
+        }
+        (None, None) => {
+            return Err(Error::Usage(
+                "report needs a LAP or --sweep SWEEP.json".into(),
+            ))
+        }
+    };
     let opts = study_options(&a.study, a.lap, true)?;
     let bar = Bar::new(a.json || a.quiet);
-    let done = lapmcap::report::report(&a.input, &opts, &a.out, &bar)?;
+    let done = match &a.sweep {
+        Some(sweep) => lapmcap::report::report_with_sweep(input, &opts, sweep, &a.out, &bar)?,
+        None => lapmcap::report::report(input, &opts, &a.out, &bar)?,
+    };
     if a.json {
         render::emit(&render::to_json(&done)?);
     } else {
@@ -420,6 +440,7 @@ fn sweep(a: SweepArgs) -> Result<u8> {
     let report = study::run_sweep(&req, &bar)?;
     let text = render::to_json(&report)?;
     let mut staged = Vec::new();
+    let mut rrd_written = None;
     if let Some(p) = &a.csv {
         staged.push(report.stage_table(p, false)?);
     }
@@ -436,7 +457,15 @@ fn sweep(a: SweepArgs) -> Result<u8> {
         );
     }
     let figures = match &a.out {
-        Some(dir) => lapmcap::report::sweep::write_sweep_figures(&report, dir)?,
+        Some(dir) => {
+            let figures = lapmcap::report::sweep::write_sweep_figures(&report, dir)?;
+            let rrd = dir.join("sweep.rrd");
+            staged.push(lapmcap::outputs::rrd::sweep::stage_sweep_rrd(
+                &rrd, &report,
+            )?);
+            rrd_written = Some(rrd);
+            figures
+        }
         None => Vec::new(),
     };
     lapmcap::atomic::commit_all(staged)?;
@@ -451,6 +480,7 @@ fn sweep(a: SweepArgs) -> Result<u8> {
                     .iter()
                     .flat_map(|f| [f.png.as_path(), f.svg.as_path()]),
             )
+            .chain(rrd_written.as_deref())
             .collect();
         render::emit(&render::sweep_text(&report, &written));
     }

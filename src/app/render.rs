@@ -556,3 +556,24 @@ pub fn batch_text(r: &lapmcap::batch::BatchReport) -> String {
     );
     o
 }
+
+/// The text of `report --sweep SWEEP.json` without a LAP.
+pub fn sweep_report_text(r: &lapmcap::report::sweep::SweepReportWritten) -> String {
+    let mut o = String::new();
+    for f in &r.figures {
+        let _ = writeln!(
+            o,
+            "figure {:14} {}×{}  {}",
+            f.name, f.width, f.height, f.title
+        );
+    }
+    let _ = writeln!(
+        o,
+        "table  {} points of {} ({} failed)",
+        r.points,
+        r.sweep.display(),
+        r.failed
+    );
+    let _ = writeln!(o, "wrote  {}", r.index.display());
+    o
+}

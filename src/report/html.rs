@@ -1,15 +1,18 @@
 //! The report's `index.html`: self-contained (inline CSS, the PNG figures inlined as data
 //! URLs, links to the PNG and SVG files beside it), with the lap's facts, every figure
-//! with its caption and the per-segment table of where the time went.
+//! with its caption and the per-segment table of where the time went; and the section of
+//! a sweep (`report --sweep`): its figures and the table of its points.
 
 use std::fmt::Write as _;
 
 use base64::Engine as _;
 
+use std::path::Path;
+
 use super::Made;
 use crate::compare::junit::escape;
 use crate::study::segments::SegmentPoints;
-use crate::study::Study;
+use crate::study::{Study, SweepReport};
 
 const STYLE: &str = "body{font-family:sans-serif;margin:24px;color:#222;max-width:1260px}
 h1{font-size:22px}h2{font-size:18px;margin-top:32px}
@@ -113,4 +116,98 @@ pub fn page(study: &Study, made: &[Made], skipped: &[String]) -> String {
     }
     let _ = writeln!(o, "</table>\n</body></html>");
     o
+}
+
+/// One figure: its heading, the PNG inlined and links to its files.
+fn figure_html(o: &mut String, m: &Made) {
+    let i = &m.info;
+    let data = base64::engine::general_purpose::STANDARD.encode(&m.rendered.png);
+    let _ = writeln!(o, "<h2>{}</h2>\n<figure id=\"{}\"><img src=\"data:image/png;base64,{data}\" width=\"{}\" height=\"{}\" alt=\"{}\">",
+        escape(&i.title), escape(&i.name), i.width, i.height, escape(&i.title));
+    let _ = writeln!(o, "<figcaption>{} Files: <a href=\"{n}.png\">{n}.png</a>, <a href=\"{n}.svg\">{n}.svg</a>.</figcaption></figure>",
+        escape(&i.caption), n = escape(&i.name));
+}
+
+fn axis(values: &[f64], prec: usize) -> String {
+    match values {
+        [x] => format!("{x:.prec$}"),
+        [a, .., b] => format!("{a:.prec$} to {b:.prec$} ({} values)", values.len()),
+        [] => "–".to_string(),
+    }
+}
+
+/// The section of a sweep (`lapmcap report --sweep`): what was swept, its figures
+/// (`made`) and the table of its points (`<table id="sweep-points">`, one row per point
+/// in the document's order; failed points carry class `fail` and their error).
+pub fn sweep_section(r: &SweepReport, made: &[Made]) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "<h2 id=\"sweep\">Energy sweep (Problem 1)</h2>");
+    let e = &r.envelope;
+    let _ = writeln!(o, "<p>{} points on {} ({} nodes, Δs = {:.3} m, lap {:.1} m), vehicle {}; envelope {}: c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}.</p>",
+        r.points.len(), escape(&r.input), r.n_nodes, r.ds_m, r.lap_length_m, escape(&r.vehicle),
+        escape(&r.envelope_source), e.c1, e.c2, e.c3, e.r_pos, e.r_neg);
+    let _ = writeln!(o, "<p>Fuel energy target {} MJ; battery delta target {} MJ; κ {}; mass {} kg. Solved: {} by the persistent solver, {} by the full path, {} failed ({} workers, {:.2} s).</p>",
+        axis(&r.fuel_mj, 2), axis(&r.battery_delta_mj, 2), axis(&r.kappa, 3), axis(&r.mass_kg, 1),
+        r.paths.persistent, r.paths.full, r.paths.failed, r.workers, r.wall_s);
+    if let Some((best, t)) = r
+        .points
+        .iter()
+        .filter_map(|p| p.lap_time_s.map(|t| (p, t)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+    {
+        let _ = writeln!(o, "<p>Fastest point: {t:.4} s at E_f = {:.2} MJ, ΔE_b = {:.2} MJ, κ = {:.3}, m = {:.1} kg. dT/dE_f ≤ 0 is the time one more MJ of fuel buys; dT/dΔE_b ≥ 0 the time one more MJ given back to the battery costs (both from the duals of the target rows).</p>",
+            best.fuel_mj, best.battery_delta_mj, best.kappa, best.mass_kg);
+    }
+    for m in made {
+        figure_html(&mut o, m);
+    }
+    let _ = writeln!(o, "<h2>Points of the sweep</h2>");
+    let _ = writeln!(o, "<table id=\"sweep-points\"><tr><th>E_f [MJ]</th><th>ΔE_b [MJ]</th><th>κ</th><th>mass [kg]</th>\
+<th>T* [s]</th><th>dT/dE_f [s/MJ]</th><th>dT/dΔE_b [s/MJ]</th><th>status</th><th>tight</th><th>path</th><th>error</th></tr>");
+    for p in &r.points {
+        let class = if p.lap_time_s.is_none() {
+            " class=\"fail\""
+        } else {
+            ""
+        };
+        let _ = writeln!(o, "<tr{class}><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.1}</td><td>{}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td><td class=\"l\">{}</td></tr>",
+            p.fuel_mj, p.battery_delta_mj, p.kappa, p.mass_kg, opt(p.lap_time_s, 4),
+            opt(p.dt_dfuel_s_per_mj, 5), opt(p.dt_dbattery_s_per_mj, 5), escape(&p.status),
+            if p.tight { "yes" } else { "no" }, escape(&p.path), escape(p.error.as_deref().unwrap_or("")));
+    }
+    let _ = writeln!(o, "</table>");
+    o
+}
+
+/// The page of a sweep alone (`lapmcap report --sweep SWEEP.json` without a LAP).
+pub fn sweep_page(r: &SweepReport, source: &Path, made: &[Made]) -> String {
+    let name = source
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+    );
+    let _ = writeln!(
+        o,
+        "<title>lapmcap report: sweep {}</title><style>{STYLE}{SWEEP_STYLE}</style></head><body>",
+        escape(&name)
+    );
+    let _ = writeln!(o, "<h1>lapmcap report: sweep {}</h1>", escape(&name));
+    o.push_str(&sweep_section(r, made));
+    let _ = writeln!(o, "</body></html>");
+    o
+}
+
+const SWEEP_STYLE: &str = "tr.fail td{background:#fde8e8}";
+
+/// `page` with `section` added at its end (before `</body>`), and its style.
+pub fn append_section(page: &mut String, section: &str) {
+    let at = page.rfind("</body>").unwrap_or(page.len());
+    page.insert_str(at, section);
+    if let Some(at) = page.find("</style>") {
+        page.insert_str(at, SWEEP_STYLE);
+    }
 }

@@ -3,7 +3,8 @@
 //! SVG, written into one directory as a set (staged, then committed together). The
 //! figures ([`figures`]) follow the paper's Figs. 7, 8, 9, 11 and 14 plus a track map;
 //! [`plot`] renders them, [`html`] writes the page with the per-segment table; [`sweep`]
-//! draws the figures of `lapmcap sweep` (the front and the marginal values).
+//! draws the figures of `lapmcap sweep` (the front and the marginal values) and the
+//! report of a sweep's document (`report --sweep`, alone or after a lap's report).
 
 pub mod figures;
 pub mod html;
@@ -18,7 +19,7 @@ use serde::Serialize;
 use crate::atomic::{commit_all, stage};
 use crate::envelope::{fit_evidence, EvidenceOptions};
 use crate::error::{Error, Result};
-use crate::study::{Input, Progress, Study, StudyOptions};
+use crate::study::{self, Input, Progress, Study, StudyOptions};
 use figures::{EnergyFigure, GgFigure, LimitsFigure, RelaxationFigure, SpeedFigure, TrackFigure};
 use plot::{render, Rendered};
 
@@ -45,6 +46,9 @@ pub struct ReportWritten {
     pub figures: Vec<FigureInfo>,
     /// Figures left out, and why (e.g. no x/y for the track map).
     pub skipped: Vec<String>,
+    /// The sweep document drawn into the report too (`report LAP --sweep SWEEP.json`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sweep: Option<PathBuf>,
 }
 
 /// A rendered figure before it is written.
@@ -115,10 +119,25 @@ pub fn figures(study: &Study, dir: &Path) -> Result<(Vec<Made>, Vec<String>)> {
 
 /// Draws `study` into `dir`: every figure as PNG and SVG and `index.html`, committed as a set.
 pub fn write_report(study: &Study, dir: &Path) -> Result<ReportWritten> {
+    write_report_with(study, None, dir)
+}
+
+/// [`write_report`], with the section of a sweep (`sweep`: its document and where it was
+/// read from) after the lap's.
+pub fn write_report_with(
+    study: &Study,
+    sweep: Option<(&study::SweepReport, &Path)>,
+    dir: &Path,
+) -> Result<ReportWritten> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let (made, skipped) = figures(study, dir)?;
+    let (mut made, skipped) = figures(study, dir)?;
     let index = dir.join("index.html");
-    let page = html::page(study, &made, &skipped);
+    let mut page = html::page(study, &made, &skipped);
+    if let Some((r, _)) = sweep {
+        let extra = sweep::sweep_figures(r, dir)?;
+        html::append_section(&mut page, &html::sweep_section(r, &extra));
+        made.extend(extra);
+    }
     let mut staged = Vec::new();
     let bytes = |path: &Path, b: &[u8]| {
         stage(path, |f| f.write_all(b).map_err(|e| Error::io(path, e))).map(|s| s.0)
@@ -135,6 +154,7 @@ pub fn write_report(study: &Study, dir: &Path) -> Result<ReportWritten> {
         index,
         figures: made.into_iter().map(|m| m.info).collect(),
         skipped,
+        sweep: sweep.map(|(_, p)| p.to_path_buf()),
     })
 }
 
@@ -155,4 +175,26 @@ pub fn report(
         progress,
     )?;
     write_report(&study, dir)
+}
+
+/// `lapmcap report LAP --sweep SWEEP.json`: the sweep document read (and refused before
+/// the study when it is bad), `path` studied, both drawn into `dir`.
+pub fn report_with_sweep(
+    path: &Path,
+    opts: &StudyOptions,
+    sweep_json: &Path,
+    dir: &Path,
+    progress: &dyn Progress,
+) -> Result<ReportWritten> {
+    let sweep = study::read_sweep_json(sweep_json)?;
+    let input = Input::open(path)?;
+    let study = Study::run(
+        &input,
+        &StudyOptions {
+            solve: true,
+            ..opts.clone()
+        },
+        progress,
+    )?;
+    write_report_with(&study, Some((&sweep, sweep_json)), dir)
 }

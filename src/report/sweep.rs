@@ -1,57 +1,24 @@
 //! The figures of `lapmcap sweep --out DIR` (issue 22): the front (optimal lap time
 //! against the fuel energy target, one curve per battery target — and per κ and mass
 //! when those are swept) and the marginal values dT/dE_f and dT/dΔE_b (s/MJ, from the
-//! duals) against the fuel energy, each as PNG and SVG, written as a set.
+//! duals) against the fuel energy, each as PNG and SVG, written as a set; and
+//! `lapmcap report --sweep SWEEP.json`, which draws a sweep's document into a page of
+//! its own (or, with a LAP, into that lap's report) with the table of its points.
 
 use std::io::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::plot::{Draw, DrawResult, Panel, Series, GREEN, GREY, MEASURED, P1, P3, PURPLE, RED};
-use super::{make, FigureInfo};
-use crate::atomic::{commit_all, stage};
+use super::{make, FigureInfo, Made};
+use crate::atomic::{commit_all, stage, Staged};
 use crate::error::{Error, Result};
-use crate::study::SweepReport;
+use crate::study::{read_sweep_json, SweepReport};
+use serde::Serialize;
 
 const COLORS: [RGBColor; 7] = [P1, P3, GREEN, RED, PURPLE, GREY, MEASURED];
-
-/// One curve of the sweep: the points of one (battery, κ, mass), by fuel.
-struct Curve {
-    label: String,
-    /// (fuel, lap time, dT/dfuel, dT/dbattery) of the solved points.
-    rows: Vec<(f64, f64, Option<f64>, Option<f64>)>,
-}
-
-fn curves(r: &SweepReport) -> Vec<Curve> {
-    let mut out = Vec::new();
-    for &m in &r.mass_kg {
-        for &k in &r.kappa {
-            for &b in &r.battery_delta_mj {
-                let mut label = format!("ΔE_b = {b:.2} MJ");
-                if r.kappa.len() > 1 {
-                    label.push_str(&format!(", κ = {k:.3}"));
-                }
-                if r.mass_kg.len() > 1 {
-                    label.push_str(&format!(", m = {m:.0} kg"));
-                }
-                let mut rows: Vec<_> = r
-                    .points
-                    .iter()
-                    .filter(|p| p.mass_kg == m && p.kappa == k && p.battery_delta_mj == b)
-                    .filter_map(|p| {
-                        p.lap_time_s
-                            .map(|t| (p.fuel_mj, t, p.dt_dfuel_s_per_mj, p.dt_dbattery_s_per_mj))
-                    })
-                    .collect();
-                rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-                out.push(Curve { label, rows });
-            }
-        }
-    }
-    out
-}
 
 /// Lap time against the fuel energy target.
 pub struct FrontFigure<'a> {
@@ -62,7 +29,7 @@ impl Draw for FrontFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
         let mut series = Vec::new();
-        for (i, c) in curves(self.report).iter().enumerate() {
+        for (i, c) in self.report.curves().iter().enumerate() {
             let color = COLORS[i % COLORS.len()];
             let pts: Vec<(f64, f64)> = c.rows.iter().map(|r| (r.0, r.1)).collect();
             series.push(Series::line(&c.label, color, pts.clone()));
@@ -89,7 +56,7 @@ impl Draw for MarginalFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
         root.fill(&WHITE)?;
         let areas = root.split_evenly((1, 2));
-        let cs = curves(self.report);
+        let cs = self.report.curves();
         // The fuel dual rises to 0 and the battery dual falls to 0 as fuel grows: each
         // legend goes in the corner its curves leave free.
         for (a, (title, y_desc, pick, legend)) in areas.iter().zip([
@@ -131,11 +98,9 @@ impl Draw for MarginalFigure<'_> {
     }
 }
 
-/// Draws the sweep's figures into `dir` (created if missing): `sweep_front` and
-/// `sweep_marginal`, PNG and SVG, committed as a set.
-pub fn write_sweep_figures(report: &SweepReport, dir: &Path) -> Result<Vec<FigureInfo>> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let made = vec![
+/// The sweep's figures, rendered: `sweep_front` and `sweep_marginal` (files under `dir`).
+pub fn sweep_figures(report: &SweepReport, dir: &Path) -> Result<Vec<Made>> {
+    Ok(vec![
         make(
             dir,
             "sweep_front",
@@ -152,9 +117,13 @@ pub fn write_sweep_figures(report: &SweepReport, dir: &Path) -> Result<Vec<Figur
             (1400, 600),
             &MarginalFigure { report },
         )?,
-    ];
+    ])
+}
+
+/// Each figure's PNG and SVG, staged.
+pub(super) fn stage_figures(made: &[Made]) -> Result<Vec<Staged>> {
     let mut staged = Vec::new();
-    for m in &made {
+    for m in made {
         for (path, b) in [
             (&m.info.png, m.rendered.png.as_slice()),
             (&m.info.svg, m.rendered.svg.as_bytes()),
@@ -162,6 +131,52 @@ pub fn write_sweep_figures(report: &SweepReport, dir: &Path) -> Result<Vec<Figur
             staged.push(stage(path, |f| f.write_all(b).map_err(|e| Error::io(path, e)))?.0);
         }
     }
-    commit_all(staged)?;
+    Ok(staged)
+}
+
+/// Draws the sweep's figures into `dir` (created if missing): `sweep_front` and
+/// `sweep_marginal`, PNG and SVG, committed as a set.
+pub fn write_sweep_figures(report: &SweepReport, dir: &Path) -> Result<Vec<FigureInfo>> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let made = sweep_figures(report, dir)?;
+    commit_all(stage_figures(&made)?)?;
     Ok(made.into_iter().map(|m| m.info).collect())
+}
+
+/// What `lapmcap report --sweep SWEEP.json` (without a LAP) wrote.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepReportWritten {
+    /// The sweep document drawn.
+    pub sweep: PathBuf,
+    pub index: PathBuf,
+    pub figures: Vec<FigureInfo>,
+    /// Points in the table, and how many of them failed.
+    pub points: usize,
+    pub failed: usize,
+}
+
+/// Draws the sweep read from `sweep_json` into `dir`: its figures as PNG and SVG and an
+/// `index.html` with them and the table of its points, committed as a set.
+pub fn write_sweep_report(sweep_json: &Path, dir: &Path) -> Result<SweepReportWritten> {
+    let report = read_sweep_json(sweep_json)?;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let made = sweep_figures(&report, dir)?;
+    let index = dir.join("index.html");
+    let page = super::html::sweep_page(&report, sweep_json, &made);
+    let mut staged = stage_figures(&made)?;
+    staged.push(
+        stage(&index, |f| {
+            f.write_all(page.as_bytes())
+                .map_err(|e| Error::io(&index, e))
+        })?
+        .0,
+    );
+    commit_all(staged)?;
+    Ok(SweepReportWritten {
+        sweep: sweep_json.to_path_buf(),
+        index,
+        figures: made.into_iter().map(|m| m.info).collect(),
+        points: report.points.len(),
+        failed: report.failed(),
+    })
 }

@@ -34,7 +34,9 @@ pub use report::MeasuredReport;
 pub use segments::{Segment, SegmentOptions, SegmentTable};
 pub use session::Session;
 pub use solve::{solve_lap, solve_profile, Optimal, SolveRequest};
-pub use sweep::{run_sweep, AxisRange, SweepInput, SweepReport, SweepRequest};
+pub use sweep::{
+    read_sweep_json, run_sweep, AxisRange, SweepCurve, SweepInput, SweepReport, SweepRequest,
+};
 
 use crate::envelope::{EnvelopeChoice, EnvelopeRequest};
 use crate::error::{Error, Result};

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use polars::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::atomic::{stage, Staged};
 use crate::envelope::{read_envelope_json, Envelope};
@@ -148,15 +148,15 @@ pub struct SweepRequest {
 }
 
 /// How many points took each path.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PathCounts {
     pub persistent: usize,
     pub full: usize,
     pub failed: usize,
 }
 
-/// The sweep's outcome (the JSON of `sweep --json`).
-#[derive(Debug, Clone, Serialize)]
+/// The sweep's outcome (the JSON of `sweep --json`; read back by [`read_sweep_json`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SweepReport {
     /// [`SWEEP_SCHEMA_VERSION`].
     pub schema_version: String,
@@ -184,7 +184,57 @@ pub struct SweepReport {
     pub points: Vec<PointResult>,
 }
 
+/// One curve of a sweep: the solved points of one (battery target, κ, mass), by fuel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepCurve {
+    /// "ΔE_b = -1.00 MJ", with κ and the mass when those are swept.
+    pub label: String,
+    pub battery_delta_mj: f64,
+    pub kappa: f64,
+    pub mass_kg: f64,
+    /// (fuel [MJ], lap time [s], dT/dE_f, dT/dΔE_b [s/MJ]) of the solved points, by fuel.
+    pub rows: Vec<(f64, f64, Option<f64>, Option<f64>)>,
+}
+
 impl SweepReport {
+    /// The curves of the front: one per (battery target, κ, mass), mass outermost, then
+    /// κ, then the battery target (the order of the points); failed points left out.
+    pub fn curves(&self) -> Vec<SweepCurve> {
+        let mut out = Vec::new();
+        for &m in &self.mass_kg {
+            for &k in &self.kappa {
+                for &b in &self.battery_delta_mj {
+                    let mut label = format!("ΔE_b = {b:.2} MJ");
+                    if self.kappa.len() > 1 {
+                        label.push_str(&format!(", κ = {k:.3}"));
+                    }
+                    if self.mass_kg.len() > 1 {
+                        label.push_str(&format!(", m = {m:.0} kg"));
+                    }
+                    let mut rows: Vec<_> = self
+                        .points
+                        .iter()
+                        .filter(|p| p.mass_kg == m && p.kappa == k && p.battery_delta_mj == b)
+                        .filter_map(|p| {
+                            p.lap_time_s.map(|t| {
+                                (p.fuel_mj, t, p.dt_dfuel_s_per_mj, p.dt_dbattery_s_per_mj)
+                            })
+                        })
+                        .collect();
+                    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+                    out.push(SweepCurve {
+                        label,
+                        battery_delta_mj: b,
+                        kappa: k,
+                        mass_kg: m,
+                        rows,
+                    });
+                }
+            }
+        }
+        out
+    }
+
     /// The points that failed.
     pub fn failed(&self) -> usize {
         self.paths.failed
@@ -248,6 +298,84 @@ impl SweepReport {
         }?;
         Ok(staged.0)
     }
+}
+
+/// Reads the document `lapmcap sweep --json` wrote (for `lapmcap report --sweep`):
+/// refused with the field at fault when it is not JSON, another major schema version,
+/// or points that do not lie on its axes.
+pub fn read_sweep_json(path: &Path) -> Result<SweepReport> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Error::input(path, "sweep", format!("not JSON: {e}")))?;
+    let major = |s: &str| s.split('.').next().and_then(|m| m.parse::<u64>().ok());
+    let ours = major(SWEEP_SCHEMA_VERSION);
+    match v.get("schema_version").and_then(|x| x.as_str()) {
+        Some(found) if major(found) == ours => {}
+        Some(found) => {
+            return Err(Error::input(
+                path,
+                "schema_version",
+                format!("the sweep is schema {found}, this lapmcap reads major version {} ({SWEEP_SCHEMA_VERSION}); run the sweep again with this lapmcap", ours.unwrap_or(0)),
+            ))
+        }
+        None => {
+            return Err(Error::input(
+                path,
+                "schema_version",
+                "missing: not a document of `lapmcap sweep --json`",
+            ))
+        }
+    }
+    let r: SweepReport =
+        serde_json::from_value(v).map_err(|e| Error::input(path, "sweep", e.to_string()))?;
+    let axes = [
+        ("fuel_mj", &r.fuel_mj),
+        ("battery_delta_mj", &r.battery_delta_mj),
+        ("kappa", &r.kappa),
+        ("mass_kg", &r.mass_kg),
+    ];
+    for (name, values) in axes {
+        if values.is_empty() || values.iter().any(|x| !x.is_finite()) {
+            return Err(Error::input(
+                path,
+                name,
+                "the axis needs at least one value, all finite",
+            ));
+        }
+    }
+    let want: usize = axes.iter().map(|(_, v)| v.len()).product();
+    if r.points.len() != want {
+        return Err(Error::input(
+            path,
+            "points",
+            format!(
+                "{} points for axes of {} values in all",
+                r.points.len(),
+                want
+            ),
+        ));
+    }
+    for (i, p) in r.points.iter().enumerate() {
+        let on_axes = r.fuel_mj.contains(&p.fuel_mj)
+            && r.battery_delta_mj.contains(&p.battery_delta_mj)
+            && r.kappa.contains(&p.kappa)
+            && r.mass_kg.contains(&p.mass_kg);
+        let finite = [p.lap_time_s, p.dt_dfuel_s_per_mj, p.dt_dbattery_s_per_mj]
+            .iter()
+            .all(|x| x.is_none_or(f64::is_finite));
+        if !on_axes || !finite {
+            return Err(Error::input(
+                path,
+                format!("points[{i}]"),
+                if on_axes {
+                    "a lap time or dual is not finite"
+                } else {
+                    "the point is not on the sweep's axes"
+                },
+            ));
+        }
+    }
+    Ok(r)
 }
 
 /// The lap, envelope and car of a request.

@@ -421,3 +421,33 @@ fn a_logged_lap_sweeps_as_ingest_studies_it() {
     assert!(t15 > t75, "{t15} vs {t75}");
     assert!(pts[0]["dT_dfuel_s_per_mj"].as_f64().unwrap() < 0.0);
 }
+
+/// Sweeps the 10 m oval at `fuel` × `battery` into `dir` (`dir/sweep.json`, the plots and
+/// the recording in `dir/plots`) and returns the document, the plots' directory and the
+/// exit code (3 when a point failed: the outputs are written either way).
+pub fn oval_sweep(dir: &Path, fuel: &str, battery: &str) -> (PathBuf, PathBuf, Option<i32>) {
+    let csv = write_profile(dir, "oval", &oval_profile(10.0));
+    let env = write_envelope(dir, &f1_envelope());
+    let (json, plots) = (dir.join("sweep.json"), dir.join("plots"));
+    let o = run(&[
+        "--curvature",
+        s(&csv),
+        "--envelope",
+        s(&env),
+        "--fuel-mj",
+        fuel,
+        "--battery-delta-mj",
+        battery,
+        "--json",
+        s(&json),
+        "--out",
+        s(&plots),
+        "-q",
+    ]);
+    assert!(
+        json.is_file(),
+        "no sweep document: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (json, plots, o.status.code())
+}

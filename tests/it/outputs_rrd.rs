@@ -408,3 +408,76 @@ fn recording_without_solutions_or_xy_still_has_a_track_map() {
         "no jump: {gap}"
     );
 }
+
+/// `lapmcap sweep --out DIR` writes `DIR/sweep.rrd`: the Rerun clients accept it, and read
+/// back it holds, per battery target, the front (lap time on the `fuel_kj` timeline) and
+/// both marginal values of the sweep's document, point for point, named by the target,
+/// with a summary that tables every point.
+#[test]
+fn sweep_writes_a_recording_of_its_front_and_marginal_values() {
+    let test = "sweep_writes_a_recording_of_its_front_and_marginal_values";
+    let Some((py, cli)) = rerun_cli(test) else {
+        return;
+    };
+    let dir = common::tmp("rrd-sweep");
+    let (json, plots, code) = crate::energy_sweep::oval_sweep(&dir, "4:12:5", "-0.5:0:2");
+    assert_eq!(code, Some(0));
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rrd = plots.join("sweep.rrd");
+    verify(&cli, &rrd);
+    let d = Dump::read(&py, &rrd);
+    assert_eq!(d.root["application_ids"], serde_json::json!(["lapmcap"]));
+    assert_eq!(d.root["blueprints"], 1);
+    let raw = &d.root;
+    let points = doc["points"].as_array().unwrap();
+    let batteries = floats(&doc["battery_delta_mj"]);
+    assert_eq!(batteries, [-0.5, 0.0]);
+    for (i, b) in batteries.iter().enumerate() {
+        let mine: Vec<&Value> = points
+            .iter()
+            .filter(|p| p["battery_delta_mj"].as_f64() == Some(*b))
+            .collect();
+        assert_eq!(mine.len(), 5);
+        let col = |k: &str| -> Vec<f64> { mine.iter().map(|p| p[k].as_f64().unwrap()).collect() };
+        let fuel_kj: Vec<i64> = col("fuel_mj")
+            .iter()
+            .map(|f| (f * 1000.0).round() as i64)
+            .collect();
+        assert_eq!(fuel_kj, [4000, 6000, 8000, 10000, 12000]);
+        for (group, key) in [
+            ("front", "lap_time_s"),
+            ("dT_dfuel", "dT_dfuel_s_per_mj"),
+            ("dT_dbattery", "dT_dbattery_s_per_mj"),
+        ] {
+            let path = format!("sweep/{group}/c{i}");
+            let e = d.get(&path);
+            assert_close(&e.scalars, &col(key), 1e-12, &path);
+            let idx: Vec<i64> = raw["entities"][format!("/{path}")]["fuel_kj"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_i64().unwrap())
+                .collect();
+            assert_eq!(idx, fuel_kj, "{path}");
+            let names = &raw["entities"][format!("/{path}")]["names"];
+            assert_eq!(names[0], format!("ΔE_b = {b:.2} MJ"), "{path}");
+        }
+    }
+    // Less fuel is slower, so the front falls along the timeline.
+    let front = &d.get("sweep/front/c1").scalars;
+    assert!(front[0] > front[4] + 0.05, "{front:?}");
+    let text = raw["entities"]["/sweep/summary"]["texts"][0]
+        .as_str()
+        .expect("summary");
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| ")).collect();
+    assert_eq!(rows.len(), 1 + points.len(), "{text}");
+    let p0 = &points[0];
+    let want = format!(
+        "| {:.3} | {:.3} | {:.4} | {:.5} |",
+        p0["fuel_mj"].as_f64().unwrap(),
+        p0["battery_delta_mj"].as_f64().unwrap(),
+        p0["lap_time_s"].as_f64().unwrap(),
+        p0["dT_dfuel_s_per_mj"].as_f64().unwrap()
+    );
+    assert!(rows[1].starts_with(&want), "{} vs {want}", rows[1]);
+}

@@ -182,3 +182,188 @@ fn report_figures_are_valid_and_load_in_a_browser() {
     assert_eq!((w, h), (1300, 2400));
     assert!(ink > 0.03, "blank screenshot: {ink}");
 }
+
+/// The cells of the rows of the table `id` of a page (after its header row).
+fn table_rows(page: &str, id: &str) -> Vec<(bool, Vec<String>)> {
+    let start = page
+        .find(&format!("<table id=\"{id}\">"))
+        .unwrap_or_else(|| panic!("no table {id}"));
+    let body = &page[start..start + page[start..].find("</table>").unwrap()];
+    body.split("<tr")
+        .skip(2)
+        .map(|row| {
+            let fail = row.starts_with(" class=\"fail\"");
+            let cells = row
+                .split("<td")
+                .skip(1)
+                .map(|c| {
+                    let c = &c[c.find('>').unwrap() + 1..];
+                    c[..c.find("</td>").unwrap()].to_string()
+                })
+                .collect();
+            (fail, cells)
+        })
+        .collect()
+}
+
+/// `report --sweep SWEEP.json`: the sweep's two figures inlined and loading in a
+/// browser, and the table of its points holding the document's numbers row for row
+/// (failed points marked, with their error); with a LAP, the lap's report gets the
+/// sweep's section after its own. A file that is not a sweep document is exit 2 naming
+/// it and the field, and nothing is written.
+#[test]
+fn a_sweeps_report_holds_its_figures_and_points() {
+    let dir = common::tmp("report-sweep");
+    // 0.5 MJ cannot drive a lap of the oval: those two points fail (exit 3).
+    let (json, _, code) = crate::energy_sweep::oval_sweep(&dir, "0.5:12.5:3", "-0.5:0:2");
+    assert_eq!(code, Some(3));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let out = dir.join("rep");
+    let o = Command::new(common::bin())
+        .args(["report", "--sweep", json.to_str().unwrap(), "--out"])
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (r["points"].as_u64(), r["failed"].as_u64()),
+        (Some(6), Some(2))
+    );
+    let figs = r["figures"].as_array().unwrap();
+    let names: Vec<&str> = figs.iter().map(|f| f["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["sweep_front", "sweep_marginal"]);
+    for f in figs {
+        let (pw, ph, ink) = png_stats(Path::new(f["png"].as_str().unwrap()));
+        assert_eq!(
+            (pw as u64, ph as u64),
+            (f["width"].as_u64().unwrap(), f["height"].as_u64().unwrap())
+        );
+        assert!(ink > 0.02 && ink < 0.6, "{f}: ink {ink}");
+    }
+    let page = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(page.matches("<img src=\"data:image/png;base64,").count(), 2);
+    let rows = table_rows(&page, "sweep-points");
+    let points = doc["points"].as_array().unwrap();
+    assert_eq!(rows.len(), points.len());
+    let cell = |v: &serde_json::Value, prec: usize| {
+        v.as_f64()
+            .map_or("–".to_string(), |x| format!("{x:.prec$}"))
+    };
+    for ((fail, cells), p) in rows.iter().zip(points) {
+        assert_eq!(*fail, p["lap_time_s"].is_null(), "{cells:?}");
+        assert_eq!(cells[0], cell(&p["fuel_mj"], 3));
+        assert_eq!(cells[1], cell(&p["battery_delta_mj"], 3));
+        assert_eq!(cells[4], cell(&p["lap_time_s"], 4));
+        assert_eq!(cells[5], cell(&p["dT_dfuel_s_per_mj"], 5));
+        assert_eq!(cells[6], cell(&p["dT_dbattery_s_per_mj"], 5));
+        assert_eq!(cells[7], p["status"].as_str().unwrap());
+        if *fail {
+            assert!(cells[10].contains("infeasible"), "{cells:?}");
+        }
+    }
+    // The fastest point is named above the figures.
+    let best = points
+        .iter()
+        .filter_map(|p| p["lap_time_s"].as_f64())
+        .fold(f64::INFINITY, f64::min);
+    assert!(page.contains(&format!("Fastest point: {best:.4} s")));
+
+    if let Some(exe) = common::browser("a_sweeps_report_holds_its_figures_and_points") {
+        let check = out.join("check.html");
+        std::fs::write(&check, page.replace("</body>", CHECK)).unwrap();
+        let o = chromium(
+            &exe,
+            &dir.join("profile"),
+            &[
+                "--virtual-time-budget=10000",
+                "--dump-dom",
+                &format!("file://{}", check.display()),
+            ],
+        );
+        let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+        let list: Vec<&str> = dom
+            .split("IMAGES\n")
+            .nth(1)
+            .and_then(|x| x.split("\nEND").next())
+            .expect("image check in the DOM")
+            .lines()
+            .collect();
+        assert_eq!(list.len(), 2, "{list:?}");
+        for (line, f) in list.iter().zip(figs) {
+            let parts: Vec<&str> = line.split('|').collect();
+            assert_eq!(parts[1], "true", "{line}");
+            assert_eq!(parts[2], format!("{}x{}", f["width"], f["height"]));
+            assert!(parts[3].parse::<f64>().unwrap() > 0.02, "blank: {line}");
+        }
+    }
+
+    // With a LAP: the lap's figures, then the sweep's; both tables.
+    let both = dir.join("both");
+    let o = Command::new(common::bin())
+        .args(["report"])
+        .arg(common::repo().join("fixtures/oval.mcap"))
+        .args(["--sweep", json.to_str().unwrap(), "--out"])
+        .arg(&both)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["sweep"], json.to_str().unwrap());
+    let names: Vec<&str> = r["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names[..2], ["speed", "gg"]);
+    assert_eq!(names[names.len() - 2..], ["sweep_front", "sweep_marginal"]);
+    let page = std::fs::read_to_string(both.join("index.html")).unwrap();
+    assert!(page.find("<table id=\"segments\">") < page.find("<table id=\"sweep-points\">"));
+    assert_eq!(table_rows(&page, "sweep-points").len(), 6);
+    assert!(page.trim_end().ends_with("</body></html>"));
+
+    // Not a sweep document: exit 2 naming the file and the field; nothing written.
+    let bad = dir.join("bad.json");
+    for (text, field) in [
+        ("{\"schema_version\": \"2.0.0\"}", "schema_version"),
+        ("{\"lap_time_s\": 1}", "schema_version"),
+        ("not json", "not JSON"),
+    ] {
+        std::fs::write(&bad, text).unwrap();
+        let none = dir.join("none");
+        let o = Command::new(common::bin())
+            .args(["report", "--sweep", bad.to_str().unwrap(), "--out"])
+            .arg(&none)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(
+            err.contains("bad.json") && err.contains(field),
+            "{text}: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!none.join("index.html").exists());
+    }
+    let mut cut: serde_json::Value = doc.clone();
+    cut["points"].as_array_mut().unwrap().pop();
+    std::fs::write(&bad, cut.to_string()).unwrap();
+    let o = Command::new(common::bin())
+        .args(["report", "--sweep", bad.to_str().unwrap(), "--out"])
+        .arg(dir.join("none"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("points: 5 points for axes of 6"));
+    // Neither a LAP nor --sweep: a usage error.
+    let o = Command::new(common::bin())
+        .args(["report", "--out"])
+        .arg(dir.join("none"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}

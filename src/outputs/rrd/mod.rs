@@ -8,13 +8,14 @@
 //! Entity paths: `measured/…`, `p1/…`, `p3/…` (speed, accelerations, grip-limited
 //! state), `delta/p1|p3/dv|dt`, `energy/p1|p3/battery|fuel` and
 //! `energy/p1|p3/power/engine|mguk|mguh|brakes`, `envelope/…` (g-g), `track/…` and
-//! `summary`. 2-D views in Rerun point y down, so the g-g diagram shows −a_p and the track
+//! `summary`. (`sweep.rs`: the recording of `lapmcap sweep`, `DIR/sweep.rrd`.) 2-D views in Rerun point y down, so the g-g diagram shows −a_p and the track
 //! map −y: forward acceleration and north point up on screen.
 
 mod blueprint;
 mod gg;
 mod laps;
 mod style;
+pub mod sweep;
 mod track;
 
 use std::fmt::Display;
