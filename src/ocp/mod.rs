@@ -258,7 +258,29 @@ fn complete(
     let eps = opts.waste_weight;
     let run_opts = run_options(opts);
     let nv1 = result::evaluate(model, &s1.x);
-    let sens = sensitivity::from_duals(model, built1, &s1, &nv1, opts.kappa, eps);
+    let mut sens = sensitivity::from_duals(model, built1, &s1, &nv1, opts.kappa, eps);
+    let mut extra_time = 0.0;
+    let mut extra_iterations = 0;
+    if eps > 0.0 && built1.keys.batt_target.is_some() && !sensitivity::fuel_binds(model, &nv1) {
+        // The waste term biases the battery (and κ) duals where fuel is in surplus
+        // (`sensitivity.rs`): their values come from the lap time alone. (5) and (13)
+        // must be tight there too; the loss cones may be slack (it is only for duals).
+        let t = Instant::now();
+        let built0 = model.build(Objective::LapTime { waste_weight: 0.0 });
+        let check0 = |x: &[f64]| match fault_5_13(&result::evaluate(model, x).gaps) {
+            Some(why) => Verdict::Reject(why),
+            None => Verdict::Accept,
+        };
+        if let Ok(s0) = solve::run(&built0.prog, run_options(opts), solve::LADDER_LEN, check0) {
+            let nv0 = result::evaluate(model, &s0.x);
+            let alone = sensitivity::from_duals(model, &built0, &s0, &nv0, opts.kappa, 0.0);
+            sens.battery_target_s_per_mj = alone.battery_target_s_per_mj;
+            sens.kappa_s = alone.kappa_s;
+            sens.lap_time_alone = true;
+            extra_iterations = s0.iterations;
+        }
+        extra_time = t.elapsed().as_secs_f64();
+    }
     let lap_time = lap_time_of(model, &nv1);
     let objective1 = if eps > 0.0 {
         format!("lap time + {eps:.0e} x wasted energy [MJ]")
@@ -274,8 +296,8 @@ fn complete(
         lap_time,
         &nv1,
     )];
-    let mut iterations = s1.iterations;
-    let mut solve_time = s1.total_time_s;
+    let mut iterations = s1.iterations + extra_iterations;
+    let mut solve_time = s1.total_time_s + extra_time;
     let mut build_time = build1;
     let mut triggers = Vec::new();
     let mut path = PATH_ONE_SOLVE;

@@ -57,6 +57,12 @@ pub struct Sensitivity {
     pub battery_target_s_per_mj: Option<f64>,
     /// dT/dκ [s per unit κ] of a uniform grip scale (Problem 1).
     pub kappa_s: Option<f64>,
+    /// The battery and κ sensitivities come from the duals of a second solve of the lap
+    /// time alone (ε = 0), run where the fuel target does not bind: there the one
+    /// solve's waste term prices the fuel that charging the battery burns, which costs
+    /// no lap time (`ocp/sensitivity.rs`).
+    #[serde(default)]
+    pub lap_time_alone: bool,
 }
 
 /// Solver outcome of the reported solution (CLI contract `solver`).

@@ -11,6 +11,15 @@
 //! the change of the other wasted energies per MJ, is left in. The battery target and κ
 //! are left as the duals give them (their bias is (S/V0)·ε·dW/dθ likewise). Measured
 //! against central finite differences: within 0.14 % (`tests/ocp_sensitivity.rs`).
+//!
+//! Where the fuel target does not bind, that bias is not small: charging the battery
+//! then burns fuel, which the waste term prices at ε per MJ and which costs no lap time,
+//! so the battery dual reads (S/V0)·ε·dW/dΔE_b ≈ 2 ms/MJ (dW/dΔE_b ≈ 1.9 on Silverstone)
+//! where T* is flat, outside the subgradient of T*. There the battery and κ
+//! sensitivities are taken from a second solve of the lap time alone (ε = 0, the same
+//! program with q changed): the duals of a convex program lie in the subdifferential of
+//! its optimal value in the right-hand side, so they bound T*'s own differences
+//! ([`super::complete`]).
 
 use super::model::{Built, Model};
 use super::result::{NodeValues, Sensitivity};
@@ -30,10 +39,7 @@ pub(crate) fn from_duals(
     let to_t = model.lap_length / V0;
     let keys = &built.keys;
     // Fuel row: Ê_f,N − target/J0 ≤ 0, b = target [MJ].
-    let binding = match (model.hybrid(), &nv.ef_j) {
-        (Some(h), Some(ef)) => ef[model.lay.n] >= h.u.ef_target * J0 * (1.0 - 1e-6),
-        _ => false,
-    };
+    let binding = fuel_binds(model, nv);
     let fuel = keys.fuel_target.map(|r| {
         let z = sol.z[r] + if binding { eps } else { 0.0 };
         -z * to_t
@@ -52,5 +58,15 @@ pub(crate) fn from_duals(
         fuel_target_s_per_mj: fuel,
         battery_target_s_per_mj: batt,
         kappa_s: kap,
+        lap_time_alone: false,
+    }
+}
+
+/// Whether the fuel target row binds at the optimum `nv` (E_f,N within 1e-6 of the
+/// target); false without a hybrid power unit.
+pub(crate) fn fuel_binds(model: &Model, nv: &NodeValues) -> bool {
+    match (model.hybrid(), &nv.ef_j) {
+        (Some(h), Some(ef)) => ef[model.lay.n] >= h.u.ef_target * J0 * (1.0 - 1e-6),
+        _ => false,
     }
 }

@@ -32,14 +32,6 @@ fn s(p: &Path) -> &str {
     p.to_str().expect("utf-8 path")
 }
 
-/// Battery duals where the fuel target does not bind keep the waste term's bias
-/// (S/V0)·ε·dW/dΔE_b (`ocp/sensitivity.rs`): charging the battery burns fuel, which costs
-/// objective but no lap time there. dW/dΔE_b is about 1.9 MJ of waste per MJ of charge on
-/// this car (0.0022 s/MJ measured at 85 and 90 MJ, Silverstone 5 m), allowed up to 2.5.
-fn battery_bias_allowance(lap_length_m: f64) -> f64 {
-    lap_length_m / 50.0 * lapmcap::ocp::WASTE_WEIGHT * 2.5
-}
-
 /// Runs the sweep CLI on `prof` and checks the acceptance of issue 22 on its points.
 fn sweep_acceptance(shared: &Path, prof: &GridProfile, ds: f64, tag: &str) {
     let dir = common::tmp(tag);
@@ -77,7 +69,6 @@ fn sweep_acceptance(shared: &Path, prof: &GridProfile, ds: f64, tag: &str) {
     assert_eq!(j["schema_version"], "1.0.0");
     let pts = j["points"].as_array().expect("points");
     assert_eq!(pts.len(), 35);
-    let lap_length = j["lap_length_m"].as_f64().expect("lap length");
     println!(
         "{tag}: 35 points in {wall:.1} s: {} persistent, {} full path",
         j["paths"]["persistent"], j["paths"]["full"]
@@ -103,7 +94,14 @@ fn sweep_acceptance(shared: &Path, prof: &GridProfile, ds: f64, tag: &str) {
     let d60 = pt(60.0, -1.0).1;
     assert!((-0.6..-0.4).contains(&d60), "dT/dE_f at 60 MJ: {d60}");
     assert!(pt(90.0, -1.0).1.abs() < 1e-3, "{:?}", pt(90.0, -1.0));
+    for f in [85.0, 90.0] {
+        println!(
+            "{tag}: battery dual at ({f}, -1): {:+.6} s/MJ",
+            pt(f, -1.0).2
+        );
+    }
     let mut worst_sub = f64::INFINITY;
+    let mut worst_free = f64::INFINITY;
     for &b in &batt {
         for i in 0..fuel.len() {
             let (t, dual, _) = pt(fuel[i], b);
@@ -156,18 +154,17 @@ fn sweep_acceptance(shared: &Path, prof: &GridProfile, ds: f64, tag: &str) {
                     batt[j]
                 );
                 let slack = (tp - t - dual * h).min(tm - t + dual * h);
-                // Where fuel does not bind, the battery dual keeps the waste term's bias.
-                let bias = if dfuel.abs() < 1e-6 {
-                    battery_bias_allowance(lap_length) * h
+                // Where fuel does not bind too: there the dual is the lap time's alone
+                // (`ocp/sensitivity.rs`), not the one solve's, which prices the fuel
+                // that charging burns.
+                if dfuel.abs() < 1e-6 {
+                    worst_free = worst_free.min(slack / t);
                 } else {
-                    0.0
-                };
-                if dfuel.abs() >= 1e-6 {
                     worst_sub = worst_sub.min(slack / t);
                 }
                 assert!(
-                    slack >= -tol - bias,
-                    "battery dual {dual} outside [{}, {}] at ({f}, {}) (bias allowed {bias})",
+                    slack >= -tol,
+                    "battery dual {dual} outside [{}, {}] at ({f}, {})",
                     (t - tm) / h,
                     (tp - t) / h,
                     batt[j]
@@ -175,7 +172,7 @@ fn sweep_acceptance(shared: &Path, prof: &GridProfile, ds: f64, tag: &str) {
             }
         }
     }
-    println!("{tag}: worst subgradient slack where fuel binds: {worst_sub:.2e}·T");
+    println!("{tag}: worst subgradient slack where fuel binds: {worst_sub:.2e}·T, where it does not (battery): {worst_free:.2e}·T");
     // Central differences of ±0.2 MJ at three interior points where the front is smooth.
     let base = Vehicle::from_file(&veh).expect("vehicle");
     let lap = |f: f64, b: f64| {

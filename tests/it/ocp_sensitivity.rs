@@ -77,3 +77,37 @@ fn gp_dual_sensitivities_match_finite_differences() {
 pub fn silverstone_dual_sensitivities_match_finite_differences(shared: &Path) {
     sensitivities_match(&raceline(shared, "Silverstone", 5.0), 75e6);
 }
+
+/// Where the fuel target does not bind, the battery dual is T*'s own (issue 22): the one
+/// solve's waste term would price the fuel that charging the battery burns (about 5e-4
+/// s/MJ on this oval, where T* is flat in the battery target to 1e-6 s/MJ), so the
+/// battery and κ sensitivities come from the lap time alone. The dual lies between the
+/// backward and forward differences of T* (the subgradient bound, to 1e-7·T); where fuel
+/// binds, the one solve's duals are kept.
+#[test]
+fn battery_dual_where_fuel_is_in_surplus_is_the_lap_times_own() {
+    let prof = oval_profile(10.0);
+    let (h, fuel) = (0.25, 20e6);
+    let t = |b: f64| lap(&prof, &with_targets(fuel, b * 1e6), 1.0);
+    for b in [-0.5, 0.0] {
+        let (t0, s) = t(b);
+        let (tm, tp) = (t(b - h).0, t(b + h).0);
+        let dual = s.battery_target_s_per_mj.expect("battery");
+        println!(
+            "oval, E_f = 20 MJ, ΔE_b = {b}: dual {dual:+.3e} s/MJ in [{:+.3e}, {:+.3e}]",
+            (t0 - tm) / h,
+            (tp - t0) / h
+        );
+        assert!(s.lap_time_alone, "{s:?}");
+        assert!(s.fuel_target_s_per_mj.expect("fuel").abs() < 1e-6, "{s:?}");
+        let slack = (tp - t0 - dual * h).min(tm - t0 + dual * h);
+        assert!(
+            slack >= -1e-7 * t0,
+            "dual {dual} outside the differences: {slack}"
+        );
+        assert!(dual.abs() < 1e-4, "{dual}");
+    }
+    // 6 MJ binds on the oval: the one solve's duals.
+    let (_, s) = lap(&prof, &with_targets(6e6, 0.0), 1.0);
+    assert!(!s.lap_time_alone && s.fuel_target_s_per_mj.expect("fuel") < -0.01);
+}
