@@ -12,7 +12,8 @@
 
 Errors raise LapmcapError (message, exit_code: 1 a check or refusal, 2 bad input,
 3 a solver failure). The GIL is released while lapmcap works; Ctrl-C interrupts between
-laps. Threads follow LAPMCAP_THREADS.
+laps (a batch too: the sessions not finished write nothing). Threads follow
+LAPMCAP_THREADS (`lapmcap.threads()` reports the pools' sizes).
 """
 from __future__ import annotations
 
@@ -25,7 +26,8 @@ import polars as pl
 from . import _lapmcap
 from ._lapmcap import LapmcapError
 
-__all__ = ["LapmcapError", "Laps", "Study", "batch", "read_manifest", "solve", "study"]
+__all__ = ["LapmcapError", "Laps", "Study", "batch", "read_manifest", "solve", "study",
+           "threads"]
 __version__ = _lapmcap.__version__
 
 LapmcapError.message = property(lambda self: self.args[0])
@@ -126,7 +128,9 @@ def study(path, lap=None, vehicle=None, map=None, *, ds=None, accept_warnings=Fa
 def batch(paths, out, *, maps=None, vehicle=None, ds=None, shard=None, force=False,
           outputs="none") -> dict:
     """`lapmcap batch` over a list of paths (maps: a list of the same length, None for
-    the default map); returns the batch report. The dataset is in `out`."""
+    the default map); returns the batch report. The dataset is in `out`. Ctrl-C stops
+    it between laps: the sessions that landed keep their files, a session not finished
+    writes nothing, and KeyboardInterrupt is raised."""
     paths = [os.fspath(p) for p in paths]
     if maps is not None:
         maps = [None if m is None else os.fspath(m) for m in maps]
@@ -135,6 +139,15 @@ def batch(paths, out, *, maps=None, vehicle=None, ds=None, shard=None, force=Fal
                            None if vehicle is None else os.fspath(vehicle), ds, shard,
                            force, outputs)
     )
+
+
+def threads() -> dict:
+    """The sizes of the Rust thread pools of this process: {"rayon": n, "polars": m}
+    (studies and batches run on rayon's pool, the Parquet tables on polars'). Both follow
+    LAPMCAP_THREADS when it is set before `import lapmcap`; otherwise rayon takes
+    RAYON_NUM_THREADS or the CPUs the process may use (an engine's CPU allotment), and
+    polars POLARS_MAX_THREADS or the same."""
+    return dict(_lapmcap.threads())
 
 
 def read_manifest(path) -> list[tuple[str, str | None]]:

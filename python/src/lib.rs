@@ -11,6 +11,10 @@
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::RecvTimeoutError;
+use std::sync::Arc;
+use std::time::Duration;
 
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
@@ -43,18 +47,18 @@ fn detached<T: Send>(py: Python<'_>, f: impl FnOnce() -> lapmcap::Result<T> + Se
     match r {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(raise(e)),
-        Err(p) => {
-            let what = p
-                .downcast_ref::<String>()
-                .cloned()
-                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
-                .unwrap_or_else(|| "panic".to_string());
-            Err(LapmcapError::new_err((
-                format!("internal error (please report): {what}"),
-                1,
-            )))
-        }
+        Err(p) => Err(panic_error(p)),
     }
+}
+
+/// A caught panic as a LapmcapError of class 1.
+fn panic_error(p: Box<dyn std::any::Any + Send>) -> PyErr {
+    let what = p
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+        .unwrap_or_else(|| "panic".to_string());
+    LapmcapError::new_err((format!("internal error (please report): {what}"), 1))
 }
 
 /// The study options of the keyword arguments.
@@ -250,7 +254,8 @@ fn batch_run(
     let outputs: SessionOutputs = outputs
         .parse()
         .map_err(|e: String| LapmcapError::new_err((e, 2)))?;
-    detached(py, || {
+    let cancel = Arc::new(AtomicBool::new(false));
+    let (entries, opts) = detached(py, || {
         let shard = match shard {
             Some(s) => Shard::parse(&s)?,
             None => Shard::default(),
@@ -272,9 +277,57 @@ fn batch_run(
             force,
             outputs,
             encoding: OutputEncoding::Protobuf,
+            cancel: Some(cancel.clone()),
         };
-        let r = batch::run_entries(&entries, Path::new("<python>"), &opts, &NoProgress)?;
-        serde_json::to_string(&r).map_err(|e| Error::output(&out, e.to_string()))
+        Ok((entries, opts))
+    })?;
+    // The batch runs on a thread of its own while this one waits without the GIL and
+    // looks for a pending signal every 50 ms: on Ctrl-C the batch is told to stop
+    // between laps (sessions not finished write nothing), and KeyboardInterrupt is raised
+    // once it has.
+    let (tx, rx) = std::sync::mpsc::channel();
+    let rx = std::sync::Mutex::new(rx);
+    std::thread::scope(|scope| {
+        scope.spawn(move || {
+            let r = catch_unwind(AssertUnwindSafe(|| {
+                batch::run_entries(&entries, Path::new("<python>"), &opts, &NoProgress)
+            }));
+            let _ = tx.send(r);
+        });
+        let wait = |t: Option<Duration>| {
+            py.detach(|| {
+                let rx = rx.lock().unwrap_or_else(|p| p.into_inner());
+                match t {
+                    Some(t) => rx
+                        .recv_timeout(t)
+                        .map_err(|e| matches!(e, RecvTimeoutError::Timeout)),
+                    None => rx.recv().map_err(|_| false),
+                }
+            })
+        };
+        loop {
+            match wait(Some(Duration::from_millis(50))) {
+                Ok(Ok(Ok(r))) => {
+                    return serde_json::to_string(&r)
+                        .map_err(|e| raise(Error::output(&out, e.to_string())))
+                }
+                Ok(Ok(Err(e))) => return Err(raise(e)),
+                Ok(Err(p)) => return Err(panic_error(p)),
+                Err(false) => {
+                    return Err(LapmcapError::new_err((
+                        "internal error (please report): the batch ended without a result",
+                        1,
+                    )))
+                }
+                Err(true) => {
+                    if let Err(interrupt) = py.check_signals() {
+                        cancel.store(true, Ordering::Relaxed);
+                        let _ = wait(None);
+                        return Err(interrupt);
+                    }
+                }
+            }
+        }
     })
 }
 
@@ -345,6 +398,19 @@ fn threads() {
     }
 }
 
+/// The sizes of the Rust thread pools this process uses: `rayon` (studies, batches,
+/// sweeps) and `polars` (the Parquet tables), as `LAPMCAP_THREADS` sets them.
+#[pyfunction(name = "threads")]
+fn pool_sizes() -> Vec<(String, usize)> {
+    vec![
+        ("rayon".to_string(), rayon::current_num_threads()),
+        (
+            "polars".to_string(),
+            polars_core::runtime::THREAD_POOL.current_num_threads(),
+        ),
+    ]
+}
+
 #[pymodule]
 fn _lapmcap(m: &Bound<'_, PyModule>) -> PyResult<()> {
     threads();
@@ -354,6 +420,7 @@ fn _lapmcap(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(batch_run, m)?)?;
     m.add_function(wrap_pyfunction!(read_manifest, m)?)?;
     m.add_function(wrap_pyfunction!(solve, m)?)?;
+    m.add_function(wrap_pyfunction!(pool_sizes, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

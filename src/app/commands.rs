@@ -76,6 +76,7 @@ fn batch(a: BatchArgs) -> Result<u8> {
         force: a.force,
         outputs: a.outputs,
         encoding: a.output_encoding,
+        cancel: None,
     };
     let bar = SessionBar(progress_bar(
         a.json || a.quiet,

@@ -24,8 +24,8 @@ pub mod rows;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -98,6 +98,18 @@ pub struct BatchOptions {
     pub outputs: SessionOutputs,
     /// Encoding of lapmcap's channels in `<stem>.lapmcap.mcap` (`outputs` all).
     pub encoding: OutputEncoding,
+    /// Set (from another thread: the Python binding on Ctrl-C) to stop between laps:
+    /// laps not yet started are not studied, a session not finished writes nothing, and
+    /// [`run_entries`] returns [`Error::Check`] saying how many sessions landed.
+    pub cancel: Option<Arc<AtomicBool>>,
+}
+
+impl BatchOptions {
+    fn cancelled(&self) -> bool {
+        self.cancel
+            .as_ref()
+            .is_some_and(|c| c.load(Ordering::Relaxed))
+    }
 }
 
 /// What happened to one session.
@@ -292,11 +304,32 @@ fn entry_options(e: &Entry, base: &StudyOptions) -> Result<StudyOptions> {
 /// Studies every complete lap of `input`: the lap rows (every lap of the session) and
 /// the studies that succeeded. `Err`: the session could not be read.
 pub fn study_session(input: &Input, opts: &StudyOptions) -> Result<(Vec<LapRow>, Vec<Study>)> {
+    Ok(study_session_until(input, opts, &|| false)?.unwrap_or_default())
+}
+
+/// [`study_session`], stopped between laps once `stop` says so (then `Ok(None)`).
+pub fn study_session_until(
+    input: &Input,
+    opts: &StudyOptions,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<Option<(Vec<LapRow>, Vec<Study>)>> {
     let read = SessionRead::read(input, opts, &NoProgress)?;
     let complete = read.lap_numbers(LapChoice::All).unwrap_or_default();
-    let studies: Vec<(i64, Result<Study>)> = complete
+    let studies: Vec<(i64, Option<Result<Study>>)> = complete
         .par_iter()
-        .map(|&n| (n, read.study(input, Some(n), opts, &NoProgress)))
+        .map(|&n| {
+            (
+                n,
+                (!stop()).then(|| read.study(input, Some(n), opts, &NoProgress)),
+            )
+        })
+        .collect();
+    if stop() || studies.iter().any(|(_, s)| s.is_none()) {
+        return Ok(None);
+    }
+    let studies: Vec<(i64, Result<Study>)> = studies
+        .into_iter()
+        .filter_map(|(n, s)| s.map(|s| (n, s)))
         .collect();
     let mut rows = Vec::new();
     let mut ok = Vec::new();
@@ -322,7 +355,7 @@ pub fn study_session(input: &Input, opts: &StudyOptions) -> Result<(Vec<LapRow>,
             });
         rows.push(LapRow::failed(why));
     }
-    Ok((rows, ok))
+    Ok(Some((rows, ok)))
 }
 
 fn one_line(e: &Error) -> String {
@@ -332,8 +365,17 @@ fn one_line(e: &Error) -> String {
 /// Names already taken in this run: (event, session) → input.
 type Claims = Mutex<HashMap<(String, String), PathBuf>>;
 
-/// Runs one session: skipped when its record matches, else studied and written.
-fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims) -> SessionOutcome {
+/// Runs one session: skipped when its record matches, else studied and written; None
+/// when the batch was cancelled before the session finished (nothing written).
+fn run_session(
+    e: &Entry,
+    opts: &BatchOptions,
+    base_hash: &str,
+    claims: &Claims,
+) -> Option<SessionOutcome> {
+    if opts.cancelled() {
+        return None;
+    }
     let out = &opts.out_dir;
     let state_file = state_path(out, &e.path);
     let eopts = entry_options(e, &opts.study);
@@ -352,7 +394,7 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
                 && s.outputs >= opts.outputs
                 && s.files.iter().all(|f| out.join(f).is_file());
             if fresh {
-                return SessionOutcome {
+                return Some(SessionOutcome {
                     line: e.line,
                     input: e.path.clone(),
                     event: s.event,
@@ -366,7 +408,7 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
                     laps: s.laps,
                     laps_studied: s.laps_studied,
                     written: Vec::new(),
-                };
+                });
             }
         }
     }
@@ -384,7 +426,9 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
         c.insert((event.clone(), session.clone()), e.path.clone());
     }
     let studied = opened.and_then(|(o, input)| {
-        let (rows, studies) = study_session(&input, &o)?;
+        let Some((rows, studies)) = study_session_until(&input, &o, &|| opts.cancelled())? else {
+            return Ok(None);
+        };
         let mut files = Vec::new();
         let mut staged = Vec::new();
         if opts.outputs > SessionOutputs::None {
@@ -413,7 +457,7 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
                 }
             }
         }
-        Ok((rows, studies, files, staged))
+        Ok(Some((rows, studies, files, staged)))
     });
     let key = SessionKey {
         session_id: format!("{event}/{session}"),
@@ -424,7 +468,8 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
         options_hash: options_hash.clone(),
     };
     let (rows, studies, mut files, mut staged) = match studied {
-        Ok(x) => x,
+        Ok(Some(x)) => x,
+        Ok(None) => return None,
         Err(err) => (
             vec![LapRow::failed(one_line(&err))],
             Vec::new(),
@@ -467,7 +512,7 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
         .collect();
     let (status, error) = match (result, error) {
         (Err(w), _) => {
-            return SessionOutcome {
+            return Some(SessionOutcome {
                 line: e.line,
                 input: e.path.clone(),
                 event,
@@ -477,7 +522,7 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
                 laps,
                 laps_studied: studies.len(),
                 written: Vec::new(),
-            }
+            })
         }
         (Ok(()), Some(err)) => (Status::Failed, Some(err)),
         (Ok(()), None) => (Status::Studied, None),
@@ -524,7 +569,7 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
         }
         Err(w) => (Status::Failed, Some(one_line(&w))),
     };
-    SessionOutcome {
+    Some(SessionOutcome {
         line: e.line,
         input: e.path.clone(),
         event,
@@ -534,7 +579,7 @@ fn run_session(e: &Entry, opts: &BatchOptions, base_hash: &str, claims: &Claims)
         laps,
         laps_studied: studies.len(),
         written,
-    }
+    })
 }
 
 /// Runs the batch of `manifest` (this shard's entries). `progress` gets
@@ -562,7 +607,7 @@ pub fn run_entries(
     let done = AtomicU64::new(0);
     let total = mine.len() as u64;
     progress.update("sessions", 0, total);
-    let sessions: Vec<SessionOutcome> = mine
+    let sessions: Vec<Option<SessionOutcome>> = mine
         .par_iter()
         .map(|e| {
             let o = run_session(e, opts, &base_hash, &claims);
@@ -571,6 +616,14 @@ pub fn run_entries(
         })
         .collect();
     progress.finish("sessions");
+    let landed = sessions.iter().flatten().count();
+    if landed < sessions.len() {
+        return Err(Error::Check(format!(
+            "batch interrupted: {landed} of {} sessions landed, the others wrote nothing",
+            sessions.len()
+        )));
+    }
+    let sessions: Vec<SessionOutcome> = sessions.into_iter().flatten().collect();
     let count = |f: &dyn Fn(Status) -> bool| sessions.iter().filter(|s| f(s.status)).count();
     Ok(BatchReport {
         schema_version: SCHEMA_VERSION.to_string(),

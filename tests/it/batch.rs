@@ -563,3 +563,55 @@ fn batch_refuses_bad_shards_naming_the_flag_or_variable() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("none.txt"));
 }
+
+/// A batch told to stop (`BatchOptions::cancel`, what the Python binding sets on Ctrl-C)
+/// studies no lap after it and writes nothing for a session it did not finish: set
+/// before the run, no session lands and the run says so as a refusal (exit class 1).
+#[test]
+fn a_cancelled_batch_writes_nothing_for_unfinished_sessions() {
+    use std::sync::atomic::AtomicBool;
+    use std::sync::Arc;
+    let dir = common::tmp("batch-cancel");
+    let gp = common::repo().join("fixtures/gp.mcap");
+    let entries: Vec<lapmcap::batch::Entry> = (0..3)
+        .map(|i| lapmcap::batch::Entry {
+            line: i + 1,
+            index: i,
+            path: gp.clone(),
+            map: None,
+        })
+        .collect();
+    let opts = lapmcap::batch::BatchOptions {
+        study: lapmcap::study::StudyOptions::default(),
+        out_dir: dir.join("out"),
+        shard: lapmcap::batch::Shard::default(),
+        force: false,
+        outputs: lapmcap::batch::SessionOutputs::None,
+        encoding: lapmcap::outputs::OutputEncoding::Protobuf,
+        cancel: Some(Arc::new(AtomicBool::new(true))),
+    };
+    let e = lapmcap::batch::run_entries(
+        &entries,
+        Path::new("<test>"),
+        &opts,
+        &lapmcap::study::NoProgress,
+    )
+    .unwrap_err();
+    assert_eq!(e.exit_code(), 1);
+    assert!(e.to_string().contains("0 of 3 sessions landed"), "{e}");
+    let written: Vec<_> = walk(&dir.join("out"));
+    assert!(written.is_empty(), "{written:?}");
+}
+
+fn walk(d: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(d).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            out.extend(walk(&p));
+        } else {
+            out.push(p);
+        }
+    }
+    out
+}
