@@ -132,6 +132,12 @@ pub struct SolveOptions {
     /// Try a first rung with Clarabel's iterative refinement off, accepted only when
     /// it reports Solved, its objectives agree and every relaxation is tight.
     pub fast_first: bool,
+    /// Where the fuel target does not bind, take the battery and κ sensitivities from a
+    /// second solve of the lap time alone (`sensitivity.rs`): the one solve's waste term
+    /// biases them there. It costs that second solve; a study's P1 and P3 (`ingest`,
+    /// `batch`, `report`, `compare`) turn it off and keep the one solve's duals, marked by
+    /// `sensitivity.lap_time_alone` = false.
+    pub lap_time_alone_duals: bool,
     /// Clarabel iteration limit per attempt.
     pub max_iter: u32,
     /// Print Clarabel's iteration log.
@@ -146,6 +152,7 @@ impl Default for SolveOptions {
             waste_weight: WASTE_WEIGHT,
             lexicographic: true,
             fast_first: true,
+            lap_time_alone_duals: true,
             max_iter: 200,
             verbose: false,
         }
@@ -261,7 +268,11 @@ fn complete(
     let mut sens = sensitivity::from_duals(model, built1, &s1, &nv1, opts.kappa, eps);
     let mut extra_time = 0.0;
     let mut extra_iterations = 0;
-    if eps > 0.0 && built1.keys.batt_target.is_some() && !sensitivity::fuel_binds(model, &nv1) {
+    if opts.lap_time_alone_duals
+        && eps > 0.0
+        && built1.keys.batt_target.is_some()
+        && !sensitivity::fuel_binds(model, &nv1)
+    {
         // The waste term biases the battery (and κ) duals where fuel is in surplus
         // (`sensitivity.rs`): their values come from the lap time alone. (5) and (13)
         // must be tight there too; the loss cones may be slack (it is only for duals).

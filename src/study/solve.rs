@@ -22,7 +22,13 @@ pub struct Optimal {
 /// Solves Problem 1 (with `envelope`) and Problem 3 (v_max = the measured speed on the
 /// grip-limited nodes) on the measured lap's curvature.
 pub fn solve_lap(table: &LapTable, vehicle: &Vehicle, envelope: &Envelope) -> Result<Optimal> {
-    let opts = SolveOptions::default();
+    // The lap's sensitivities are a side result of a study: not worth a second solve of
+    // each problem where the fuel target does not bind (the default target on a short
+    // circuit), which would double the study's solve time.
+    let opts = SolveOptions {
+        lap_time_alone_duals: false,
+        ..SolveOptions::default()
+    };
     let profile = table.profile();
     let mut p3_profile = profile.clone();
     p3_profile.v_max = vmax_from_measured(&table.v_mps, &table.grip_limited);
