@@ -20,6 +20,7 @@ use lapmcap::outputs::OutputEncoding;
 use lapmcap::sim::write::Layout;
 use lapmcap::sim::SimOptions;
 use lapmcap::study::AxisRange;
+use lapmcap::study::KappaPerLap;
 
 /// A flag whose values are `names`, parsed into the library type `T`.
 fn choice<T>(names: &'static [&'static str]) -> impl TypedValueParser<Value = T>
@@ -71,6 +72,11 @@ pub enum Command {
     /// grip scales and masses on one lap: lap times, marginal values of energy (s/MJ),
     /// tightness; JSON, CSV or Parquet, and the front and marginal-value plots.
     Sweep(Box<SweepArgs>),
+    /// Plan a race's energy across laps: fuel and battery per lap that minimise the race
+    /// time under the fuel total, the battery's bounds lap by lap and its finish floor,
+    /// with the fuel's mass on board and grip falling over the race; the gain over an
+    /// equal split, marginal values per lap, optionally the whole race as one SOCP.
+    Plan(Box<PlanArgs>),
     /// Study every complete lap of every session of a manifest into one hive-partitioned
     /// Parquet dataset (OUT/laps, OUT/segments), on both cores; shardable for array jobs
     /// (Slurm, Kubernetes Indexed Jobs); a rerun skips what is up to date. Exit 1 when a
@@ -529,6 +535,113 @@ pub struct SweepArgs {
     /// persistent solver per worker (for comparison; same results).
     #[arg(long)]
     pub no_persistent: bool,
+    /// Number of workers (default: one per core).
+    #[arg(long, value_name = "N")]
+    pub workers: Option<usize>,
+    /// Lap number to study with a LAP; default: the fastest complete lap.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub lap: Option<i64>,
+    #[command(flatten)]
+    pub map: MapArg,
+    #[command(flatten)]
+    pub limit: LimitArg,
+    #[command(flatten)]
+    pub lap_args: LapArgs,
+    #[command(flatten)]
+    pub fit: FitSettings,
+    /// Go on when the data break a units or sign check (with a LAP).
+    #[arg(long)]
+    pub accept_warnings: bool,
+    /// No progress display.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// `K1:KL` of `plan --kappa-per-lap`.
+fn parse_kappa_per_lap(s: &str) -> Result<KappaPerLap, String> {
+    s.parse()
+}
+
+/// A number > 0.
+fn parse_positive(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("'{s}' is not a number > 0")),
+    }
+}
+
+/// A finite number >= 0.
+fn parse_nonnegative(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+        _ => Err(format!("'{s}' is not a finite number >= 0")),
+    }
+}
+
+/// `on` or `off`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// A logged session (MCAP or a logger file), studied as `ingest` does up to the
+    /// envelope (its lap, grid, fitted envelope or --envelope); or give --curvature.
+    #[arg(
+        value_name = "LAP.mcap",
+        required_unless_present = "curvature",
+        conflicts_with = "curvature"
+    )]
+    pub input: Option<PathBuf>,
+    /// Curvature CSV (as `lapmcap solve` takes it): s_m, gamma_1pm [, slope_rad, ...].
+    #[arg(long, value_name = "C.csv", requires = "envelope")]
+    pub curvature: Option<PathBuf>,
+    /// Envelope JSON {"c1","c2","c3","r_pos","r_neg"} (with a LAP: instead of fitting).
+    #[arg(long, value_name = "E.json")]
+    pub envelope: Option<PathBuf>,
+    #[command(flatten)]
+    pub vehicle: VehicleArg,
+    #[command(flatten)]
+    pub grid: GridArg,
+    /// Number of race laps L (at least 1).
+    #[arg(long, value_name = "L", value_parser = clap::value_parser!(u32).range(1..), allow_hyphen_values = true)]
+    pub race_laps: u32,
+    /// Fuel energy for the whole race [MJ].
+    #[arg(long, value_name = "F", value_parser = parse_positive, allow_hyphen_values = true)]
+    pub fuel_total_mj: f64,
+    /// Battery state of charge at the start [MJ] (default: the vehicle's initial charge).
+    #[arg(long, value_name = "B0", value_parser = parse_nonnegative, allow_hyphen_values = true)]
+    pub battery_start_mj: Option<f64>,
+    /// Least battery state of charge at the finish [MJ] (default: the start charge).
+    #[arg(long, value_name = "B1", value_parser = parse_nonnegative, allow_hyphen_values = true)]
+    pub battery_end_min_mj: Option<f64>,
+    /// Each lap's mass includes the fuel on board at its start (the vehicle's mass is
+    /// then the dry mass; the whole fuel total is on board at the start).
+    #[arg(long, value_name = "on|off", value_enum, default_value = "on")]
+    pub fuel_mass: OnOff,
+    /// Grip scale κ from the first lap to the last, linear in between (tyre wear).
+    #[arg(long, value_name = "K1:KL", value_parser = parse_kappa_per_lap, allow_hyphen_values = true)]
+    pub kappa_per_lap: Option<KappaPerLap>,
+    /// κ falls by G per kg of fuel on board: a tyre-load-sensitivity figure the
+    /// envelope (in accelerations) leaves out (default 0).
+    #[arg(long, value_name = "G", default_value_t = 0.0, value_parser = parse_nonnegative, allow_hyphen_values = true)]
+    pub grip_per_kg: f64,
+    /// Also solve the whole race as one SOCP (each lap's mass as in the plan) and report
+    /// the difference (for small L: its size grows with L).
+    #[arg(long)]
+    pub check_monolithic: bool,
+    /// Write the plan JSON to this file; `--json` alone (or `-`) prints it on stdout
+    /// (no progress display).
+    #[arg(long, value_name = "OUT.json", num_args = 0..=1, default_missing_value = "-")]
+    pub json: Option<PathBuf>,
+    /// Directory of the plot of the plan lap by lap (PNG and SVG; created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Most outer iterations of the plan (each solves every lap once).
+    #[arg(long, value_name = "N", default_value_t = 40, value_parser = clap::value_parser!(u32).range(1..))]
+    pub max_iter: u32,
     /// Number of workers (default: one per core).
     #[arg(long, value_name = "N")]
     pub workers: Option<usize>,

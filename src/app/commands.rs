@@ -23,6 +23,7 @@ use crate::cli::{
     IdentifyArgs, IngestArgs, InspectArgs, LapArgs, MapArg, ReportArgs, SimulateArgs, SolveArgs,
     StudyArgs, SweepArgs, VehicleArg,
 };
+use crate::cli::{OnOff, PlanArgs};
 use crate::render;
 
 /// Runs one command; returns the exit code on success.
@@ -38,6 +39,7 @@ pub fn run(cli: Cli) -> Result<u8> {
         Command::Report(a) => report(a),
         Command::Identify(a) => identify(a),
         Command::Sweep(a) => sweep(*a),
+        Command::Plan(a) => plan(*a),
         Command::Batch(a) => batch(*a),
     }
 }
@@ -455,6 +457,106 @@ fn sweep(a: SweepArgs) -> Result<u8> {
         render::emit(&render::sweep_text(&report, &written));
     }
     Ok(if report.failed() > 0 { 3 } else { 0 })
+}
+
+/// `plan`: exit 0 with a plan; 3 when the race cannot be run on its fuel (the message
+/// says the least fuel it needs) or a solve fails; 2 for bad input.
+fn plan(a: PlanArgs) -> Result<u8> {
+    use lapmcap::ocp::plan::PlanOptions;
+    use lapmcap::study::{PlanRequest, SweepInput};
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
+    let veh = vehicle(&a.vehicle)?;
+    let input = match (&a.input, &a.curvature, &a.envelope) {
+        (None, Some(c), Some(e)) => SweepInput::Profile {
+            curvature: c.clone(),
+            envelope: e.clone(),
+        },
+        (Some(lap), _, given) => SweepInput::Lap {
+            input: lap.clone(),
+            study: Box::new(StudyOptions {
+                map: map(&a.map)?,
+                vehicle: veh.clone(),
+                lap: a.lap,
+                table: table_options(&a.grid, &a.lap_args),
+                envelope: EnvelopeRequest {
+                    fit: fit_options(&a.fit),
+                    given: match given {
+                        Some(p) => Some((read_envelope_json(p)?, p.display().to_string())),
+                        None => None,
+                    },
+                    kappa: None,
+                    identify_kappa: false,
+                },
+                solve: false,
+                accept_warnings: a.accept_warnings,
+                ..StudyOptions::default()
+            }),
+        },
+        _ => {
+            return Err(Error::Usage(
+                "plan needs a LAP, or --curvature C.csv with --envelope E.json".into(),
+            ))
+        }
+    };
+    let json_stdout = a.json.as_deref().is_some_and(|p| p.as_os_str() == "-");
+    let req = PlanRequest {
+        input,
+        ds: a.grid.ds,
+        vehicle: veh,
+        race_laps: a.race_laps as usize,
+        fuel_total_mj: a.fuel_total_mj,
+        battery_start_mj: a.battery_start_mj,
+        battery_end_min_mj: a.battery_end_min_mj,
+        fuel_mass: a.fuel_mass == OnOff::On,
+        kappa_per_lap: a.kappa_per_lap,
+        grip_per_kg: a.grip_per_kg,
+        check_monolithic: a.check_monolithic,
+        options: PlanOptions {
+            workers: a.workers.unwrap_or(0),
+            max_iter: a.max_iter as usize,
+            ..PlanOptions::default()
+        },
+    };
+    let files: Vec<std::path::PathBuf> = a
+        .json
+        .clone()
+        .filter(|_| !json_stdout)
+        .into_iter()
+        .collect();
+    lapmcap::atomic::check_writable(&files)?;
+    let bar = Bar::new(json_stdout || a.quiet);
+    let report = study::run_plan(&req, &bar)?;
+    let text = render::to_json(&report)?;
+    let mut staged = Vec::new();
+    if let Some(p) = a.json.as_ref().filter(|_| !json_stdout) {
+        staged.push(
+            lapmcap::atomic::stage(p, |f| {
+                use std::io::Write;
+                f.write_all(text.as_bytes()).map_err(|e| Error::io(p, e))
+            })?
+            .0,
+        );
+    }
+    let figures = match &a.out {
+        Some(dir) => lapmcap::report::plan::write_plan_figures(&report, dir)?,
+        None => Vec::new(),
+    };
+    lapmcap::atomic::commit_all(staged)?;
+    if json_stdout {
+        render::emit(&text);
+    } else {
+        let written: Vec<&std::path::Path> = files
+            .iter()
+            .map(|p| p.as_path())
+            .chain(
+                figures
+                    .iter()
+                    .flat_map(|f| [f.png.as_path(), f.svg.as_path()]),
+            )
+            .collect();
+        render::emit(&render::plan_text(&report, &written));
+    }
+    Ok(0)
 }
 
 fn simulate(a: SimulateArgs) -> Result<u8> {

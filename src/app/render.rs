@@ -518,6 +518,109 @@ pub fn sweep_text(r: &lapmcap::study::SweepReport, written: &[&Path]) -> String 
     o
 }
 
+/// The text of `plan`: the race, one line per lap, the race times and the fuel-mass
+/// figure with the tyre-load note, then what was written.
+pub fn plan_text(r: &lapmcap::study::PlanReport, written: &[&Path]) -> String {
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        "plan     {} laps on {} ({} nodes, ds {:.3} m, lap {:.0} m), vehicle {}, envelope {}",
+        r.race_laps, r.input, r.n_nodes, r.ds_m, r.lap_length_m, r.vehicle, r.envelope_source
+    );
+    let _ = writeln!(
+        o,
+        "race     fuel {:.3} MJ, battery {:.3} MJ at the start, >= {:.3} MJ at the finish; fuel mass {} (LHV {:.1} MJ/kg, {}); kappa {:.4} to {:.4}, grip per kg {}",
+        r.fuel_total_mj,
+        r.battery_start_mj,
+        r.battery_end_min_mj,
+        if r.fuel_mass { "on" } else { "off" },
+        r.fuel_lhv_mj_per_kg,
+        r.fuel_lhv_source,
+        r.kappa_first,
+        r.kappa_last,
+        r.grip_per_kg
+    );
+    let _ = writeln!(
+        o,
+        "{:>4} {:>9} {:>9} {:>9} {:>8} {:>7} {:>10} {:>9} {:>9} {:>9} {:>9}  binding",
+        "lap",
+        "fuel MJ",
+        "dEb MJ",
+        "Eb end",
+        "mass kg",
+        "kappa",
+        "T [s]",
+        "dT/dEf",
+        "dT/dEb",
+        "fuel val",
+        "batt val"
+    );
+    for l in &r.laps {
+        let _ = writeln!(
+            o,
+            "{:>4} {:>9.3} {:>9.3} {:>9.3} {:>8.2} {:>7.4} {:>10.4} {:>9.4} {:>9.4} {:>9.4} {:>9.4}  {}",
+            l.lap,
+            l.fuel_mj,
+            l.battery_delta_mj,
+            l.battery_end_mj,
+            l.mass_kg,
+            l.kappa,
+            l.lap_time_s,
+            l.dt_dfuel_s_per_mj,
+            l.dt_dbattery_s_per_mj,
+            l.fuel_value_s_per_mj,
+            l.battery_value_s_per_mj,
+            if l.binding.is_empty() { "-".to_string() } else { l.binding.join(",") }
+        );
+    }
+    let _ = writeln!(o, "time     race {:.4} s", r.race_time_s);
+    match (r.equal_split_race_time_s, r.gain_over_equal_split_s) {
+        (Some(e), Some(g)) => {
+            let _ = writeln!(o, "         equal split {e:.4} s: the plan gains {g:.4} s");
+        }
+        _ => {
+            let _ = writeln!(o, "         equal split infeasible");
+        }
+    }
+    if let Some(m) = &r.monolithic {
+        let _ = writeln!(
+            o,
+            "         monolithic {:.4} s (one SOCP, {} variables): plan - monolithic = {:.2e} s ({:.2e} of the race)",
+            m.race_time_s, m.solution.n_variables, m.difference_s, m.difference_rel
+        );
+    }
+    let _ = writeln!(
+        o,
+        "mass     fuel-mass sensitivity {:.5} s/kg/lap ({}){}",
+        r.fuel_mass_s_per_kg_lap,
+        r.fuel_mass_method,
+        if r.grip_per_kg > 0.0 {
+            format!(
+                "; {:.5} s/kg/lap with the grip loss per kg",
+                r.fuel_mass_with_grip_s_per_kg_lap
+            )
+        } else {
+            String::new()
+        }
+    );
+    let _ = writeln!(o, "note     {}", r.tyre_load_note);
+    let _ = writeln!(
+        o,
+        "solved   {} lap solves ({} on the persistent solvers), {} iterations, {}: {}; {} workers, {:.2} s",
+        r.lap_solves,
+        r.persistent_solves,
+        r.iterations.len(),
+        if r.converged { "converged" } else { "NOT converged" },
+        r.stop,
+        r.workers,
+        r.wall_s
+    );
+    for p in written {
+        let _ = writeln!(o, "wrote    {}", p.display());
+    }
+    o
+}
+
 /// The text of `batch`: one line per session that failed or was studied, then the count.
 pub fn batch_text(r: &lapmcap::batch::BatchReport) -> String {
     use lapmcap::batch::Status;

@@ -22,12 +22,15 @@
 //! Layout: `model/` (one file per constraint family, by paper equation), `assembly.rs`
 //! (the generic sparse/cone builder), `solve.rs` (Clarabel and its settings ladder),
 //! `result.rs` (SI solution and gaps), `sensitivity.rs` (duals), `sweep.rs` (Problem 1 over a
-//! grid of targets, grip and mass with one persistent solver per worker). The curvature CSV is read in [`crate::lap::profile`], the
+//! grid of targets, grip and mass with one persistent solver per worker), `plan/` (a race
+//! energy plan across laps: cutting planes over the laps' value functions, the stacked
+//! monolithic race). The curvature CSV is read in [`crate::lap::profile`], the
 //! `solve` command runs in [`crate::study::solve`].
 
 mod assembly;
 mod lin;
 mod model;
+pub mod plan;
 mod relax;
 mod result;
 mod scaling;

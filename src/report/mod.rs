@@ -3,10 +3,12 @@
 //! SVG, written into one directory as a set (staged, then committed together). The
 //! figures ([`figures`]) follow the paper's Figs. 7, 8, 9, 11 and 14 plus a track map;
 //! [`plot`] renders them, [`html`] writes the page with the per-segment table; [`sweep`]
-//! draws the figures of `lapmcap sweep` (the front and the marginal values).
+//! draws the figures of `lapmcap sweep` (the front and the marginal values), [`plan`] the plan of
+//! `lapmcap plan` lap by lap.
 
 pub mod figures;
 pub mod html;
+pub mod plan;
 pub mod plot;
 pub mod sweep;
 

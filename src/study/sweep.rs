@@ -255,20 +255,31 @@ fn lap_of(
     req: &SweepRequest,
     progress: &dyn Progress,
 ) -> Result<(String, GridProfile, Envelope, String, Vehicle)> {
-    match &req.input {
+    lap_input(&req.input, req.ds, &req.vehicle, progress)
+}
+
+/// The lap (its name, grid, envelope, the envelope's source and the car) of `input`:
+/// shared by `sweep` and `plan`.
+pub(crate) fn lap_input(
+    input: &SweepInput,
+    ds: f64,
+    vehicle: &Vehicle,
+    progress: &dyn Progress,
+) -> Result<(String, GridProfile, Envelope, String, Vehicle)> {
+    match input {
         SweepInput::Profile {
             curvature,
             envelope,
         } => {
-            crate::lap::profile::check_ds(req.ds)?;
-            let profile = GridProfile::read_csv(curvature, req.ds)?;
+            crate::lap::profile::check_ds(ds)?;
+            let profile = GridProfile::read_csv(curvature, ds)?;
             let env = read_envelope_json(envelope)?;
             Ok((
                 curvature.display().to_string(),
                 profile,
                 env,
                 envelope.display().to_string(),
-                req.vehicle.clone(),
+                vehicle.clone(),
             ))
         }
         SweepInput::Lap { input, study } => {

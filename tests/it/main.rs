@@ -11,6 +11,7 @@ mod batch;
 mod compare;
 mod decode;
 mod decode_robust;
+mod energy_plan;
 mod energy_sweep;
 mod envelope_fit;
 mod foundation;

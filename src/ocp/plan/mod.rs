@@ -1,0 +1,910 @@
+//! A race energy plan across laps (`lapmcap plan`, issue 22): fuel and battery energy
+//! allocated per lap to minimise the race time under the race's fuel total, the battery
+//! state of charge inside its bounds at every lap's end and above a floor at the finish,
+//! and each lap's own limits (its Problem 1 keeps the per-lap MGU-K deploy and recover
+//! caps and the battery bounds at every node).
+//!
+//! Method: Kelley's cutting planes with a trust region. Each lap's value function
+//! T_l(E_f, ΔE_b, E_b,start) is convex (the three enter only right-hand sides), and a
+//! solve at a point gives its value and its slopes (the target duals, and the starting
+//! charge's slope from [`lap`]). Every solve adds the cut
+//! θ_l ≥ T_i + g_i·(x_l − x_i) + σ_l·(m_l(x) − m_i), where the last term carries the
+//! fuel mass: with `fuel_mass`, lap l's mass is the dry mass plus the fuel still on
+//! board at its start (the whole total at the start of the race), m_l = m_dry +
+//! (F_total − Σ_{j<l} F_j)/H_lhv, and σ_l is dT/dm of the lap (a central difference
+//! in mass, at the first, middle and last laps, linear in between; with a grip loss per
+//! kg G, σ_l also holds −G·dT/dκ). The outer problem, min Σ θ_l over the cuts, the
+//! couplings and a box around the incumbent, is an LP solved by Clarabel; its plan is
+//! solved lap by lap (in parallel, one persistent solver per worker), its cuts added,
+//! and the step accepted when the race time fell by at least a tenth of the LP's
+//! prediction (the box then grows if the step reached it), else rejected (the box
+//! shrinks). The plan stops when the LP predicts less than `tol_rel` of the race time
+//! from the incumbent, or the box is below `min_step_mj`; masses follow the plan at
+//! every solve, and σ is measured again at the final plan (another round when it moved
+//! by more than 1 %).
+//!
+//! [`race::monolithic`] solves the same race as one stacked SOCP (masses fixed), the
+//! check of the decomposition; [`race::least_fuel`] the least fuel a lap needs.
+
+pub mod lap;
+pub mod race;
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus};
+use rayon::prelude::*;
+use serde::Serialize;
+
+pub use lap::{LapPoint, LapValue};
+pub use race::{least_fuel, monolithic, Monolithic};
+
+use super::assembly::Assembly;
+use super::SolveOptions;
+use crate::envelope::Envelope;
+use crate::error::{Error, Result};
+use crate::lap::GridProfile;
+use crate::vehicle::{Powertrain, Vehicle};
+use lap::LapSolver;
+
+/// The race to plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Race {
+    /// Number of laps L ≥ 1.
+    pub laps: usize,
+    /// Fuel energy for the whole race [MJ].
+    pub fuel_total_mj: f64,
+    /// Battery state of charge at the start [MJ].
+    pub battery_start_mj: f64,
+    /// Least state of charge at the finish [MJ].
+    pub battery_end_min_mj: f64,
+    /// Each lap's mass includes the fuel on board at its start.
+    pub fuel_mass: bool,
+    /// Grip scale κ of the first and the last lap (linear in between).
+    pub kappa_first: f64,
+    pub kappa_last: f64,
+    /// κ falls by this per kg of fuel on board (a tyre-load-sensitivity figure) [1/kg].
+    pub grip_per_kg: f64,
+}
+
+/// Fuel mass [kg] per MJ of fuel energy.
+pub fn kg_per_mj(vehicle: &Vehicle) -> f64 {
+    match &vehicle.powertrain {
+        Powertrain::F1Hybrid(h) if h.fuel_lhv_jpkg > 0.0 => 1e6 / h.fuel_lhv_jpkg,
+        _ => 1e6 / DEFAULT_FUEL_LHV_JPKG,
+    }
+}
+
+/// The lower heating value used when the car gives none (petrol-type fuel) [J/kg].
+pub const DEFAULT_FUEL_LHV_JPKG: f64 = 43.0e6;
+
+impl Race {
+    /// κ of lap l before the fuel load's share (0-based).
+    pub fn kappa_base(&self, l: usize) -> f64 {
+        if self.laps <= 1 {
+            return self.kappa_first;
+        }
+        self.kappa_first + (self.kappa_last - self.kappa_first) * l as f64 / (self.laps - 1) as f64
+    }
+
+    /// Fuel on board at the start of lap l [kg] for the allocation `fuel` [MJ] (0
+    /// without `fuel_mass`).
+    pub fn fuel_on_board_kg(&self, vehicle: &Vehicle, fuel: &[f64], l: usize) -> f64 {
+        if !self.fuel_mass {
+            return 0.0;
+        }
+        (self.fuel_total_mj - fuel[..l].iter().sum::<f64>()).max(0.0) * kg_per_mj(vehicle)
+    }
+
+    /// The laps' points for an allocation of fuel and battery deltas [MJ].
+    pub fn points(&self, vehicle: &Vehicle, fuel: &[f64], delta: &[f64]) -> Vec<LapPoint> {
+        let dry = vehicle.chassis.mass_kg;
+        let mut soc = self.battery_start_mj;
+        (0..self.laps)
+            .map(|l| {
+                let on_board = self.fuel_on_board_kg(vehicle, fuel, l);
+                let p = LapPoint {
+                    mass_kg: dry + on_board,
+                    kappa: self.kappa_base(l) - self.grip_per_kg * on_board,
+                    battery_start_mj: soc,
+                    fuel_mj: fuel[l],
+                    battery_delta_mj: delta[l],
+                };
+                soc += delta[l];
+                p
+            })
+            .collect()
+    }
+
+    /// The same totals split equally: F_total/L each, the battery drained (or charged)
+    /// evenly from B0 to the finish floor.
+    pub fn equal_split(&self) -> (Vec<f64>, Vec<f64>) {
+        let l = self.laps as f64;
+        (
+            vec![self.fuel_total_mj / l; self.laps],
+            vec![(self.battery_end_min_mj - self.battery_start_mj) / l; self.laps],
+        )
+    }
+
+    /// Checks the race against the car: [`Error::Model`] naming the item.
+    pub fn check(&self, vehicle: &Vehicle) -> Result<()> {
+        lap::check_vehicle(vehicle)?;
+        if self.laps == 0 {
+            return Err(Error::model("race laps", "must be at least 1"));
+        }
+        if !(self.fuel_total_mj.is_finite() && self.fuel_total_mj > 0.0) {
+            return Err(Error::model(
+                "race fuel total [MJ]",
+                format!("must be > 0, got {}", self.fuel_total_mj),
+            ));
+        }
+        let (lo, hi) = battery_bounds(vehicle);
+        for (name, x) in [
+            ("battery start [MJ]", self.battery_start_mj),
+            ("battery end floor [MJ]", self.battery_end_min_mj),
+        ] {
+            if !(x.is_finite() && x >= lo - 1e-12 && x <= hi + 1e-12) {
+                return Err(Error::model(
+                    name,
+                    format!("{x} lies outside the battery's bounds [{lo}, {hi}] MJ"),
+                ));
+            }
+        }
+        for (name, k) in [
+            ("grip kappa of the first lap", self.kappa_first),
+            ("grip kappa of the last lap", self.kappa_last),
+        ] {
+            if !(k.is_finite() && k > 0.0) {
+                return Err(Error::model(name, format!("must be > 0, got {k}")));
+            }
+        }
+        if !(self.grip_per_kg.is_finite() && self.grip_per_kg >= 0.0) {
+            return Err(Error::model(
+                "grip loss per kg",
+                format!("must be finite and >= 0, got {}", self.grip_per_kg),
+            ));
+        }
+        let full = self.fuel_total_mj * kg_per_mj(vehicle) * self.grip_per_kg;
+        if self.fuel_mass && self.kappa_first.min(self.kappa_last) - full <= 0.0 {
+            return Err(Error::model(
+                "grip loss per kg",
+                format!("takes kappa below 0 with the full fuel load ({full:.3})"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The car's battery bounds [MJ].
+pub fn battery_bounds(vehicle: &Vehicle) -> (f64, f64) {
+    match &vehicle.powertrain {
+        Powertrain::F1Hybrid(h) => (h.batt_energy_min_j / 1e6, h.batt_energy_max_j / 1e6),
+        _ => (0.0, 0.0),
+    }
+}
+
+/// Options of [`plan`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanOptions {
+    /// The options of every lap solve.
+    pub solve: SolveOptions,
+    /// Number of workers; 0: one per thread of the rayon pool.
+    pub workers: usize,
+    /// Most outer iterations (each solves every lap once).
+    pub max_iter: usize,
+    /// Stop when the LP predicts less than this share of the race time.
+    pub tol_rel: f64,
+    /// Stop when the trust region's fuel half-width is below this [MJ].
+    pub min_step_mj: f64,
+    /// Half-step of the central difference in mass [kg].
+    pub mass_step_kg: f64,
+}
+
+impl Default for PlanOptions {
+    fn default() -> Self {
+        PlanOptions {
+            solve: SolveOptions::default(),
+            workers: 0,
+            max_iter: 40,
+            tol_rel: 2e-7,
+            min_step_mj: 1e-3,
+            mass_step_kg: 2.5,
+        }
+    }
+}
+
+/// One lap of the plan as solved.
+#[derive(Debug, Clone, Serialize)]
+pub struct LapPlan {
+    /// Lap number, 1-based.
+    pub lap: usize,
+    pub fuel_mj: f64,
+    /// Fuel the lap burns at its optimum [MJ] (≤ `fuel_mj`).
+    pub fuel_used_mj: f64,
+    pub battery_start_mj: f64,
+    pub battery_delta_mj: f64,
+    pub battery_end_mj: f64,
+    pub mass_kg: f64,
+    pub fuel_on_board_kg: f64,
+    pub kappa: f64,
+    pub lap_time_s: f64,
+    #[serde(rename = "dT_dfuel_s_per_mj")]
+    pub dt_dfuel_s_per_mj: f64,
+    #[serde(rename = "dT_dbattery_s_per_mj")]
+    pub dt_dbattery_s_per_mj: f64,
+    /// dT/dE_b at the lap's start [s/MJ].
+    #[serde(rename = "dT_dbattery_start_s_per_mj")]
+    pub dt_dbattery_start_s_per_mj: f64,
+    /// dT/dm used for this lap (inertial, plus −G·dT/dκ) [s/kg].
+    #[serde(rename = "dT_dmass_s_per_kg")]
+    pub dt_dmass_s_per_kg: f64,
+    /// The race's marginal value of fuel burnt in this lap [s/MJ]: the lap's dual plus
+    /// its mass's cost on laps 1..l (it is carried through them).
+    pub fuel_value_s_per_mj: f64,
+    /// The race's marginal value of this lap's battery delta [s/MJ]: the lap's dual plus
+    /// the later laps' slopes in their starting charge.
+    pub battery_value_s_per_mj: f64,
+    /// MGU-K energy deployed and recovered [MJ], the lowest and highest charge.
+    pub deploy_mj: f64,
+    pub recover_mj: f64,
+    pub battery_low_mj: f64,
+    pub battery_high_mj: f64,
+    /// The limits that bind in this lap: "mguk_deploy", "mguk_recover", "battery_min",
+    /// "battery_max" (within 1e-3 MJ).
+    pub binding: Vec<String>,
+    pub status: String,
+    pub tight: bool,
+    pub max_relaxation_gap: f64,
+}
+
+/// One outer iteration.
+#[derive(Debug, Clone, Serialize)]
+pub struct Iteration {
+    pub iteration: usize,
+    /// Race time of the candidate plan [s] (None when a lap failed).
+    pub race_time_s: Option<f64>,
+    /// The LP's predicted race time [s].
+    pub predicted_s: f64,
+    pub accepted: bool,
+    /// Trust-region half-widths (fuel, battery) [MJ] for the step.
+    pub box_fuel_mj: f64,
+    pub box_battery_mj: f64,
+}
+
+/// The plan's outcome.
+#[derive(Debug, Clone, Serialize)]
+pub struct Plan {
+    pub race_time_s: f64,
+    pub laps: Vec<LapPlan>,
+    /// Race time of the same totals split equally, each lap solved (None when the equal
+    /// split is infeasible).
+    pub equal_split_race_time_s: Option<f64>,
+    pub equal_split_lap_time_s: Option<Vec<f64>>,
+    /// dT/dm of the plan's middle lap [s/kg/lap], by a central difference in mass of
+    /// ±`mass_step_kg` at its planned targets, grip and starting charge.
+    pub fuel_mass_s_per_kg_lap: f64,
+    /// The same with the grip loss per kg included (−G·dT/dκ added).
+    pub fuel_mass_with_grip_s_per_kg_lap: f64,
+    pub iterations: Vec<Iteration>,
+    pub converged: bool,
+    /// Why the plan stopped.
+    pub stop: String,
+    /// Lap solves in all (cuts, mass differences, the equal split).
+    pub lap_solves: usize,
+    /// Lap solves the persistent solvers settled.
+    pub persistent_solves: usize,
+    pub workers: usize,
+}
+
+/// A lap's cut: value and slopes at a point.
+#[derive(Debug, Clone)]
+struct Cut {
+    v: LapValue,
+}
+
+/// The workers' lap solvers, kept across the iterations.
+struct Pool<'a> {
+    solvers: Vec<Mutex<LapSolver<'a>>>,
+    solves: AtomicUsize,
+    persistent: AtomicUsize,
+}
+
+impl<'a> Pool<'a> {
+    fn new(
+        profile: &'a GridProfile,
+        vehicle: &'a Vehicle,
+        envelope: &Envelope,
+        opts: &'a PlanOptions,
+        jobs: usize,
+    ) -> Pool<'a> {
+        let w = match opts.workers {
+            0 => rayon::current_num_threads(),
+            w => w,
+        }
+        .clamp(1, jobs.max(1));
+        Pool {
+            solvers: (0..w)
+                .map(|_| Mutex::new(LapSolver::new(profile, vehicle, *envelope, &opts.solve)))
+                .collect(),
+            solves: AtomicUsize::new(0),
+            persistent: AtomicUsize::new(0),
+        }
+    }
+
+    /// Solves every point, in order; `tick` after each.
+    fn solve(&self, pts: &[LapPoint], tick: &(dyn Fn() + Sync)) -> Vec<Result<LapValue>> {
+        let next = AtomicUsize::new(0);
+        let parts: Vec<Vec<(usize, Result<LapValue>)>> = self
+            .solvers
+            .par_iter()
+            .map(|s| {
+                let mut mine = Vec::new();
+                let Ok(mut s) = s.lock() else {
+                    return mine;
+                };
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(p) = pts.get(i) else {
+                        break;
+                    };
+                    let r = s.solve(p);
+                    if let Ok(v) = &r {
+                        if v.persistent {
+                            self.persistent.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    self.solves.fetch_add(1, Ordering::Relaxed);
+                    mine.push((i, r));
+                    tick();
+                }
+                mine
+            })
+            .collect();
+        let mut all: Vec<(usize, Result<LapValue>)> = parts.into_iter().flatten().collect();
+        all.sort_by_key(|(i, _)| *i);
+        let mut out: Vec<Result<LapValue>> = all.into_iter().map(|(_, r)| r).collect();
+        // A poisoned lock (a panicking worker) leaves points unsolved.
+        while out.len() < pts.len() {
+            out.push(Err(Error::Solver("a worker stopped".into())));
+        }
+        out
+    }
+
+    fn solve_all(&self, pts: &[LapPoint], tick: &(dyn Fn() + Sync)) -> Result<Vec<LapValue>> {
+        self.solve(pts, tick).into_iter().collect()
+    }
+}
+
+/// Solves every lap of the allocation (`fuel`, `delta` [MJ] per lap) at the masses and
+/// grip it implies: the race time of a given plan (the equal split, a perturbed plan).
+pub fn evaluate(
+    profile: &GridProfile,
+    vehicle: &Vehicle,
+    envelope: &Envelope,
+    race: &Race,
+    fuel: &[f64],
+    delta: &[f64],
+    opts: &PlanOptions,
+) -> Result<Vec<LapValue>> {
+    race.check(vehicle)?;
+    let pool = Pool::new(profile, vehicle, envelope, opts, race.laps);
+    pool.solve_all(&race.points(vehicle, fuel, delta), &|| {})
+}
+
+/// Solves each lap point (in order, on the rayon pool with one persistent solver per
+/// worker): the laps of a plan, or some of them.
+pub fn solve_points(
+    profile: &GridProfile,
+    vehicle: &Vehicle,
+    envelope: &Envelope,
+    points: &[LapPoint],
+    opts: &PlanOptions,
+) -> Result<Vec<LapValue>> {
+    lap::check_vehicle(vehicle)?;
+    let pool = Pool::new(profile, vehicle, envelope, opts, points.len());
+    pool.solve_all(points, &|| {})
+}
+
+/// The LP's variables: F_l, then D_l, then θ_l.
+struct Lp<'a> {
+    race: &'a Race,
+    l: usize,
+    kg_per_mj: f64,
+    m0: f64,
+    bounds: (f64, f64),
+}
+
+impl Lp<'_> {
+    fn f(&self, l: usize) -> usize {
+        l
+    }
+    fn d(&self, l: usize) -> usize {
+        self.l + l
+    }
+    fn th(&self, l: usize) -> usize {
+        2 * self.l + l
+    }
+
+    /// The plan minimising Σθ over the cuts inside the box around (f0, d0), and the
+    /// LP's value.
+    fn solve(
+        &self,
+        cuts: &[Vec<Cut>],
+        sigma: &[f64],
+        f0: &[f64],
+        d0: &[f64],
+        rho: (f64, f64),
+    ) -> Result<(Vec<f64>, Vec<f64>, f64)> {
+        let (l_n, race) = (self.l, self.race);
+        let nv = 3 * l_n;
+        let mut asm: Assembly<()> = Assembly::new(nv, 8 * l_n, 0);
+        let c = if race.fuel_mass { self.kg_per_mj } else { 0.0 };
+        for (l, lc) in cuts.iter().enumerate() {
+            for cut in lc {
+                let v = &cut.v;
+                let p = &v.point;
+                let mut terms = vec![
+                    (self.f(l), v.dt_dfuel),
+                    (self.d(l), v.dt_dbattery),
+                    (self.th(l), -1.0),
+                ];
+                for j in 0..l {
+                    terms.push((self.d(j), v.dt_dstart));
+                    terms.push((self.f(j), -sigma[l] * c));
+                }
+                let cst =
+                    v.lap_time_s - v.dt_dfuel * p.fuel_mj - v.dt_dbattery * p.battery_delta_mj
+                        + v.dt_dstart * (race.battery_start_mj - p.battery_start_mj)
+                        + sigma[l] * (self.m0 - p.mass_kg);
+                asm.le0_terms((), terms.into_iter(), cst);
+            }
+        }
+        asm.le0_terms((), (0..l_n).map(|l| (self.f(l), 1.0)), -race.fuel_total_mj);
+        let (lo, hi) = self.bounds;
+        for l in 0..l_n {
+            asm.le0_terms((), std::iter::once((self.f(l), -1.0)), 0.0);
+            let soc = (0..=l).map(|j| (self.d(j), 1.0));
+            asm.le0_terms((), soc.clone(), race.battery_start_mj - hi);
+            let floor = if l + 1 == l_n {
+                lo.max(race.battery_end_min_mj)
+            } else {
+                lo
+            };
+            asm.le0_terms((), soc.map(|(j, a)| (j, -a)), floor - race.battery_start_mj);
+            for (col, x0, r) in [(self.f(l), f0[l], rho.0), (self.d(l), d0[l], rho.1)] {
+                asm.le0_terms((), std::iter::once((col, 1.0)), -x0 - r);
+                asm.le0_terms((), std::iter::once((col, -1.0)), x0 - r);
+            }
+        }
+        let mut q = vec![0.0; nv];
+        for l in 0..l_n {
+            q[self.th(l)] = 1.0;
+        }
+        let prog = asm.finish(q);
+        let p = CscMatrix::new(nv, nv, vec![0; nv + 1], vec![], vec![]);
+        let set = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(500)
+            .tol_gap_abs(1e-10)
+            .tol_gap_rel(1e-10)
+            .build()
+            .map_err(|e| Error::Solver(format!("plan LP settings: {e:?}")))?;
+        let mut s = DefaultSolver::new(&p, &prog.q, &prog.a, &prog.b, &prog.cones, set)
+            .map_err(|e| Error::Solver(format!("Clarabel rejected the plan LP: {e}")))?;
+        s.solve();
+        match s.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                return Err(Error::Infeasible {
+                    family: "race battery bounds".into(),
+                    msg: "no allocation keeps the battery inside its bounds lap by lap and \
+                          above the finish floor"
+                        .into(),
+                })
+            }
+            st => return Err(Error::Solver(format!("the plan LP ended {st:?}"))),
+        }
+        let x = &s.solution.x;
+        let f = (0..l_n).map(|l| x[self.f(l)].max(0.0)).collect();
+        let d = (0..l_n).map(|l| x[self.d(l)]).collect();
+        let val = (0..l_n).map(|l| x[self.th(l)]).sum();
+        Ok((f, d, val))
+    }
+}
+
+/// The per-lap dT/dm [s/kg] (inertial) at the laps of `pts`: central differences at
+/// the first, middle and last lap, linear in lap number between them.
+fn mass_slopes(
+    pool: &Pool,
+    pts: &[LapPoint],
+    h: f64,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Vec<f64>> {
+    let l_n = pts.len();
+    let mut at: Vec<usize> = vec![0, l_n / 2, l_n - 1];
+    at.dedup();
+    let mut probes = Vec::new();
+    for &l in &at {
+        for s in [1.0, -1.0] {
+            probes.push(LapPoint {
+                mass_kg: pts[l].mass_kg + s * h,
+                ..pts[l]
+            });
+        }
+    }
+    let v = pool.solve_all(&probes, tick)?;
+    let slope: Vec<f64> = v
+        .chunks(2)
+        .map(|c| (c[0].lap_time_s - c[1].lap_time_s) / (2.0 * h))
+        .collect();
+    Ok((0..l_n)
+        .map(|l| {
+            let i = at.iter().rposition(|&a| a <= l).unwrap_or(0);
+            match (at.get(i), at.get(i + 1)) {
+                (Some(&a), Some(&b)) if b > a => {
+                    let w = (l - a) as f64 / (b - a) as f64;
+                    slope[i] * (1.0 - w) + slope[i + 1] * w
+                }
+                _ => slope[i],
+            }
+        })
+        .collect())
+}
+
+/// The race's total lap-time slope σ_l per kg on board: inertial, plus the grip loss.
+fn sigma_of(race: &Race, inertial: &[f64], vals: &[LapValue]) -> Vec<f64> {
+    inertial
+        .iter()
+        .zip(vals)
+        .map(|(s, v)| s - race.grip_per_kg * v.dt_dkappa)
+        .collect()
+}
+
+/// Plans the race (see the module docs). `tick(stage, done, total)` reports progress:
+/// stage "plan", one unit per lap solve, `total` the most it can take.
+pub fn plan(
+    profile: &GridProfile,
+    vehicle: &Vehicle,
+    envelope: &Envelope,
+    race: &Race,
+    opts: &PlanOptions,
+    tick: &(dyn Fn(u64, u64) + Sync),
+) -> Result<Plan> {
+    race.check(vehicle)?;
+    let l_n = race.laps;
+    let pool = Pool::new(profile, vehicle, envelope, opts, l_n);
+    let total = (l_n * (opts.max_iter + 2) + 12) as u64;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let tk = || {
+        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+        tick(d.min(total), total);
+    };
+    let kgmj = kg_per_mj(vehicle);
+    let lp = Lp {
+        race,
+        l: l_n,
+        kg_per_mj: kgmj,
+        m0: vehicle.chassis.mass_kg
+            + if race.fuel_mass {
+                race.fuel_total_mj * kgmj
+            } else {
+                0.0
+            },
+        bounds: battery_bounds(vehicle),
+    };
+    // The equal split: the reference and the first incumbent.
+    let (mut f_hat, mut d_hat) = race.equal_split();
+    let eq_pts = race.points(vehicle, &f_hat, &d_hat);
+    let eq = pool.solve(&eq_pts, &tk);
+    let (equal_split, mut v_hat) = if eq.iter().all(|r| r.is_ok()) {
+        let v: Vec<LapValue> = eq.into_iter().flatten().collect();
+        (
+            Some(v.iter().map(|x| x.lap_time_s).collect::<Vec<f64>>()),
+            v,
+        )
+    } else {
+        // Not enough fuel for every lap's share, or a share the laps cannot meet: the
+        // least fuel per lap says which.
+        let least: Vec<f64> = eq_pts
+            .par_iter()
+            .map(|p| least_fuel(profile, vehicle, envelope, p, &opts.solve))
+            .collect::<Result<Vec<f64>>>()?;
+        let need: f64 = least.iter().sum();
+        if race.fuel_total_mj < need * (1.0 + 1e-6) {
+            return Err(Error::Infeasible {
+                family: "race fuel total".into(),
+                msg: format!(
+                    "{:.3} MJ for {} laps is too little: the race needs at least {:.3} MJ \
+                     ({:.3} MJ per lap at the least)",
+                    race.fuel_total_mj,
+                    l_n,
+                    need,
+                    least.iter().cloned().fold(f64::INFINITY, f64::min)
+                ),
+            });
+        }
+        let spare = (race.fuel_total_mj - need) / l_n as f64;
+        f_hat = least.iter().map(|x| x + spare).collect();
+        let start = race.points(vehicle, &f_hat, &d_hat);
+        let r = pool.solve_all(&start, &tk);
+        match r {
+            Ok(v) => (None, v),
+            Err(e) => {
+                // The first failing lap of the equal split says why.
+                return Err(e);
+            }
+        }
+    };
+    let mut r_hat: f64 = v_hat.iter().map(|v| v.lap_time_s).sum();
+    let mut cuts: Vec<Vec<Cut>> = v_hat.iter().map(|v| vec![Cut { v: v.clone() }]).collect();
+    let h = opts.mass_step_kg;
+    let mut inertial = if race.fuel_mass || race.grip_per_kg > 0.0 {
+        mass_slopes(&pool, &race.points(vehicle, &f_hat, &d_hat), h, &tk)?
+    } else {
+        vec![0.0; l_n]
+    };
+    let mut sigma = if race.fuel_mass {
+        sigma_of(race, &inertial, &v_hat)
+    } else {
+        vec![0.0; l_n]
+    };
+    let per_lap = race.fuel_total_mj / l_n as f64;
+    let mut rho = ((0.004 * per_lap).max(0.1), 0.05);
+    let mut iterations = Vec::new();
+    let mut converged = false;
+    let mut stop = format!("the iteration limit ({})", opts.max_iter);
+    let mut rounds = 0;
+    // The mass slopes were measured at the incumbent.
+    let mut fresh = race.fuel_mass || race.grip_per_kg > 0.0;
+    for it in 1..=opts.max_iter {
+        let (f, d, pred) = lp.solve(&cuts, &sigma, &f_hat, &d_hat, rho)?;
+        let predicted = r_hat - pred;
+        if predicted <= opts.tol_rel * r_hat {
+            // Converged for these mass slopes: measure them again at the plan.
+            let again = if race.fuel_mass {
+                let pts = race.points(vehicle, &f_hat, &d_hat);
+                let s = mass_slopes(&pool, &pts, h, &tk)?;
+                let moved = s
+                    .iter()
+                    .zip(&inertial)
+                    .any(|(a, b)| (a - b).abs() > 0.01 * b.abs().max(1e-9));
+                inertial = s;
+                sigma = sigma_of(race, &inertial, &v_hat);
+                fresh = true;
+                moved
+            } else {
+                false
+            };
+            rounds += 1;
+            if !again || rounds >= 3 {
+                converged = true;
+                stop = format!(
+                    "the LP predicts {predicted:.2e} s from the plan (tolerance {:.1e} of the race)",
+                    opts.tol_rel
+                );
+                break;
+            }
+            continue;
+        }
+        let pts = race.points(vehicle, &f, &d);
+        let res = pool.solve(&pts, &tk);
+        let ok = res.iter().all(|r| r.is_ok());
+        let mut rec = Iteration {
+            iteration: it,
+            race_time_s: None,
+            predicted_s: pred,
+            accepted: false,
+            box_fuel_mj: rho.0,
+            box_battery_mj: rho.1,
+        };
+        if ok {
+            let vals: Vec<LapValue> = res.into_iter().flatten().collect();
+            let r_new: f64 = vals.iter().map(|v| v.lap_time_s).sum();
+            rec.race_time_s = Some(r_new);
+            for (l, v) in vals.iter().enumerate() {
+                cuts[l].push(Cut { v: v.clone() });
+            }
+            let on_edge = f
+                .iter()
+                .zip(&f_hat)
+                .any(|(a, b)| (a - b).abs() >= 0.99 * rho.0)
+                || d.iter()
+                    .zip(&d_hat)
+                    .any(|(a, b)| (a - b).abs() >= 0.99 * rho.1);
+            if r_hat - r_new >= 0.1 * predicted {
+                rec.accepted = true;
+                fresh = false;
+                f_hat = f;
+                d_hat = d;
+                v_hat = vals;
+                r_hat = r_new;
+                if on_edge {
+                    rho = ((rho.0 * 2.0).min(per_lap), (rho.1 * 2.0).min(2.0));
+                }
+            } else {
+                rho = (rho.0 * 0.5, rho.1 * 0.5);
+            }
+        } else {
+            // A lap cannot meet its candidate targets (a charge it cannot recover, say):
+            // step shorter.
+            rho = (rho.0 * 0.5, rho.1 * 0.5);
+        }
+        iterations.push(rec);
+        if rho.0 < opts.min_step_mj {
+            converged = true;
+            stop = format!(
+                "the trust region fell below {:.0e} MJ of fuel",
+                opts.min_step_mj
+            );
+            break;
+        }
+    }
+    // The middle lap's dT/dm at the final plan (measured there when the mass slopes
+    // were; else now).
+    let pts = race.points(vehicle, &f_hat, &d_hat);
+    if !fresh {
+        inertial = mass_slopes(&pool, &pts, h, &tk)?;
+    }
+    let mid = l_n / 2;
+    let sig_all = sigma_of(race, &inertial, &v_hat);
+    let sig_used = if race.fuel_mass {
+        sig_all.clone()
+    } else {
+        vec![0.0; l_n]
+    };
+    let mut laps = Vec::with_capacity(l_n);
+    let (lo, hi) = battery_bounds(vehicle);
+    let (deploy_cap, recover_cap) = match &vehicle.powertrain {
+        Powertrain::F1Hybrid(h) => (h.mguk_deploy_max_j / 1e6, h.mguk_recover_max_j / 1e6),
+        _ => (f64::INFINITY, f64::INFINITY),
+    };
+    for (l, v) in v_hat.iter().enumerate() {
+        let p = &pts[l];
+        let carried: f64 = sig_used[..=l].iter().sum::<f64>() * kgmj;
+        let later: f64 = v_hat[l + 1..].iter().map(|x| x.dt_dstart).sum();
+        let mut binding = Vec::new();
+        for (name, hit) in [
+            ("mguk_deploy", v.deploy_mj >= deploy_cap - 1e-3),
+            ("mguk_recover", v.recover_mj >= recover_cap - 1e-3),
+            ("battery_min", v.battery_low_mj <= lo + 1e-3),
+            ("battery_max", v.battery_high_mj >= hi - 1e-3),
+        ] {
+            if hit {
+                binding.push(name.to_string());
+            }
+        }
+        laps.push(LapPlan {
+            lap: l + 1,
+            fuel_mj: p.fuel_mj,
+            fuel_used_mj: v.fuel_used_mj,
+            battery_start_mj: p.battery_start_mj,
+            battery_delta_mj: p.battery_delta_mj,
+            battery_end_mj: p.battery_start_mj + p.battery_delta_mj,
+            mass_kg: p.mass_kg,
+            fuel_on_board_kg: p.mass_kg - vehicle.chassis.mass_kg,
+            kappa: p.kappa,
+            lap_time_s: v.lap_time_s,
+            dt_dfuel_s_per_mj: v.dt_dfuel,
+            dt_dbattery_s_per_mj: v.dt_dbattery,
+            dt_dbattery_start_s_per_mj: v.dt_dstart,
+            dt_dmass_s_per_kg: sig_all[l],
+            fuel_value_s_per_mj: v.dt_dfuel + carried,
+            battery_value_s_per_mj: v.dt_dbattery + later,
+            deploy_mj: v.deploy_mj,
+            recover_mj: v.recover_mj,
+            battery_low_mj: v.battery_low_mj,
+            battery_high_mj: v.battery_high_mj,
+            binding,
+            status: v.status.clone(),
+            tight: v.tight,
+            max_relaxation_gap: v.max_relaxation_gap,
+        });
+    }
+    Ok(Plan {
+        race_time_s: r_hat,
+        laps,
+        equal_split_race_time_s: equal_split.as_ref().map(|t| t.iter().sum()),
+        equal_split_lap_time_s: equal_split,
+        fuel_mass_s_per_kg_lap: inertial[mid],
+        fuel_mass_with_grip_s_per_kg_lap: sig_all[mid],
+        iterations,
+        converged,
+        stop,
+        lap_solves: pool.solves.load(Ordering::Relaxed),
+        persistent_solves: pool.persistent.load(Ordering::Relaxed),
+        workers: pool.solvers.len(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn race() -> Race {
+        Race {
+            laps: 3,
+            fuel_total_mj: 215.0,
+            battery_start_mj: 2.0,
+            battery_end_min_mj: 1.0,
+            fuel_mass: true,
+            kappa_first: 1.0,
+            kappa_last: 0.98,
+            grip_per_kg: 0.0,
+        }
+    }
+
+    #[test]
+    fn laps_carry_the_fuel_still_on_board_and_grip_falls_linearly() {
+        let veh = Vehicle::f1_hybrid();
+        let r = race();
+        let kg = kg_per_mj(&veh);
+        assert!((kg - 1.0 / 43.0).abs() < 1e-12);
+        let pts = r.points(&veh, &[70.0, 72.0, 73.0], &[-0.5, 0.2, -0.7]);
+        let dry = veh.chassis.mass_kg;
+        assert!((pts[0].mass_kg - (dry + 215.0 / 43.0)).abs() < 1e-9);
+        assert!((pts[1].mass_kg - (dry + 145.0 / 43.0)).abs() < 1e-9);
+        assert!((pts[2].mass_kg - (dry + 73.0 / 43.0)).abs() < 1e-9);
+        assert_eq!(
+            pts.iter().map(|p| p.kappa).collect::<Vec<_>>(),
+            vec![1.0, 0.99, 0.98]
+        );
+        assert!((pts[1].battery_start_mj - 1.5).abs() < 1e-12);
+        assert!((pts[2].battery_start_mj - 1.7).abs() < 1e-12);
+        // Grip falling by G per kg on board; no fuel mass: the dry car on every lap.
+        let g = Race {
+            grip_per_kg: 1e-3,
+            ..race()
+        };
+        let p = g.points(&veh, &[70.0, 72.0, 73.0], &[0.0; 3]);
+        assert!((p[0].kappa - (1.0 - 1e-3 * 215.0 / 43.0)).abs() < 1e-12);
+        let off = Race {
+            fuel_mass: false,
+            ..race()
+        };
+        assert!(off
+            .points(&veh, &[70.0, 72.0, 73.0], &[0.0; 3])
+            .iter()
+            .all(|p| p.mass_kg == dry));
+        let (f, d) = r.equal_split();
+        assert_eq!(f, vec![215.0 / 3.0; 3]);
+        assert!(d.iter().all(|x| (x + 1.0 / 3.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn races_the_car_cannot_run_are_refused_naming_the_item() {
+        let veh = Vehicle::f1_hybrid();
+        for (bad, item) in [
+            (Race { laps: 0, ..race() }, "race laps"),
+            (
+                Race {
+                    battery_start_mj: 9.0,
+                    ..race()
+                },
+                "battery start",
+            ),
+            (
+                Race {
+                    battery_end_min_mj: -1.0,
+                    ..race()
+                },
+                "battery end floor",
+            ),
+            (
+                Race {
+                    grip_per_kg: 0.5,
+                    ..race()
+                },
+                "grip loss per kg",
+            ),
+        ] {
+            let e = bad.check(&veh).unwrap_err();
+            assert!(
+                matches!(&e, Error::Model { item: i, .. } if i.contains(item)),
+                "{e}"
+            );
+        }
+        assert!(race().check(&Vehicle::simple_gt()).is_err());
+        race().check(&veh).unwrap();
+    }
+}
