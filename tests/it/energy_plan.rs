@@ -436,4 +436,29 @@ fn bad_input_is_exit_2_naming_the_flag_and_too_little_fuel_is_exit_3() {
         .map(|l| f(l, "fuel_used_mj"))
         .sum();
     assert!(used >= need * (1.0 - 1e-6), "{used} < {need}");
+    // The document against its JSON Schema (with the reference Python's jsonschema).
+    let doc = dir.join("doc.json");
+    std::fs::write(&doc, &o.stdout).expect("write doc");
+    if let Some(py) = common::python("energy_plan::plan_json_matches_its_schema") {
+        let schema = common::repo().join("schemas/lapmcap.plan.schema.json");
+        let script = "import json, sys, jsonschema\n\
+            s = json.load(open(sys.argv[1]))\n\
+            jsonschema.Draft202012Validator.check_schema(s)\n\
+            v = jsonschema.Draft202012Validator(s)\n\
+            d = json.load(open(sys.argv[2]))\n\
+            v.validate(d)\n\
+            d['laps'][0]['binding'] = ['other']\n\
+            print(sorted({e.validator for e in v.iter_errors(d)}))\n";
+        let o = Command::new(py)
+            .args(["-c", script, s(&schema), s(&doc)])
+            .output()
+            .expect("python");
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.success(),
+            "{out}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_eq!(out.trim(), "['enum']");
+    }
 }

@@ -426,20 +426,30 @@ impl Lp<'_> {
         2 * self.l + l
     }
 
-    /// The plan minimising Σθ over the cuts inside the box around (f0, d0), and the
-    /// LP's value.
+    /// The plan minimising Σθ over the cuts inside the box around the incumbent (f0,
+    /// d0), whose laps take `t0` [s], and the LP's value. A cut above the incumbent's
+    /// lap time there (the fuel mass is linearised with slopes that are measured again,
+    /// and dT/dm is not exactly constant) is shifted down to it, so that the model never
+    /// overestimates the incumbent and the LP's prediction is a decrease.
+    #[allow(clippy::too_many_arguments)]
     fn solve(
         &self,
         cuts: &[Vec<Cut>],
         sigma: &[f64],
         f0: &[f64],
         d0: &[f64],
+        t0: &[f64],
         rho: (f64, f64),
     ) -> Result<(Vec<f64>, Vec<f64>, f64)> {
         let (l_n, race) = (self.l, self.race);
         let nv = 3 * l_n;
         let mut asm: Assembly<()> = Assembly::new(nv, 8 * l_n, 0);
         let c = if race.fuel_mass { self.kg_per_mj } else { 0.0 };
+        let mut x0 = vec![0.0; nv];
+        for l in 0..l_n {
+            x0[self.f(l)] = f0[l];
+            x0[self.d(l)] = d0[l];
+        }
         for (l, lc) in cuts.iter().enumerate() {
             for cut in lc {
                 let v = &cut.v;
@@ -453,10 +463,20 @@ impl Lp<'_> {
                     terms.push((self.d(j), v.dt_dstart));
                     terms.push((self.f(j), -sigma[l] * c));
                 }
-                let cst =
+                let mut cst =
                     v.lap_time_s - v.dt_dfuel * p.fuel_mj - v.dt_dbattery * p.battery_delta_mj
                         + v.dt_dstart * (race.battery_start_mj - p.battery_start_mj)
                         + sigma[l] * (self.m0 - p.mass_kg);
+                // The cut at the incumbent, θ_l excluded: above its lap time, shift down.
+                let at0: f64 = terms
+                    .iter()
+                    .filter(|(j, _)| *j != self.th(l))
+                    .map(|(j, a)| a * x0[*j])
+                    .sum::<f64>()
+                    + cst;
+                if at0 > t0[l] {
+                    cst -= at0 - t0[l];
+                }
                 asm.le0_terms((), terms.into_iter(), cst);
             }
         }
@@ -658,7 +678,8 @@ pub fn plan(
     // The mass slopes were measured at the incumbent.
     let mut fresh = race.fuel_mass || race.grip_per_kg > 0.0;
     for it in 1..=opts.max_iter {
-        let (f, d, pred) = lp.solve(&cuts, &sigma, &f_hat, &d_hat, rho)?;
+        let t_hat: Vec<f64> = v_hat.iter().map(|v| v.lap_time_s).collect();
+        let (f, d, pred) = lp.solve(&cuts, &sigma, &f_hat, &d_hat, &t_hat, rho)?;
         let predicted = r_hat - pred;
         if predicted <= opts.tol_rel * r_hat {
             // Converged for these mass slopes: measure them again at the plan.
