@@ -14,7 +14,10 @@
 //! (F_total − Σ_{j<l} F_j)/H_lhv, and σ_l is dT/dm of the lap (a central difference
 //! in mass, at the first, middle and last laps, linear in between; with a grip loss per
 //! kg G, σ_l also holds −G·dT/dκ). The outer problem, min Σ θ_l over the cuts, the
-//! couplings and a box around the incumbent, is an LP solved by Clarabel; its plan is
+//! couplings and a box around the incumbent, is an LP solved by Clarabel (with a
+//! proximal term, `PlanOptions::proximal`: the middle lap's curvature in fuel and battery
+//! delta, from its duals one step away, as the metric, so that a lap with one cut takes a
+//! Newton step; its weight doubles on a rejected step); its plan is
 //! solved lap by lap (in parallel, one persistent solver per worker), its cuts added,
 //! and the step accepted when the race time fell by at least a tenth of the LP's
 //! prediction (the box then grows if the step reached it), else rejected (the box
@@ -199,6 +202,10 @@ pub struct PlanOptions {
     pub min_step_mj: f64,
     /// Half-step of the central difference in mass [kg].
     pub mass_step_kg: f64,
+    /// Add a proximal term to the outer LP, the curvature of the middle lap's value
+    /// function (from its duals one step away) as the metric (a proximal bundle step:
+    /// Newton's with one cut per lap); false: the cuts and the trust region alone.
+    pub proximal: bool,
 }
 
 impl Default for PlanOptions {
@@ -210,6 +217,7 @@ impl Default for PlanOptions {
             tol_rel: 2e-7,
             min_step_mj: 1e-3,
             mass_step_kg: 2.5,
+            proximal: true,
         }
     }
 }
@@ -440,6 +448,7 @@ impl Lp<'_> {
         d0: &[f64],
         t0: &[f64],
         rho: (f64, f64),
+        prox: Option<[f64; 3]>,
     ) -> Result<(Vec<f64>, Vec<f64>, f64)> {
         let (l_n, race) = (self.l, self.race);
         let nv = 3 * l_n;
@@ -501,8 +510,29 @@ impl Lp<'_> {
         for l in 0..l_n {
             q[self.th(l)] = 1.0;
         }
+        // The proximal term ½·(x_l − x̂_l)ᵀ·H·(x_l − x̂_l) per lap (F_l, D_l), H the
+        // curvature estimate: with one cut per lap the step is Newton's.
+        let mut colptr = vec![0usize; nv + 1];
+        let (mut rowval, mut nzval) = (Vec::new(), Vec::new());
+        if let Some([h00, h01, h11]) = prox {
+            for l in 0..l_n {
+                let (fl, dl) = (self.f(l), self.d(l));
+                q[fl] -= h00 * f0[l] + h01 * d0[l];
+                q[dl] -= h01 * f0[l] + h11 * d0[l];
+            }
+            for j in 0..nv {
+                if j < l_n {
+                    rowval.push(j);
+                    nzval.push(h00);
+                } else if j < 2 * l_n {
+                    rowval.extend([j - l_n, j]);
+                    nzval.extend([h01, h11]);
+                }
+                colptr[j + 1] = rowval.len();
+            }
+        }
         let prog = asm.finish(q);
-        let p = CscMatrix::new(nv, nv, vec![0; nv + 1], vec![], vec![]);
+        let p = CscMatrix::new(nv, nv, colptr, rowval, nzval);
         let set = DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(500)
@@ -531,6 +561,31 @@ impl Lp<'_> {
         let val = (0..l_n).map(|l| x[self.th(l)]).sum();
         Ok((f, d, val))
     }
+}
+
+/// Least eigenvalue of the proximal metric [s/MJ²].
+const PROX_FLOOR: f64 = 1e-3;
+
+/// The symmetric 2×2 matrix [[a, b], [b, c]] with its eigenvalues raised to `floor`.
+fn psd([a, b, c]: [f64; 3], floor: f64) -> [f64; 3] {
+    let (m, d) = (0.5 * (a + c), (0.25 * (a - c) * (a - c) + b * b).sqrt());
+    let (l1, l2) = ((m + d).max(floor), (m - d).max(floor));
+    // Eigenvector of l1: (b, l1 − a) or (1, 0) when b = 0.
+    let (mut x, mut y) = if b.abs() > 1e-15 {
+        (b, m + d - a)
+    } else if a >= c {
+        (1.0, 0.0)
+    } else {
+        (0.0, 1.0)
+    };
+    let n = (x * x + y * y).sqrt();
+    x /= n;
+    y /= n;
+    [
+        l1 * x * x + l2 * y * y,
+        (l1 - l2) * x * y,
+        l1 * y * y + l2 * x * x,
+    ]
 }
 
 /// The per-lap dT/dm [s/kg] (inertial) at the laps of `pts`: central differences at
@@ -669,6 +724,37 @@ pub fn plan(
     } else {
         vec![0.0; l_n]
     };
+    // The curvature of the middle lap's value function in (fuel, battery delta), from
+    // its duals one step away in each: the proximal metric.
+    let metric = if opts.proximal {
+        let mid = l_n / 2;
+        let p0 = race.points(vehicle, &f_hat, &d_hat)[mid];
+        let (hf, hd) = (1.0, 0.1);
+        let probes = [
+            LapPoint {
+                fuel_mj: p0.fuel_mj + hf,
+                ..p0
+            },
+            LapPoint {
+                battery_delta_mj: p0.battery_delta_mj + hd,
+                ..p0
+            },
+        ];
+        match pool.solve_all(&probes, &tk) {
+            Ok(v) => {
+                let g = &v_hat[mid];
+                let h00 = (v[0].dt_dfuel - g.dt_dfuel) / hf;
+                let h11 = (v[1].dt_dbattery - g.dt_dbattery) / hd;
+                let h01 = 0.5
+                    * ((v[1].dt_dfuel - g.dt_dfuel) / hd + (v[0].dt_dbattery - g.dt_dbattery) / hf);
+                Some(psd([h00, h01, h11], PROX_FLOOR))
+            }
+            Err(_) => None,
+        }
+    } else {
+        None
+    };
+    let mut weight = 1.0;
     let per_lap = race.fuel_total_mj / l_n as f64;
     let mut rho = ((0.004 * per_lap).max(0.1), 0.05);
     let mut iterations = Vec::new();
@@ -679,7 +765,8 @@ pub fn plan(
     let mut fresh = race.fuel_mass || race.grip_per_kg > 0.0;
     for it in 1..=opts.max_iter {
         let t_hat: Vec<f64> = v_hat.iter().map(|v| v.lap_time_s).collect();
-        let (f, d, pred) = lp.solve(&cuts, &sigma, &f_hat, &d_hat, &t_hat, rho)?;
+        let prox = metric.map(|h| h.map(|x| x * weight));
+        let (f, d, pred) = lp.solve(&cuts, &sigma, &f_hat, &d_hat, &t_hat, rho, prox)?;
         let predicted = r_hat - pred;
         if predicted <= opts.tol_rel * r_hat {
             // Converged for these mass slopes: measure them again at the plan.
@@ -743,8 +830,10 @@ pub fn plan(
                 if on_edge {
                     rho = ((rho.0 * 2.0).min(per_lap), (rho.1 * 2.0).min(2.0));
                 }
+                weight = (weight * 0.5f64).max(1.0);
             } else {
                 rho = (rho.0 * 0.5, rho.1 * 0.5);
+                weight *= 2.0;
             }
         } else {
             // A lap cannot meet its candidate targets (a charge it cannot recover, say):
@@ -853,6 +942,27 @@ mod tests {
             kappa_last: 0.98,
             grip_per_kg: 0.0,
         }
+    }
+
+    #[test]
+    fn the_proximal_metric_keeps_its_eigenvectors_and_floors_its_eigenvalues() {
+        let [a, b, c] = psd([2.0, 0.0, -1.0], 0.1);
+        assert_eq!((a, b, c), (2.0, 0.0, 0.1));
+        // [[2, 1], [1, 2]]: eigenvalues 3 and 1, unchanged.
+        let h = psd([2.0, 1.0, 2.0], 0.1);
+        assert!(
+            h.iter()
+                .zip([2.0, 1.0, 2.0])
+                .all(|(x, y)| (x - y).abs() < 1e-12),
+            "{h:?}"
+        );
+        // [[1, 2], [2, 1]]: eigenvalues 3 and −1 → 3 and 0.1 on (1, 1)/√2 and (1, −1)/√2.
+        let h = psd([1.0, 2.0, 1.0], 0.1);
+        let want = [1.55, 1.45, 1.55];
+        assert!(
+            h.iter().zip(want).all(|(x, y)| (x - y).abs() < 1e-12),
+            "{h:?}"
+        );
     }
 
     #[test]
