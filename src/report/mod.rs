@@ -4,10 +4,12 @@
 //! figures ([`figures`]) follow the paper's Figs. 7, 8, 9, 11 and 14 plus a track map;
 //! [`plot`] renders them, [`html`] writes the page with the per-segment table; [`sweep`]
 //! draws the figures of `lapmcap sweep` (the front and the marginal values) and the
-//! report of a sweep's document (`report --sweep`, alone or after a lap's report).
+//! report of a sweep's document (`report --sweep`, alone or after a lap's report), [`plan`]
+//! the plan of `lapmcap plan` lap by lap.
 
 pub mod figures;
 pub mod html;
+pub mod plan;
 pub mod plot;
 pub mod sweep;
 
