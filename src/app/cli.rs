@@ -492,8 +492,10 @@ fn parse_range(s: &str) -> Result<AxisRange, String> {
     s.parse()
 }
 
+/// The lap of `sweep` and `plan`: a logged session studied up to its envelope, or a
+/// curvature CSV with an envelope, and the study flags that read the session.
 #[derive(Debug, Args)]
-pub struct SweepArgs {
+pub struct LapSourceArgs {
     /// A logged session (MCAP or a logger file), studied as `ingest` does up to the
     /// envelope (its lap, grid, fitted envelope or --envelope); or give --curvature.
     #[arg(
@@ -508,6 +510,24 @@ pub struct SweepArgs {
     /// Envelope JSON {"c1","c2","c3","r_pos","r_neg"} (with a LAP: instead of fitting).
     #[arg(long, value_name = "E.json")]
     pub envelope: Option<PathBuf>,
+    /// Lap number to study with a LAP; default: the fastest complete lap.
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    pub lap: Option<i64>,
+    #[command(flatten)]
+    pub map: MapArg,
+    #[command(flatten)]
+    pub lap_args: LapArgs,
+    #[command(flatten)]
+    pub fit: FitSettings,
+    /// Go on when the data break a units or sign check (with a LAP).
+    #[arg(long)]
+    pub accept_warnings: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub source: LapSourceArgs,
     #[command(flatten)]
     pub vehicle: VehicleArg,
     #[command(flatten)]
@@ -544,20 +564,8 @@ pub struct SweepArgs {
     /// Number of workers (default: one per core).
     #[arg(long, value_name = "N")]
     pub workers: Option<usize>,
-    /// Lap number to study with a LAP; default: the fastest complete lap.
-    #[arg(long, value_name = "N", allow_negative_numbers = true)]
-    pub lap: Option<i64>,
-    #[command(flatten)]
-    pub map: MapArg,
     #[command(flatten)]
     pub limit: LimitArg,
-    #[command(flatten)]
-    pub lap_args: LapArgs,
-    #[command(flatten)]
-    pub fit: FitSettings,
-    /// Go on when the data break a units or sign check (with a LAP).
-    #[arg(long)]
-    pub accept_warnings: bool,
     /// No progress display.
     #[arg(long, short)]
     pub quiet: bool,
@@ -593,20 +601,8 @@ pub enum OnOff {
 
 #[derive(Debug, Args)]
 pub struct PlanArgs {
-    /// A logged session (MCAP or a logger file), studied as `ingest` does up to the
-    /// envelope (its lap, grid, fitted envelope or --envelope); or give --curvature.
-    #[arg(
-        value_name = "LAP.mcap",
-        required_unless_present = "curvature",
-        conflicts_with = "curvature"
-    )]
-    pub input: Option<PathBuf>,
-    /// Curvature CSV (as `lapmcap solve` takes it): s_m, gamma_1pm [, slope_rad, ...].
-    #[arg(long, value_name = "C.csv", requires = "envelope")]
-    pub curvature: Option<PathBuf>,
-    /// Envelope JSON {"c1","c2","c3","r_pos","r_neg"} (with a LAP: instead of fitting).
-    #[arg(long, value_name = "E.json")]
-    pub envelope: Option<PathBuf>,
+    #[command(flatten)]
+    pub source: LapSourceArgs,
     #[command(flatten)]
     pub vehicle: VehicleArg,
     #[command(flatten)]
@@ -651,20 +647,8 @@ pub struct PlanArgs {
     /// Number of workers (default: one per core).
     #[arg(long, value_name = "N")]
     pub workers: Option<usize>,
-    /// Lap number to study with a LAP; default: the fastest complete lap.
-    #[arg(long, value_name = "N", allow_negative_numbers = true)]
-    pub lap: Option<i64>,
-    #[command(flatten)]
-    pub map: MapArg,
     #[command(flatten)]
     pub limit: LimitArg,
-    #[command(flatten)]
-    pub lap_args: LapArgs,
-    #[command(flatten)]
-    pub fit: FitSettings,
-    /// Go on when the data break a units or sign check (with a LAP).
-    #[arg(long)]
-    pub accept_warnings: bool,
     /// No progress display.
     #[arg(long, short)]
     pub quiet: bool,

@@ -23,7 +23,7 @@ use crate::cli::{
     IdentifyArgs, IngestArgs, InspectArgs, LapArgs, MapArg, ReportArgs, SimulateArgs, SolveArgs,
     StudyArgs, SweepArgs, VehicleArg,
 };
-use crate::cli::{OnOff, PlanArgs};
+use crate::cli::{LapSourceArgs, OnOff, PlanArgs};
 use crate::render;
 
 /// Runs one command; returns the exit code on success.
@@ -380,14 +380,17 @@ fn solve(a: SolveArgs) -> Result<u8> {
     Ok(0)
 }
 
-/// `sweep`: exit 0 when every point solved, 3 when one failed (the outputs, which
-/// report each point's error, are written either way).
-fn sweep(a: SweepArgs) -> Result<u8> {
-    use lapmcap::ocp::SweepOptions;
-    use lapmcap::study::{SweepInput, SweepRequest};
-    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
-    let veh = vehicle(&a.vehicle)?;
-    let input = match (&a.input, &a.curvature, &a.envelope) {
+/// The lap of `sweep` and `plan` (`cmd` names the command in the usage error): a LAP
+/// studied up to its envelope (fitted, or `--envelope`), or `--curvature` with
+/// `--envelope`.
+fn lap_input(
+    cmd: &str,
+    a: &LapSourceArgs,
+    grid: &GridArg,
+    veh: &Vehicle,
+) -> Result<lapmcap::study::SweepInput> {
+    use lapmcap::study::SweepInput;
+    Ok(match (&a.input, &a.curvature, &a.envelope) {
         (None, Some(c), Some(e)) => SweepInput::Profile {
             curvature: c.clone(),
             envelope: e.clone(),
@@ -398,7 +401,7 @@ fn sweep(a: SweepArgs) -> Result<u8> {
                 map: map(&a.map)?,
                 vehicle: veh.clone(),
                 lap: a.lap,
-                table: table_options(&a.grid, &a.lap_args),
+                table: table_options(grid, &a.lap_args),
                 envelope: EnvelopeRequest {
                     fit: fit_options(&a.fit),
                     given: match given {
@@ -414,11 +417,21 @@ fn sweep(a: SweepArgs) -> Result<u8> {
             }),
         },
         _ => {
-            return Err(Error::Usage(
-                "sweep needs a LAP, or --curvature C.csv with --envelope E.json".into(),
-            ))
+            return Err(Error::Usage(format!(
+                "{cmd} needs a LAP, or --curvature C.csv with --envelope E.json"
+            )))
         }
-    };
+    })
+}
+
+/// `sweep`: exit 0 when every point solved, 3 when one failed (the outputs, which
+/// report each point's error, are written either way).
+fn sweep(a: SweepArgs) -> Result<u8> {
+    use lapmcap::ocp::SweepOptions;
+    use lapmcap::study::SweepRequest;
+    lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
+    let veh = vehicle(&a.vehicle)?;
+    let input = lap_input("sweep", &a.source, &a.grid, &veh)?;
     let json_stdout = a.json.as_deref().is_some_and(|p| p.as_os_str() == "-");
     let req = SweepRequest {
         input,
@@ -497,41 +510,10 @@ fn sweep(a: SweepArgs) -> Result<u8> {
 /// says the least fuel it needs) or a solve fails; 2 for bad input.
 fn plan(a: PlanArgs) -> Result<u8> {
     use lapmcap::ocp::plan::PlanOptions;
-    use lapmcap::study::{PlanRequest, SweepInput};
+    use lapmcap::study::PlanRequest;
     lapmcap::ingest::records::set_max_record_size(a.limit.max_record_size);
     let veh = vehicle(&a.vehicle)?;
-    let input = match (&a.input, &a.curvature, &a.envelope) {
-        (None, Some(c), Some(e)) => SweepInput::Profile {
-            curvature: c.clone(),
-            envelope: e.clone(),
-        },
-        (Some(lap), _, given) => SweepInput::Lap {
-            input: lap.clone(),
-            study: Box::new(StudyOptions {
-                map: map(&a.map)?,
-                vehicle: veh.clone(),
-                lap: a.lap,
-                table: table_options(&a.grid, &a.lap_args),
-                envelope: EnvelopeRequest {
-                    fit: fit_options(&a.fit),
-                    given: match given {
-                        Some(p) => Some((read_envelope_json(p)?, p.display().to_string())),
-                        None => None,
-                    },
-                    kappa: None,
-                    identify_kappa: false,
-                },
-                solve: false,
-                accept_warnings: a.accept_warnings,
-                ..StudyOptions::default()
-            }),
-        },
-        _ => {
-            return Err(Error::Usage(
-                "plan needs a LAP, or --curvature C.csv with --envelope E.json".into(),
-            ))
-        }
-    };
+    let input = lap_input("plan", &a.source, &a.grid, &veh)?;
     let json_stdout = a.json.as_deref().is_some_and(|p| p.as_os_str() == "-");
     let req = PlanRequest {
         input,

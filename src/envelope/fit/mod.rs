@@ -288,23 +288,15 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
     let theta: Vec<f64> = x.iter().zip(&cost_scale).map(|(x, s)| x * s).collect();
     let theta = model.theta_of_search(&theta);
     let envelope = model.envelope(&theta);
-    let d: Vec<f64> = points
-        .iter()
-        .map(|p| gg_distance(&envelope, p.a_lat, p.a_p, p.v))
-        .collect();
-    let objective: f64 = d.iter().sum();
-    let outside = points
-        .iter()
-        .filter(|p| normalised_radius(&envelope, p) > 1.0)
-        .count();
+    let st = PointStats::of(&envelope, points);
     Ok(FitReport {
         envelope,
-        objective,
+        objective: st.objective,
         loss_objective: loss_sum(&envelope, points, opts.loss),
-        mean_distance: objective / n,
-        rms_distance: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
-        max_distance: d.iter().cloned().fold(0.0, f64::max),
-        fraction_outside: outside as f64 / n,
+        mean_distance: st.mean,
+        rms_distance: st.rms,
+        max_distance: st.max,
+        fraction_outside: st.fraction_outside,
         n_points: points.len(),
         v_min: model.v_min,
         v_max: model.v_max,
@@ -328,6 +320,38 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         termination,
         trim: None,
     })
+}
+
+/// The distance statistics of a fit report: Σδ, mean, RMS and largest δ, and the share of
+/// the points outside the envelope.
+struct PointStats {
+    objective: f64,
+    mean: f64,
+    rms: f64,
+    max: f64,
+    fraction_outside: f64,
+}
+
+impl PointStats {
+    fn of(env: &Envelope, points: &[GlPoint]) -> PointStats {
+        let n = points.len() as f64;
+        let d: Vec<f64> = points
+            .iter()
+            .map(|p| gg_distance(env, p.a_lat, p.a_p, p.v))
+            .collect();
+        let objective: f64 = d.iter().sum();
+        let outside = points
+            .iter()
+            .filter(|p| normalised_radius(env, p) > 1.0)
+            .count();
+        PointStats {
+            objective,
+            mean: objective / n,
+            rms: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
+            max: d.iter().cloned().fold(0.0, f64::max),
+            fraction_outside: outside as f64 / n,
+        }
+    }
 }
 
 /// Signed distance of a point to the envelope: > 0 outside, < 0 inside [m/s²].
@@ -408,24 +432,15 @@ fn fit_trimmed(points: &[GlPoint], opts: &FitOptions, sigmas: f64) -> Result<Fit
     }
     // The statistics over every point, as the other losses report them.
     let envelope = best.envelope;
-    let n = points.len() as f64;
-    let d: Vec<f64> = points
-        .iter()
-        .map(|p| gg_distance(&envelope, p.a_lat, p.a_p, p.v))
-        .collect();
-    let objective: f64 = d.iter().sum();
-    let outside = points
-        .iter()
-        .filter(|p| normalised_radius(&envelope, p) > 1.0)
-        .count();
+    let st = PointStats::of(&envelope, points);
     let model = SpeedModel::new(points, &opts.bounds);
     Ok(FitReport {
-        objective,
-        loss_objective: trim.as_ref().map_or(objective, |_| best.objective),
-        mean_distance: objective / n,
-        rms_distance: (d.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
-        max_distance: d.iter().cloned().fold(0.0, f64::max),
-        fraction_outside: outside as f64 / n,
+        objective: st.objective,
+        loss_objective: trim.as_ref().map_or(st.objective, |_| best.objective),
+        mean_distance: st.mean,
+        rms_distance: st.rms,
+        max_distance: st.max,
+        fraction_outside: st.fraction_outside,
         n_points: points.len(),
         v_min: model.v_min,
         v_max: model.v_max,
