@@ -18,7 +18,7 @@ use crate::vehicle::{Powertrain, Vehicle};
 
 /// The version of the plan document (semver): the major version changes when a key is
 /// removed or changes meaning, the minor when keys are added.
-pub const PLAN_SCHEMA_VERSION: &str = "1.0.0";
+pub const PLAN_SCHEMA_VERSION: &str = "1.1.0";
 
 /// What the report says of tyre load sensitivity (the issue's physics check).
 pub const TYRE_LOAD_NOTE: &str = "The envelope is in accelerations, so it leaves tyre load \
@@ -130,6 +130,8 @@ pub struct PlanReport {
     /// [`TYRE_LOAD_NOTE`].
     pub tyre_load_note: String,
     pub method: String,
+    /// Blocks of laps of the plan's first stage (0: planned lap by lap from the start).
+    pub blocks: usize,
     pub converged: bool,
     pub stop: String,
     pub iterations: Vec<op::Iteration>,
@@ -251,10 +253,21 @@ pub fn run_plan(req: &PlanRequest, progress: &dyn Progress) -> Result<PlanReport
             req.options.mass_step_kg
         ),
         tyre_load_note: TYRE_LOAD_NOTE.to_string(),
-        method: "Kelley cutting planes on the laps' value functions (values and dual slopes \
-                 in fuel, battery delta and starting charge, the fuel mass linearised), the \
-                 outer LP in Clarabel inside a trust region"
-            .to_string(),
+        method: format!(
+            "Kelley cutting planes on the laps' value functions (values and dual slopes \
+             in fuel, battery delta and starting charge, the fuel mass linearised), the \
+             outer LP in Clarabel inside a trust region{}",
+            if plan.blocks > 0 {
+                format!(
+                    "; first in {} blocks of laps sharing their targets (each solved at its \
+                     middle lap), then lap by lap from their plan",
+                    plan.blocks
+                )
+            } else {
+                String::new()
+            }
+        ),
+        blocks: plan.blocks,
         converged: plan.converged,
         stop: plan.stop,
         iterations: plan.iterations,

@@ -118,7 +118,7 @@ fn silverstone_five_lap_plan_meets_the_acceptance() {
     );
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).expect("json")).expect("json");
-    assert_eq!(j["schema_version"], "1.0.0");
+    assert_eq!(j["schema_version"], "1.1.0");
     assert_eq!(j["converged"], true, "{}", j["stop"]);
     let jl = j["laps"].as_array().expect("laps");
     assert_eq!(jl.len(), laps);
@@ -461,4 +461,84 @@ fn bad_input_is_exit_2_naming_the_flag_and_too_little_fuel_is_exit_3() {
         );
         assert_eq!(out.trim(), "['enum']");
     }
+}
+
+/// A long race (more than 3× `PlanOptions::blocks` laps) is planned first in blocks of
+/// consecutive laps sharing their targets, then lap by lap from that plan. It must be as
+/// fast as the plan made lap by lap from the start (to 1e-6 of the race), keep the fuel
+/// inside the total and every lap's end charge inside the battery's bounds, and take
+/// fewer lap solves.
+#[test]
+fn a_long_race_planned_in_blocks_is_as_fast_as_lap_by_lap() {
+    use lapmcap::ocp::plan::{battery_bounds, plan};
+    use lapmcap::vehicle::Powertrain;
+    let prof = oval_profile(10.0);
+    let veh = Vehicle::from_file(Path::new("fixtures/vehicles/f1-hybrid.toml")).expect("vehicle");
+    let env = f1_envelope();
+    let mut free = veh.clone();
+    if let Some(t) = free.targets.as_mut() {
+        t.fuel_energy_j = 200e6;
+    }
+    let sol = solve(&prof, &free, Problem::P1(env), &SolveOptions::default()).expect("free lap");
+    let burnt = sol
+        .fuel_energy_j
+        .as_ref()
+        .and_then(|e| e.last())
+        .expect("fuel")
+        / 1e6;
+    let laps = 20usize;
+    let b0 = match &veh.powertrain {
+        Powertrain::F1Hybrid(h) => h.batt_energy_init_j / 1e6,
+        _ => panic!("the fixture is a hybrid"),
+    };
+    let race = Race {
+        laps,
+        fuel_total_mj: 0.97 * burnt * laps as f64,
+        battery_start_mj: b0,
+        battery_end_min_mj: b0,
+        fuel_mass: true,
+        kappa_first: 1.0,
+        kappa_last: 0.99,
+        grip_per_kg: 0.0,
+    };
+    let at = |blocks: usize| {
+        let opts = PlanOptions {
+            blocks,
+            ..PlanOptions::default()
+        };
+        plan(&prof, &veh, &env, &race, &opts, &|_, _| {}).expect("plan")
+    };
+    let (blocked, by_lap) = (at(4), at(0));
+    assert_eq!((blocked.blocks, by_lap.blocks), (4, 0));
+    assert!(blocked.iterations.iter().any(|i| i.stage == "blocks"));
+    assert!(by_lap.iterations.iter().all(|i| i.stage == "laps"));
+    let (tb, tl) = (blocked.race_time_s, by_lap.race_time_s);
+    assert!(
+        tb <= tl + 1e-6 * tl,
+        "blocks then laps {tb:.6} s against lap by lap {tl:.6} s"
+    );
+    assert!(blocked.equal_split_race_time_s.expect("equal split") > tb);
+    let fuel: f64 = blocked.laps.iter().map(|l| l.fuel_mj).sum();
+    assert!(fuel <= race.fuel_total_mj * (1.0 + 1e-9), "fuel {fuel}");
+    let (lo, hi) = battery_bounds(&veh);
+    for l in &blocked.laps {
+        assert!(
+            l.battery_end_mj >= lo - 1e-6 && l.battery_end_mj <= hi + 1e-6,
+            "lap {} ends at {} MJ",
+            l.lap,
+            l.battery_end_mj
+        );
+    }
+    let last = blocked.laps.last().expect("laps").battery_end_mj;
+    assert!(last >= race.battery_end_min_mj - 1e-6, "finish {last}");
+    assert!(
+        blocked.lap_solves < by_lap.lap_solves,
+        "{} lap solves in blocks against {} lap by lap",
+        blocked.lap_solves,
+        by_lap.lap_solves
+    );
+    eprintln!(
+        "blocks then laps {tb:.6} s in {} solves; lap by lap {tl:.6} s in {} solves",
+        blocked.lap_solves, by_lap.lap_solves
+    );
 }

@@ -21,10 +21,25 @@
 //! solved lap by lap (in parallel, one persistent solver per worker), its cuts added,
 //! and the step accepted when the race time fell by at least a tenth of the LP's
 //! prediction (the box then grows if the step reached it), else rejected (the box
-//! shrinks). The plan stops when the LP predicts less than `tol_rel` of the race time
-//! from the incumbent, or the box is below `min_step_mj`; masses follow the plan at
-//! every solve, and σ is measured again at the final plan (another round when it moved
-//! by more than 1 %).
+//! shrinks). The box also bounds how far each lap's end charge moves (`SOC_BOX` times
+//! the battery delta's half-width): every earlier lap's delta moves a lap's starting
+//! charge, which the cuts see only through a slope, and a lap that starts near a bound
+//! bends away from it. The plan stops when the LP predicts less than `tol_rel` of the
+//! race time from the incumbent, or the box is below `min_step_mj`; masses follow the
+//! plan at every solve, and σ is measured again at the final plan (another round when it
+//! moved by more than 1 %).
+//!
+//! A long race (more than 3 × `PlanOptions::blocks` laps) is planned in two stages.
+//! First in blocks of consecutive laps that share their targets, each block solved at
+//! its middle lap (its mass, grip and starting charge; the block's time is its length
+//! times that lap's, whose error is second order in the drift across the block): the
+//! same method on a few LP laps, each weighted by its length. Then lap by lap from the
+//! blocks' plan spread over the laps (the fuel linear between the blocks' middle laps,
+//! the deltas the blocks'), with the equal split's cuts kept, a box an eighth of the
+//! first stage's that does not grow, and one more stop: an accepted step that gains less
+//! than `tol_rel` of the race. Each iteration of the first stage solves a few laps
+//! instead of all of them; at 50 laps at Silverstone the plan takes about half the lap
+//! solves and is no slower (`scripts/bench-plan`).
 //!
 //! [`race::monolithic`] solves the same race as one stacked SOCP (masses fixed), the
 //! check of the decomposition; [`race::least_fuel`] the least fuel a lap needs.
@@ -206,6 +221,13 @@ pub struct PlanOptions {
     /// function (from its duals one step away) as the metric (a proximal bundle step:
     /// Newton's with one cut per lap); false: the cuts and the trust region alone.
     pub proximal: bool,
+    /// A race of more than 3× this many laps is planned first as this many blocks of
+    /// consecutive laps sharing their targets (each solved at its middle lap), then lap
+    /// by lap from that plan; 0: lap by lap from the start.
+    pub blocks: usize,
+    /// The blocks' stage stops when its LP predicts less than this share of the race
+    /// time (or `tol_rel`, if larger); the laps' stage then refines to `tol_rel`.
+    pub block_tol_rel: f64,
 }
 
 impl Default for PlanOptions {
@@ -218,6 +240,8 @@ impl Default for PlanOptions {
             min_step_mj: 1e-3,
             mass_step_kg: 2.5,
             proximal: true,
+            blocks: 6,
+            block_tol_rel: 2e-7,
         }
     }
 }
@@ -269,7 +293,11 @@ pub struct LapPlan {
 /// One outer iteration.
 #[derive(Debug, Clone, Serialize)]
 pub struct Iteration {
+    /// 1-based within its stage.
     pub iteration: usize,
+    /// "blocks" (the first stage of a long race: blocks of laps sharing their targets)
+    /// or "laps" (every lap its own).
+    pub stage: &'static str,
     /// Race time of the candidate plan [s] (None when a lap failed).
     pub race_time_s: Option<f64>,
     /// The LP's predicted race time [s].
@@ -295,6 +323,8 @@ pub struct Plan {
     /// The same with the grip loss per kg included (−G·dT/dκ added).
     pub fuel_mass_with_grip_s_per_kg_lap: f64,
     pub iterations: Vec<Iteration>,
+    /// Blocks of the first stage (0: the laps were planned one by one from the start).
+    pub blocks: usize,
     pub converged: bool,
     /// Why the plan stopped.
     pub stop: String,
@@ -414,9 +444,98 @@ pub fn solve_points(
     pool.solve_all(points, &|| {})
 }
 
-/// The LP's variables: F_l, then D_l, then θ_l.
+/// The LP's laps: the race's laps one by one, or blocks of consecutive laps that share
+/// their targets (the first stage of a long race), each block represented by its middle
+/// lap (its mass, grip and starting charge): the block's time is its length times that
+/// lap's, the midpoint rule, whose error is second order in the laps' drift across it.
+#[derive(Debug, Clone, PartialEq)]
+struct Layout {
+    /// First lap of each LP lap (0-based).
+    start: Vec<usize>,
+    /// Number of race laps of each LP lap.
+    len: Vec<usize>,
+    /// Race laps in all.
+    laps: usize,
+}
+
+impl Layout {
+    /// Every lap its own.
+    fn laps(n: usize) -> Layout {
+        Layout {
+            start: (0..n).collect(),
+            len: vec![1; n],
+            laps: n,
+        }
+    }
+
+    /// `k` blocks of consecutive laps, as equal in length as they can be.
+    fn blocks(n: usize, k: usize) -> Layout {
+        let k = k.clamp(1, n);
+        let start: Vec<usize> = (0..k).map(|b| b * n / k).collect();
+        let len = (0..k)
+            .map(|b| if b + 1 < k { start[b + 1] } else { n } - start[b])
+            .collect();
+        Layout {
+            start,
+            len,
+            laps: n,
+        }
+    }
+
+    fn n(&self) -> usize {
+        self.start.len()
+    }
+
+    /// Race laps the LP lap k stands for.
+    fn w(&self, k: usize) -> f64 {
+        self.len[k] as f64
+    }
+
+    /// Laps of block k before its representative.
+    fn before(&self, k: usize) -> usize {
+        (self.len[k] - 1) / 2
+    }
+
+    /// The race lap that represents LP lap k.
+    fn rep(&self, k: usize) -> usize {
+        self.start[k] + self.before(k)
+    }
+
+    /// Per-lap targets of the LP's (each block's laps share their block's).
+    fn expand(&self, x: &[f64]) -> Vec<f64> {
+        let mut out = Vec::with_capacity(self.laps);
+        for (k, &n) in self.len.iter().enumerate() {
+            out.extend(std::iter::repeat_n(x[k], n));
+        }
+        out
+    }
+
+    /// Each block's mean of per-lap targets (the value itself where its laps agree).
+    fn mean(&self, x: &[f64]) -> Vec<f64> {
+        (0..self.n())
+            .map(|k| {
+                let part = &x[self.start[k]..self.start[k] + self.len[k]];
+                if part.iter().all(|v| *v == part[0]) {
+                    part[0]
+                } else {
+                    part.iter().sum::<f64>() / part.len() as f64
+                }
+            })
+            .collect()
+    }
+
+    /// The LP laps' points for the LP's targets (the representatives' masses, grip and
+    /// starting charges with every lap of a block at its block's targets).
+    fn points(&self, race: &Race, vehicle: &Vehicle, f: &[f64], d: &[f64]) -> Vec<LapPoint> {
+        let all = race.points(vehicle, &self.expand(f), &self.expand(d));
+        (0..self.n()).map(|k| all[self.rep(k)]).collect()
+    }
+}
+
+/// The LP's variables: F_l, then D_l, then θ_l, for each LP lap l of its layout.
 struct Lp<'a> {
     race: &'a Race,
+    layout: &'a Layout,
     l: usize,
     kg_per_mj: f64,
     m0: f64,
@@ -434,8 +553,11 @@ impl Lp<'_> {
         2 * self.l + l
     }
 
-    /// The plan minimising Σθ over the cuts inside the box around the incumbent (f0,
-    /// d0), whose laps take `t0` [s], and the LP's value. A cut above the incumbent's
+    /// The plan minimising Σ w_l·θ_l (w_l the laps LP lap l stands for) over the cuts
+    /// inside the box around the incumbent (f0, d0), whose LP laps take `t0` [s], and
+    /// the LP's value. LP lap l's mass and starting charge follow from the laps before its
+    /// representative: the whole earlier LP laps and the first laps of its own block.
+    /// A cut above the incumbent's
     /// lap time there (the fuel mass is linearised with slopes that are measured again,
     /// and dT/dm is not exactly constant) is shifted down to it, so that the model never
     /// overestimates the incumbent and the LP's prediction is a decrease.
@@ -463,14 +585,16 @@ impl Lp<'_> {
             for cut in lc {
                 let v = &cut.v;
                 let p = &v.point;
+                let own = self.layout.before(l) as f64;
                 let mut terms = vec![
-                    (self.f(l), v.dt_dfuel),
-                    (self.d(l), v.dt_dbattery),
+                    (self.f(l), v.dt_dfuel - sigma[l] * c * own),
+                    (self.d(l), v.dt_dbattery + v.dt_dstart * own),
                     (self.th(l), -1.0),
                 ];
                 for j in 0..l {
-                    terms.push((self.d(j), v.dt_dstart));
-                    terms.push((self.f(j), -sigma[l] * c));
+                    let w = self.layout.w(j);
+                    terms.push((self.d(j), v.dt_dstart * w));
+                    terms.push((self.f(j), -sigma[l] * c * w));
                 }
                 let mut cst =
                     v.lap_time_s - v.dt_dfuel * p.fuel_mj - v.dt_dbattery * p.battery_delta_mj
@@ -489,44 +613,60 @@ impl Lp<'_> {
                 asm.le0_terms((), terms.into_iter(), cst);
             }
         }
-        asm.le0_terms((), (0..l_n).map(|l| (self.f(l), 1.0)), -race.fuel_total_mj);
+        let w = |l: usize| self.layout.w(l);
+        asm.le0_terms((), (0..l_n).map(|l| (self.f(l), w(l))), -race.fuel_total_mj);
         let (lo, hi) = self.bounds;
         for l in 0..l_n {
             asm.le0_terms((), std::iter::once((self.f(l), -1.0)), 0.0);
-            let soc = (0..=l).map(|j| (self.d(j), 1.0));
+            // The charge at the LP lap's end (within a block it moves linearly, so the
+            // ends bound it).
+            let soc = (0..=l).map(|j| (self.d(j), w(j)));
             asm.le0_terms((), soc.clone(), race.battery_start_mj - hi);
+            let soc = soc.collect::<Vec<_>>().into_iter();
             let floor = if l + 1 == l_n {
                 lo.max(race.battery_end_min_mj)
             } else {
                 lo
             };
-            asm.le0_terms((), soc.map(|(j, a)| (j, -a)), floor - race.battery_start_mj);
+            asm.le0_terms(
+                (),
+                soc.clone().map(|(j, a)| (j, -a)),
+                floor - race.battery_start_mj,
+            );
             for (col, x0, r) in [(self.f(l), f0[l], rho.0), (self.d(l), d0[l], rho.1)] {
                 asm.le0_terms((), std::iter::once((col, 1.0)), -x0 - r);
                 asm.le0_terms((), std::iter::once((col, -1.0)), x0 - r);
             }
+            // The charge at the LP lap's end moves by at most SOC_BOX·ρ_battery: the laps
+            // see their starting charge through a linear slope, and every earlier lap's
+            // delta moves it (their boxes alone would let it move L times as far, into
+            // the bend of a lap that starts near a bound).
+            let soc0: f64 = (0..=l).map(|j| w(j) * d0[j]).sum();
+            let r = SOC_BOX * rho.1;
+            asm.le0_terms((), soc.clone(), -soc0 - r);
+            asm.le0_terms((), soc.map(|(j, a)| (j, -a)), soc0 - r);
         }
         let mut q = vec![0.0; nv];
         for l in 0..l_n {
-            q[self.th(l)] = 1.0;
+            q[self.th(l)] = w(l);
         }
-        // The proximal term ½·(x_l − x̂_l)ᵀ·H·(x_l − x̂_l) per lap (F_l, D_l), H the
-        // curvature estimate: with one cut per lap the step is Newton's.
+        // The proximal term ½·w_l·(x_l − x̂_l)ᵀ·H·(x_l − x̂_l) per LP lap (F_l, D_l), H
+        // the curvature estimate: with one cut per lap the step is Newton's.
         let mut colptr = vec![0usize; nv + 1];
         let (mut rowval, mut nzval) = (Vec::new(), Vec::new());
         if let Some([h00, h01, h11]) = prox {
             for l in 0..l_n {
                 let (fl, dl) = (self.f(l), self.d(l));
-                q[fl] -= h00 * f0[l] + h01 * d0[l];
-                q[dl] -= h01 * f0[l] + h11 * d0[l];
+                q[fl] -= w(l) * (h00 * f0[l] + h01 * d0[l]);
+                q[dl] -= w(l) * (h01 * f0[l] + h11 * d0[l]);
             }
             for j in 0..nv {
                 if j < l_n {
                     rowval.push(j);
-                    nzval.push(h00);
+                    nzval.push(h00 * w(j));
                 } else if j < 2 * l_n {
                     rowval.extend([j - l_n, j]);
-                    nzval.extend([h01, h11]);
+                    nzval.extend([h01 * w(j - l_n), h11 * w(j - l_n)]);
                 }
                 colptr[j + 1] = rowval.len();
             }
@@ -558,10 +698,17 @@ impl Lp<'_> {
         let x = &s.solution.x;
         let f = (0..l_n).map(|l| x[self.f(l)].max(0.0)).collect();
         let d = (0..l_n).map(|l| x[self.d(l)]).collect();
-        let val = (0..l_n).map(|l| x[self.th(l)]).sum();
+        let val = (0..l_n).map(|l| w(l) * x[self.th(l)]).sum();
         Ok((f, d, val))
     }
 }
+
+/// The laps' stage after blocks starts with the trust region this much smaller than the
+/// first stage's.
+const LAPS_BOX_SHRINK: f64 = 8.0;
+
+/// The trust region's half-width on each LP lap's end charge, in battery deltas' half-widths.
+const SOC_BOX: f64 = 4.0;
 
 /// Least eigenvalue of the proximal metric [s/MJ²].
 const PROX_FLOOR: f64 = 1e-3;
@@ -636,6 +783,248 @@ fn sigma_of(race: &Race, inertial: &[f64], vals: &[LapValue]) -> Vec<f64> {
         .collect()
 }
 
+/// The state of a descent: the incumbent, its LP laps' values, the cuts and the slopes.
+struct Descent {
+    f_hat: Vec<f64>,
+    d_hat: Vec<f64>,
+    v_hat: Vec<LapValue>,
+    /// Σ w_l·T_l of the incumbent [s].
+    r_hat: f64,
+    cuts: Vec<Vec<Cut>>,
+    /// dT/dm (inertial) of each LP lap [s/kg].
+    inertial: Vec<f64>,
+    sigma: Vec<f64>,
+    /// The mass slopes were measured at the incumbent.
+    fresh: bool,
+    weight: f64,
+    rho: (f64, f64),
+}
+
+/// What every descent shares.
+struct Ctx<'a> {
+    pool: &'a Pool<'a>,
+    race: &'a Race,
+    vehicle: &'a Vehicle,
+    opts: &'a PlanOptions,
+    kg_per_mj: f64,
+    m0: f64,
+    tick: &'a (dyn Fn() + Sync),
+}
+
+impl Ctx<'_> {
+    fn lp<'b>(&'b self, layout: &'b Layout) -> Lp<'b> {
+        Lp {
+            race: self.race,
+            layout,
+            l: layout.n(),
+            kg_per_mj: self.kg_per_mj,
+            m0: self.m0,
+            bounds: battery_bounds(self.vehicle),
+        }
+    }
+
+    /// Σ w_l·T_l.
+    fn race_time(layout: &Layout, vals: &[LapValue]) -> f64 {
+        vals.iter()
+            .enumerate()
+            .map(|(l, v)| layout.w(l) * v.lap_time_s)
+            .sum()
+    }
+
+    /// Kelley's cutting planes with a trust region from `st` (see the module docs) until
+    /// the LP predicts less than `tol_rel` of the race time, the box is below
+    /// `min_step_mj` or `max_iter`; iterations are appended to `log` with `stage`.
+    /// With `polish` (the laps' stage after blocks, which starts near the optimum), an
+    /// accepted step that gains less than `tol_rel` of the race also ends it: the LP's
+    /// prediction there is mostly the cuts' optimism; and its box does not grow.
+    /// Returns whether it converged and why it stopped.
+    #[allow(clippy::too_many_arguments)]
+    fn descend(
+        &self,
+        layout: &Layout,
+        st: &mut Descent,
+        metric: Option<[f64; 3]>,
+        tol_rel: f64,
+        remeasure: bool,
+        polish: bool,
+        stage: &'static str,
+        log: &mut Vec<Iteration>,
+    ) -> Result<(bool, String)> {
+        let (race, vehicle, opts, tk) = (self.race, self.vehicle, self.opts, self.tick);
+        let lp = self.lp(layout);
+        let h = opts.mass_step_kg;
+        let per_lap = race.fuel_total_mj / race.laps as f64;
+        let mut rounds = 0;
+        let first = log.len();
+        for _ in 0..opts.max_iter {
+            let it = log.len() - first + 1;
+            let t_hat: Vec<f64> = st.v_hat.iter().map(|v| v.lap_time_s).collect();
+            let prox = metric.map(|m| m.map(|x| x * st.weight));
+            let (f, d, pred) = lp.solve(
+                &st.cuts, &st.sigma, &st.f_hat, &st.d_hat, &t_hat, st.rho, prox,
+            )?;
+            let predicted = st.r_hat - pred;
+            if predicted <= tol_rel * st.r_hat {
+                // Converged for these mass slopes: measure them again at the plan.
+                let again = if race.fuel_mass && remeasure {
+                    let pts = layout.points(race, vehicle, &st.f_hat, &st.d_hat);
+                    let s = mass_slopes(self.pool, &pts, h, tk)?;
+                    let moved = s
+                        .iter()
+                        .zip(&st.inertial)
+                        .any(|(a, b)| (a - b).abs() > 0.01 * b.abs().max(1e-9));
+                    st.inertial = s;
+                    st.sigma = sigma_of(race, &st.inertial, &st.v_hat);
+                    st.fresh = true;
+                    moved
+                } else {
+                    false
+                };
+                rounds += 1;
+                if !again || rounds >= 3 {
+                    return Ok((
+                        true,
+                        format!(
+                            "the LP predicts {predicted:.2e} s from the plan (tolerance {tol_rel:.1e} of the race)"
+                        ),
+                    ));
+                }
+                continue;
+            }
+            let pts = layout.points(race, vehicle, &f, &d);
+            let res = self.pool.solve(&pts, tk);
+            let ok = res.iter().all(|r| r.is_ok());
+            let mut rec = Iteration {
+                iteration: it,
+                stage,
+                race_time_s: None,
+                predicted_s: pred,
+                accepted: false,
+                box_fuel_mj: st.rho.0,
+                box_battery_mj: st.rho.1,
+            };
+            if ok {
+                let vals: Vec<LapValue> = res.into_iter().flatten().collect();
+                let r_new = Self::race_time(layout, &vals);
+                rec.race_time_s = Some(r_new);
+                for (l, v) in vals.iter().enumerate() {
+                    st.cuts[l].push(Cut { v: v.clone() });
+                }
+                let on_edge = f
+                    .iter()
+                    .zip(&st.f_hat)
+                    .any(|(a, b)| (a - b).abs() >= 0.99 * st.rho.0)
+                    || d.iter()
+                        .zip(&st.d_hat)
+                        .any(|(a, b)| (a - b).abs() >= 0.99 * st.rho.1)
+                    || soc_path(layout, &d)
+                        .iter()
+                        .zip(soc_path(layout, &st.d_hat))
+                        .any(|(a, b)| (a - b).abs() >= 0.99 * SOC_BOX * st.rho.1);
+                let gain = st.r_hat - r_new;
+                if gain >= 0.1 * predicted {
+                    rec.accepted = true;
+                    st.fresh = false;
+                    st.f_hat = f;
+                    st.d_hat = d;
+                    st.v_hat = vals;
+                    st.r_hat = r_new;
+                    if on_edge && !polish {
+                        st.rho = ((st.rho.0 * 2.0).min(per_lap), (st.rho.1 * 2.0).min(2.0));
+                    }
+                    st.weight = (st.weight * 0.5f64).max(1.0);
+                    if polish && gain < tol_rel * st.r_hat {
+                        log.push(rec);
+                        return Ok((
+                            true,
+                            format!(
+                                "a step gained {gain:.2e} s, less than the tolerance ({tol_rel:.1e} of the race)"
+                            ),
+                        ));
+                    }
+                } else {
+                    st.rho = (st.rho.0 * 0.5, st.rho.1 * 0.5);
+                    st.weight *= 2.0;
+                }
+            } else {
+                // A lap cannot meet its candidate targets (a charge it cannot recover,
+                // say): step shorter.
+                st.rho = (st.rho.0 * 0.5, st.rho.1 * 0.5);
+            }
+            log.push(rec);
+            if st.rho.0 < opts.min_step_mj {
+                return Ok((
+                    true,
+                    format!(
+                        "the trust region fell below {:.0e} MJ of fuel",
+                        opts.min_step_mj
+                    ),
+                ));
+            }
+        }
+        Ok((false, format!("the iteration limit ({})", opts.max_iter)))
+    }
+}
+
+/// The charge moved by the end of each LP lap, Σ_{j≤l} w_j·d_j [MJ].
+fn soc_path(layout: &Layout, d: &[f64]) -> Vec<f64> {
+    let mut acc = 0.0;
+    d.iter()
+        .enumerate()
+        .map(|(l, x)| {
+            acc += layout.w(l) * x;
+            acc
+        })
+        .collect()
+}
+
+/// The first stage's plan of blocks spread over the laps: the fuel linear in lap number
+/// between the blocks' middle laps (shifted to the blocks' total), the battery deltas
+/// as the blocks' (so every lap's end charge stays inside the bounds the blocks kept).
+fn spread(layout: &Layout, f: &[f64], d: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let n = layout.laps;
+    let reps: Vec<f64> = (0..layout.n()).map(|k| layout.rep(k) as f64).collect();
+    let mut fe: Vec<f64> = (0..n)
+        .map(|l| {
+            let x = l as f64;
+            let i = reps.iter().rposition(|&r| r <= x).unwrap_or(0);
+            match (reps.get(i), reps.get(i + 1)) {
+                (Some(&a), Some(&b)) if x >= a => {
+                    let t = (x - a) / (b - a);
+                    f[i] * (1.0 - t) + f[i + 1] * t
+                }
+                _ => f[i],
+            }
+        })
+        .collect();
+    let total: f64 = (0..layout.n()).map(|k| layout.w(k) * f[k]).sum();
+    let shift = (total - fe.iter().sum::<f64>()) / n as f64;
+    fe.iter_mut().for_each(|x| *x += shift);
+    if fe.iter().any(|x| *x < 0.0) {
+        fe = layout.expand(f);
+    }
+    (fe, layout.expand(d))
+}
+
+/// The per-lap inertial dT/dm from the blocks' (linear in lap number between their
+/// middle laps).
+fn spread_slopes(layout: &Layout, s: &[f64]) -> Vec<f64> {
+    let reps: Vec<f64> = (0..layout.n()).map(|k| layout.rep(k) as f64).collect();
+    (0..layout.laps)
+        .map(|l| {
+            let x = l as f64;
+            let i = reps.iter().rposition(|&r| r <= x).unwrap_or(0);
+            match (reps.get(i), reps.get(i + 1)) {
+                (Some(&a), Some(&b)) if x >= a => {
+                    let t = (x - a) / (b - a);
+                    s[i] * (1.0 - t) + s[i + 1] * t
+                }
+                _ => s[i],
+            }
+        })
+        .collect()
+}
+
 /// Plans the race (see the module docs). `tick(stage, done, total)` reports progress:
 /// stage "plan", one unit per lap solve, `total` the most it can take.
 pub fn plan(
@@ -649,16 +1038,20 @@ pub fn plan(
     race.check(vehicle)?;
     let l_n = race.laps;
     let pool = Pool::new(profile, vehicle, envelope, opts, l_n);
-    let total = (l_n * (opts.max_iter + 2) + 12) as u64;
+    let blocked = opts.blocks > 0 && l_n > 3 * opts.blocks;
+    let k_n = if blocked { opts.blocks } else { 0 };
+    let total = ((l_n + k_n) * (opts.max_iter + 2) + l_n + 12) as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
     let tk = || {
         let d = done.fetch_add(1, Ordering::Relaxed) + 1;
         tick(d.min(total), total);
     };
     let kgmj = kg_per_mj(vehicle);
-    let lp = Lp {
+    let ctx = Ctx {
+        pool: &pool,
         race,
-        l: l_n,
+        vehicle,
+        opts,
         kg_per_mj: kgmj,
         m0: vehicle.chassis.mass_kg
             + if race.fuel_mass {
@@ -666,13 +1059,13 @@ pub fn plan(
             } else {
                 0.0
             },
-        bounds: battery_bounds(vehicle),
+        tick: &tk,
     };
     // The equal split: the reference and the first incumbent.
-    let (mut f_hat, mut d_hat) = race.equal_split();
+    let (mut f_hat, d_hat) = race.equal_split();
     let eq_pts = race.points(vehicle, &f_hat, &d_hat);
     let eq = pool.solve(&eq_pts, &tk);
-    let (equal_split, mut v_hat) = if eq.iter().all(|r| r.is_ok()) {
+    let (equal_split, v_hat) = if eq.iter().all(|r| r.is_ok()) {
         let v: Vec<LapValue> = eq.into_iter().flatten().collect();
         (
             Some(v.iter().map(|x| x.lap_time_s).collect::<Vec<f64>>()),
@@ -702,33 +1095,44 @@ pub fn plan(
         let spare = (race.fuel_total_mj - need) / l_n as f64;
         f_hat = least.iter().map(|x| x + spare).collect();
         let start = race.points(vehicle, &f_hat, &d_hat);
-        let r = pool.solve_all(&start, &tk);
-        match r {
-            Ok(v) => (None, v),
-            Err(e) => {
-                // The first failing lap of the equal split says why.
-                return Err(e);
-            }
+        // The first failing lap says why.
+        (None, pool.solve_all(&start, &tk)?)
+    };
+    let h = opts.mass_step_kg;
+    let mass_matters = race.fuel_mass || race.grip_per_kg > 0.0;
+    let laps = Layout::laps(l_n);
+    // The first stage's layout: blocks of laps for a long race, else the laps.
+    let first = if blocked {
+        Layout::blocks(l_n, opts.blocks)
+    } else {
+        laps.clone()
+    };
+    let (f0, d0) = (first.mean(&f_hat), first.mean(&d_hat));
+    let v0: Vec<LapValue> = {
+        let pts = first.points(race, vehicle, &f0, &d0);
+        let reps: Vec<usize> = (0..first.n()).map(|k| first.rep(k)).collect();
+        if reps.iter().zip(&pts).all(|(&r, p)| v_hat[r].point == *p) {
+            reps.iter().map(|&r| v_hat[r].clone()).collect()
+        } else {
+            pool.solve_all(&pts, &tk)?
         }
     };
-    let mut r_hat: f64 = v_hat.iter().map(|v| v.lap_time_s).sum();
-    let mut cuts: Vec<Vec<Cut>> = v_hat.iter().map(|v| vec![Cut { v: v.clone() }]).collect();
-    let h = opts.mass_step_kg;
-    let mut inertial = if race.fuel_mass || race.grip_per_kg > 0.0 {
-        mass_slopes(&pool, &race.points(vehicle, &f_hat, &d_hat), h, &tk)?
+    let pts0 = first.points(race, vehicle, &f0, &d0);
+    let inertial = if mass_matters {
+        mass_slopes(&pool, &pts0, h, &tk)?
     } else {
-        vec![0.0; l_n]
+        vec![0.0; first.n()]
     };
-    let mut sigma = if race.fuel_mass {
-        sigma_of(race, &inertial, &v_hat)
+    let sigma = if race.fuel_mass {
+        sigma_of(race, &inertial, &v0)
     } else {
-        vec![0.0; l_n]
+        vec![0.0; first.n()]
     };
-    // The curvature of the middle lap's value function in (fuel, battery delta), from
+    // The curvature of the middle LP lap's value function in (fuel, battery delta), from
     // its duals one step away in each: the proximal metric.
     let metric = if opts.proximal {
-        let mid = l_n / 2;
-        let p0 = race.points(vehicle, &f_hat, &d_hat)[mid];
+        let mid = first.n() / 2;
+        let p0 = pts0[mid];
         let (hf, hd) = (1.0, 0.1);
         let probes = [
             LapPoint {
@@ -742,7 +1146,7 @@ pub fn plan(
         ];
         match pool.solve_all(&probes, &tk) {
             Ok(v) => {
-                let g = &v_hat[mid];
+                let g = &v0[mid];
                 let h00 = (v[0].dt_dfuel - g.dt_dfuel) / hf;
                 let h11 = (v[1].dt_dbattery - g.dt_dbattery) / hd;
                 let h01 = 0.5
@@ -754,102 +1158,89 @@ pub fn plan(
     } else {
         None
     };
-    let mut weight = 1.0;
     let per_lap = race.fuel_total_mj / l_n as f64;
-    let mut rho = ((0.004 * per_lap).max(0.1), 0.05);
+    let rho0 = ((0.004 * per_lap).max(0.1), 0.05);
+    let mut st = Descent {
+        f_hat: f0,
+        d_hat: d0,
+        r_hat: Ctx::race_time(&first, &v0),
+        cuts: v0.iter().map(|v| vec![Cut { v: v.clone() }]).collect(),
+        v_hat: v0,
+        inertial,
+        sigma,
+        fresh: mass_matters,
+        weight: 1.0,
+        rho: rho0,
+    };
     let mut iterations = Vec::new();
-    let mut converged = false;
-    let mut stop = format!("the iteration limit ({})", opts.max_iter);
-    let mut rounds = 0;
-    // The mass slopes were measured at the incumbent.
-    let mut fresh = race.fuel_mass || race.grip_per_kg > 0.0;
-    for it in 1..=opts.max_iter {
-        let t_hat: Vec<f64> = v_hat.iter().map(|v| v.lap_time_s).collect();
-        let prox = metric.map(|h| h.map(|x| x * weight));
-        let (f, d, pred) = lp.solve(&cuts, &sigma, &f_hat, &d_hat, &t_hat, rho, prox)?;
-        let predicted = r_hat - pred;
-        if predicted <= opts.tol_rel * r_hat {
-            // Converged for these mass slopes: measure them again at the plan.
-            let again = if race.fuel_mass {
-                let pts = race.points(vehicle, &f_hat, &d_hat);
-                let s = mass_slopes(&pool, &pts, h, &tk)?;
-                let moved = s
-                    .iter()
-                    .zip(&inertial)
-                    .any(|(a, b)| (a - b).abs() > 0.01 * b.abs().max(1e-9));
-                inertial = s;
-                sigma = sigma_of(race, &inertial, &v_hat);
-                fresh = true;
-                moved
-            } else {
-                false
-            };
-            rounds += 1;
-            if !again || rounds >= 3 {
-                converged = true;
-                stop = format!(
-                    "the LP predicts {predicted:.2e} s from the plan (tolerance {:.1e} of the race)",
-                    opts.tol_rel
-                );
-                break;
-            }
-            continue;
-        }
-        let pts = race.points(vehicle, &f, &d);
-        let res = pool.solve(&pts, &tk);
-        let ok = res.iter().all(|r| r.is_ok());
-        let mut rec = Iteration {
-            iteration: it,
-            race_time_s: None,
-            predicted_s: pred,
-            accepted: false,
-            box_fuel_mj: rho.0,
-            box_battery_mj: rho.1,
-        };
-        if ok {
-            let vals: Vec<LapValue> = res.into_iter().flatten().collect();
-            let r_new: f64 = vals.iter().map(|v| v.lap_time_s).sum();
-            rec.race_time_s = Some(r_new);
-            for (l, v) in vals.iter().enumerate() {
-                cuts[l].push(Cut { v: v.clone() });
-            }
-            let on_edge = f
-                .iter()
-                .zip(&f_hat)
-                .any(|(a, b)| (a - b).abs() >= 0.99 * rho.0)
-                || d.iter()
-                    .zip(&d_hat)
-                    .any(|(a, b)| (a - b).abs() >= 0.99 * rho.1);
-            if r_hat - r_new >= 0.1 * predicted {
-                rec.accepted = true;
-                fresh = false;
-                f_hat = f;
-                d_hat = d;
-                v_hat = vals;
-                r_hat = r_new;
-                if on_edge {
-                    rho = ((rho.0 * 2.0).min(per_lap), (rho.1 * 2.0).min(2.0));
-                }
-                weight = (weight * 0.5f64).max(1.0);
-            } else {
-                rho = (rho.0 * 0.5, rho.1 * 0.5);
-                weight *= 2.0;
-            }
+    let (mut converged, mut stop) = ctx.descend(
+        &first,
+        &mut st,
+        metric,
+        if blocked {
+            opts.tol_rel.max(opts.block_tol_rel)
         } else {
-            // A lap cannot meet its candidate targets (a charge it cannot recover, say):
-            // step shorter.
-            rho = (rho.0 * 0.5, rho.1 * 0.5);
+            opts.tol_rel
+        },
+        !blocked,
+        false,
+        if blocked { "blocks" } else { "laps" },
+        &mut iterations,
+    )?;
+    if blocked {
+        // The second stage: every lap its own, from the blocks' plan spread over the
+        // laps, with the equal split's cuts kept.
+        let (fs, ds) = spread(&first, &st.f_hat, &st.d_hat);
+        let vs = pool.solve_all(&race.points(vehicle, &fs, &ds), &tk)?;
+        let rs: f64 = vs.iter().map(|v| v.lap_time_s).sum();
+        let r_eq: f64 = v_hat.iter().map(|v| v.lap_time_s).sum();
+        let mut cuts: Vec<Vec<Cut>> = v_hat.iter().map(|v| vec![Cut { v: v.clone() }]).collect();
+        for (c, v) in cuts.iter_mut().zip(&vs) {
+            c.push(Cut { v: v.clone() });
         }
-        iterations.push(rec);
-        if rho.0 < opts.min_step_mj {
-            converged = true;
-            stop = format!(
-                "the trust region fell below {:.0e} MJ of fuel",
-                opts.min_step_mj
-            );
-            break;
-        }
+        let inertial = spread_slopes(&first, &st.inertial);
+        let (f_hat, d_hat, v_hat, r_hat) = if rs <= r_eq {
+            (fs, ds, vs, rs)
+        } else {
+            (f_hat, d_hat, v_hat, r_eq)
+        };
+        st = Descent {
+            sigma: if race.fuel_mass {
+                sigma_of(race, &inertial, &v_hat)
+            } else {
+                vec![0.0; l_n]
+            },
+            f_hat,
+            d_hat,
+            v_hat,
+            r_hat,
+            cuts,
+            inertial,
+            fresh: false,
+            weight: 1.0,
+            // Near the blocks' optimum already: steps within the blocks' spread.
+            rho: (rho0.0 / LAPS_BOX_SHRINK, rho0.1 / LAPS_BOX_SHRINK),
+        };
+        (converged, stop) = ctx.descend(
+            &laps,
+            &mut st,
+            metric,
+            opts.tol_rel,
+            true,
+            true,
+            "laps",
+            &mut iterations,
+        )?;
     }
+    let Descent {
+        f_hat,
+        d_hat,
+        v_hat,
+        r_hat,
+        mut inertial,
+        fresh,
+        ..
+    } = st;
     // The middle lap's dT/dm at the final plan (measured there when the mass slopes
     // were; else now).
     let pts = race.points(vehicle, &f_hat, &d_hat);
@@ -919,6 +1310,7 @@ pub fn plan(
         fuel_mass_s_per_kg_lap: inertial[mid],
         fuel_mass_with_grip_s_per_kg_lap: sig_all[mid],
         iterations,
+        blocks: k_n,
         converged,
         stop,
         lap_solves: pool.solves.load(Ordering::Relaxed),
