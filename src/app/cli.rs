@@ -157,17 +157,22 @@ pub struct StudyArgs {
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {
-    /// The logged session (MCAP or a logger file); optional with --sweep.
-    #[arg(value_name = "LAP.mcap", required_unless_present = "sweep")]
+    /// The logged session (MCAP or a logger file); optional with --sweep or --plan.
+    #[arg(value_name = "LAP.mcap", required_unless_present_any = ["sweep", "plan"])]
     pub input: Option<PathBuf>,
     /// A sweep's document (what `lapmcap sweep --json` writes): its front and marginal
     /// values and the table of its points go into the report (after the lap's, with a LAP).
     #[arg(long, value_name = "SWEEP.json")]
     pub sweep: Option<PathBuf>,
+    /// A plan's document (what `lapmcap plan --json` writes): its figure, the table of
+    /// its laps, the race times, the monolithic check, the fuel-mass sensitivity and the
+    /// convergence go into the report (after the lap's and the sweep's).
+    #[arg(long, value_name = "PLAN.json")]
+    pub plan: Option<PathBuf>,
     #[command(flatten)]
     pub study: StudyArgs,
     /// Directory of index.html and the figures (created if missing).
-    #[arg(long, value_name = "DIR")]
+    #[arg(long, short = 'o', value_name = "DIR")]
     pub out: PathBuf,
     /// Lap number to draw; default: the fastest complete lap.
     #[arg(long, value_name = "N", allow_negative_numbers = true)]

@@ -108,9 +108,18 @@ impl Progress for SessionBar {
 }
 
 fn report(a: ReportArgs) -> Result<u8> {
-    let input = match (&a.input, &a.sweep) {
-        (Some(input), _) => input,
-        (None, Some(sweep)) => {
+    let input = match (&a.input, &a.sweep, &a.plan) {
+        (Some(input), _, _) => input,
+        (None, sweep, Some(plan)) => {
+            let done = lapmcap::report::plan::write_plan_report(plan, sweep.as_deref(), &a.out)?;
+            if a.json {
+                render::emit(&render::to_json(&done)?);
+            } else {
+                render::emit(&render::plan_report_text(&done));
+            }
+            return Ok(0);
+        }
+        (None, Some(sweep), None) => {
             let done = lapmcap::report::sweep::write_sweep_report(sweep, &a.out)?;
             if a.json {
                 render::emit(&render::to_json(&done)?);
@@ -119,17 +128,27 @@ fn report(a: ReportArgs) -> Result<u8> {
             }
             return Ok(0);
         }
-        (None, None) => {
+        (None, None, None) => {
             return Err(Error::Usage(
-                "report needs a LAP or --sweep SWEEP.json".into(),
+                "report needs a LAP, --sweep SWEEP.json or --plan PLAN.json".into(),
             ))
         }
     };
     let opts = study_options(&a.study, a.lap, true)?;
     let bar = Bar::new(a.json || a.quiet);
-    let done = match &a.sweep {
-        Some(sweep) => lapmcap::report::report_with_sweep(input, &opts, sweep, &a.out, &bar)?,
-        None => lapmcap::report::report(input, &opts, &a.out, &bar)?,
+    let done = match (&a.sweep, &a.plan) {
+        (Some(sweep), None) => {
+            lapmcap::report::report_with_sweep(input, &opts, sweep, &a.out, &bar)?
+        }
+        (None, None) => lapmcap::report::report(input, &opts, &a.out, &bar)?,
+        (sweep, plan) => lapmcap::report::report_with_documents(
+            input,
+            &opts,
+            sweep.as_deref(),
+            plan.as_deref(),
+            &a.out,
+            &bar,
+        )?,
     };
     if a.json {
         render::emit(&render::to_json(&done)?);

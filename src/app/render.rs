@@ -680,3 +680,27 @@ pub fn sweep_report_text(r: &lapmcap::report::sweep::SweepReportWritten) -> Stri
     let _ = writeln!(o, "wrote  {}", r.index.display());
     o
 }
+
+/// The text of `report --plan PLAN.json` without a LAP.
+pub fn plan_report_text(r: &lapmcap::report::plan::PlanReportWritten) -> String {
+    let mut o = String::new();
+    for f in &r.figures {
+        let _ = writeln!(
+            o,
+            "figure {:14} {}×{}  {}",
+            f.name, f.width, f.height, f.title
+        );
+    }
+    let _ = writeln!(
+        o,
+        "table  {} laps of {} (race {:.4} s)",
+        r.laps,
+        r.plan.display(),
+        r.race_time_s
+    );
+    if let Some(s) = &r.sweep {
+        let _ = writeln!(o, "table  the points of {}", s.display());
+    }
+    let _ = writeln!(o, "wrote  {}", r.index.display());
+    o
+}

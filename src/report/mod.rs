@@ -5,7 +5,8 @@
 //! [`plot`] renders them, [`html`] writes the page with the per-segment table; [`sweep`]
 //! draws the figures of `lapmcap sweep` (the front and the marginal values) and the
 //! report of a sweep's document (`report --sweep`, alone or after a lap's report), [`plan`]
-//! the plan of `lapmcap plan` lap by lap.
+//! the plan of `lapmcap plan` lap by lap and the report of a plan's document
+//! (`report --plan`, alone, with a sweep's or after a lap's report).
 
 pub mod figures;
 pub mod html;
@@ -51,6 +52,9 @@ pub struct ReportWritten {
     /// The sweep document drawn into the report too (`report LAP --sweep SWEEP.json`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sweep: Option<PathBuf>,
+    /// The plan document drawn into the report too (`report LAP --plan PLAN.json`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plan: Option<PathBuf>,
 }
 
 /// A rendered figure before it is written.
@@ -131,6 +135,17 @@ pub fn write_report_with(
     sweep: Option<(&study::SweepReport, &Path)>,
     dir: &Path,
 ) -> Result<ReportWritten> {
+    write_report_with_documents(study, sweep, None, dir)
+}
+
+/// [`write_report`], with the sections of a sweep and of a plan (each: its document and
+/// where it was read from) after the lap's, in that order.
+pub fn write_report_with_documents(
+    study: &Study,
+    sweep: Option<(&study::SweepReport, &Path)>,
+    plan: Option<(&study::PlanDocument, &Path)>,
+    dir: &Path,
+) -> Result<ReportWritten> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let (mut made, skipped) = figures(study, dir)?;
     let index = dir.join("index.html");
@@ -138,6 +153,11 @@ pub fn write_report_with(
     if let Some((r, _)) = sweep {
         let extra = sweep::sweep_figures(r, dir)?;
         html::append_section(&mut page, &html::sweep_section(r, &extra));
+        made.extend(extra);
+    }
+    if let Some((d, _)) = plan {
+        let extra = plan::plan_figures(d, dir)?;
+        html::append_plan_section(&mut page, &html::plan_section(d, &extra));
         made.extend(extra);
     }
     let mut staged = Vec::new();
@@ -157,6 +177,7 @@ pub fn write_report_with(
         figures: made.into_iter().map(|m| m.info).collect(),
         skipped,
         sweep: sweep.map(|(_, p)| p.to_path_buf()),
+        plan: plan.map(|(_, p)| p.to_path_buf()),
     })
 }
 
@@ -199,4 +220,33 @@ pub fn report_with_sweep(
         progress,
     )?;
     write_report_with(&study, Some((&sweep, sweep_json)), dir)
+}
+
+/// `lapmcap report LAP [--sweep SWEEP.json] [--plan PLAN.json]`: the documents read (and
+/// refused before the study when one is bad), `path` studied, all drawn into `dir`.
+pub fn report_with_documents(
+    path: &Path,
+    opts: &StudyOptions,
+    sweep_json: Option<&Path>,
+    plan_json: Option<&Path>,
+    dir: &Path,
+    progress: &dyn Progress,
+) -> Result<ReportWritten> {
+    let sweep = sweep_json.map(study::read_sweep_json).transpose()?;
+    let plan = plan_json.map(study::read_plan_json).transpose()?;
+    let input = Input::open(path)?;
+    let study = Study::run(
+        &input,
+        &StudyOptions {
+            solve: true,
+            ..opts.clone()
+        },
+        progress,
+    )?;
+    write_report_with_documents(
+        &study,
+        sweep.as_ref().zip(sweep_json),
+        plan.as_ref().zip(plan_json),
+        dir,
+    )
 }

@@ -133,6 +133,28 @@ pub struct Panel {
     pub band_label: String,
     pub series: Vec<Series>,
     pub legend: Option<SeriesLabelPosition>,
+    /// The x axis counts whole things (laps): labels on whole numbers only.
+    pub x_integer: bool,
+    /// y labels with the decimals their step needs, and never "-0".
+    pub tidy_y: bool,
+}
+
+/// A label with `decimals` decimals, zero without its sign.
+fn tidy_label(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
+/// The label of a whole-number axis: the number, or nothing between two.
+fn integer_label(x: &f64) -> String {
+    if (x - x.round()).abs() < 1e-9 {
+        format!("{:.0}", x.round())
+    } else {
+        String::new()
+    }
 }
 
 /// [min, max] of `v` padded by 5 % (±1 when flat); `0..1` for no finite value.
@@ -182,14 +204,25 @@ impl Panel {
             .x_label_area_size(42)
             .y_label_area_size(62)
             .build_cartesian_2d(x.clone(), y.clone())?;
-        chart
-            .configure_mesh()
-            .x_desc(self.x_desc.as_str())
+        // About ten labels: as many decimals as a tenth of the range needs.
+        let decimals = (-((y.end - y.start) / 10.0).log10()).ceil().clamp(0.0, 9.0) as usize;
+        let tidy = move |v: &f64| tidy_label(*v, decimals);
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(self.x_desc.as_str())
             .y_desc(self.y_desc.as_str())
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 14))
-            .light_line_style(RGBColor(235, 235, 235))
-            .draw()?;
+            .light_line_style(RGBColor(235, 235, 235));
+        if self.x_integer {
+            // Whole numbers across the range, at most about ten of them.
+            let span = (x.end - x.start).max(1.0);
+            mesh.x_labels((span.floor() as usize + 1).min(11))
+                .x_label_formatter(&integer_label);
+        }
+        if self.tidy_y {
+            mesh.y_label_formatter(&tidy);
+        }
+        mesh.draw()?;
         if !self.bands.is_empty() {
             let a = chart.draw_series(
                 self.bands
@@ -236,5 +269,19 @@ impl Panel {
                 .draw()?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axis_labels_are_whole_laps_and_zero_has_no_sign() {
+        assert_eq!(integer_label(&3.0), "3");
+        assert_eq!(integer_label(&2.5), "");
+        assert_eq!(tidy_label(-0.0001, 2), "0.00");
+        assert_eq!(tidy_label(-0.05, 2), "-0.05");
+        assert_eq!(tidy_label(19.4, 1), "19.4");
     }
 }

@@ -18,7 +18,7 @@ use crate::vehicle::{Powertrain, Vehicle};
 
 /// The version of the plan document (semver): the major version changes when a key is
 /// removed or changes meaning, the minor when keys are added.
-pub const PLAN_SCHEMA_VERSION: &str = "1.0.0";
+pub const PLAN_SCHEMA_VERSION: &str = "1.1.0";
 
 /// What the report says of tyre load sensitivity (the issue's physics check).
 pub const TYRE_LOAD_NOTE: &str = "The envelope is in accelerations, so it leaves tyre load \
@@ -106,6 +106,12 @@ pub struct PlanReport {
     pub fuel_total_mj: f64,
     pub battery_start_mj: f64,
     pub battery_end_min_mj: f64,
+    /// The car's battery bounds [MJ] (schema 1.1; 0 and 0 for a car without a battery).
+    pub battery_min_mj: f64,
+    pub battery_max_mj: f64,
+    /// The car's per-lap MGU-K deploy and recover caps [MJ] (schema 1.1; 0 without one).
+    pub mguk_deploy_max_mj: f64,
+    pub mguk_recover_max_mj: f64,
     pub fuel_mass: bool,
     /// The car's mass without fuel [kg].
     pub dry_mass_kg: f64,
@@ -218,6 +224,11 @@ pub fn run_plan(req: &PlanRequest, progress: &dyn Progress) -> Result<PlanReport
         ),
     };
     let mid = req.race_laps / 2 + 1;
+    let (battery_min_mj, battery_max_mj) = op::battery_bounds(&vehicle);
+    let (mguk_deploy_max_mj, mguk_recover_max_mj) = match &vehicle.powertrain {
+        Powertrain::F1Hybrid(h) => (h.mguk_deploy_max_j / 1e6, h.mguk_recover_max_j / 1e6),
+        _ => (0.0, 0.0),
+    };
     Ok(PlanReport {
         schema_version: PLAN_SCHEMA_VERSION.to_string(),
         input,
@@ -231,6 +242,10 @@ pub fn run_plan(req: &PlanRequest, progress: &dyn Progress) -> Result<PlanReport
         fuel_total_mj: race.fuel_total_mj,
         battery_start_mj: race.battery_start_mj,
         battery_end_min_mj: race.battery_end_min_mj,
+        battery_min_mj,
+        battery_max_mj,
+        mguk_deploy_max_mj,
+        mguk_recover_max_mj,
         fuel_mass: race.fuel_mass,
         dry_mass_kg: vehicle.chassis.mass_kg,
         fuel_lhv_mj_per_kg: lhv,

@@ -118,7 +118,7 @@ fn silverstone_five_lap_plan_meets_the_acceptance() {
     );
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).expect("json")).expect("json");
-    assert_eq!(j["schema_version"], "1.0.0");
+    assert_eq!(j["schema_version"], "1.1.0");
     assert_eq!(j["converged"], true, "{}", j["stop"]);
     let jl = j["laps"].as_array().expect("laps");
     assert_eq!(jl.len(), laps);
@@ -461,4 +461,42 @@ fn bad_input_is_exit_2_naming_the_flag_and_too_little_fuel_is_exit_3() {
         );
         assert_eq!(out.trim(), "['enum']");
     }
+}
+
+/// A small plan for the tests of its report and recording: three laps of the oval at
+/// 10 m, grip falling 5 % over the race and the battery allowed down to 1 MJ at the finish
+/// (so the plan moves energy between the laps), with the monolithic check; the plan JSON
+/// and the `--out` directory, and the exit code.
+pub fn oval_plan(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf, Option<i32>) {
+    let csv = write_profile(dir, "oval", &oval_profile(10.0));
+    let env = write_envelope(dir, &f1_envelope());
+    let (json, plots) = (dir.join("plan.json"), dir.join("plots"));
+    let o = run(&[
+        "--curvature",
+        s(&csv),
+        "--envelope",
+        s(&env),
+        "--ds",
+        "10",
+        "--race-laps",
+        "3",
+        "--fuel-total-mj",
+        "28",
+        "--kappa-per-lap",
+        "1:0.95",
+        "--battery-end-min-mj",
+        "1",
+        "--check-monolithic",
+        "--json",
+        s(&json),
+        "--out",
+        s(&plots),
+        "-q",
+    ]);
+    assert!(
+        json.is_file(),
+        "no plan document: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (json, plots, o.status.code())
 }

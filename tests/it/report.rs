@@ -367,3 +367,249 @@ fn a_sweeps_report_holds_its_figures_and_points() {
         .unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// The text of the element with `id` (its first tag's content up to the next `</`).
+fn element_text<'a>(page: &'a str, id: &str) -> &'a str {
+    let at = page
+        .find(&format!("id=\"{id}\""))
+        .unwrap_or_else(|| panic!("no element {id}"));
+    let rest = &page[at..];
+    let start = rest.find('>').unwrap() + 1;
+    &rest[start..start + rest[start..].find("</").unwrap()]
+}
+
+/// `report --plan PLAN.json`: the plan's figure inlined and loading in a browser, the
+/// table of its laps holding the document's numbers lap for lap, the race time, the equal
+/// split, the gain and the monolithic check, the fuel-mass sensitivity with the tyre-load
+/// note, and the convergence with a row per outer iteration; with a LAP (and a sweep),
+/// the lap's report gets the plan's section after its own. A file that is not a plan
+/// document is exit 2 naming it and the field, and nothing is written.
+#[test]
+fn a_plans_report_holds_its_race_laps_and_convergence() {
+    let dir = common::tmp("report-plan");
+    let (json, _, code) = crate::energy_plan::oval_plan(&dir);
+    assert_eq!(code, Some(0));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let out = dir.join("rep");
+    let o = Command::new(common::bin())
+        .args(["report", "--plan", json.to_str().unwrap(), "-o"])
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["laps"].as_u64(), Some(3));
+    assert_eq!(r["race_time_s"], doc["race_time_s"]);
+    let figs = r["figures"].as_array().unwrap();
+    let names: Vec<&str> = figs.iter().map(|f| f["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["plan_laps"]);
+    let (pw, ph, ink) = png_stats(Path::new(figs[0]["png"].as_str().unwrap()));
+    assert_eq!((pw, ph), (1500, 900));
+    assert!(ink > 0.02 && ink < 0.6, "ink {ink}");
+    let svg = std::fs::read_to_string(out.join("plan_laps.svg"))
+        .unwrap()
+        .replace("&apos;", "'");
+    for t in [
+        "Fuel energy target per lap",
+        "Battery state of charge against its bounds",
+        "the car's bounds",
+        "finish floor",
+        "one SOCP (monolithic)",
+        "race (mass-adjusted)",
+        "the lap's dual dT/dE_f",
+    ] {
+        assert!(svg.contains(t), "plan_laps.svg lacks {t}");
+    }
+    let page = std::fs::read_to_string(out.join("index.html")).unwrap();
+    assert_eq!(page.matches("<img src=\"data:image/png;base64,").count(), 1);
+    let f = |v: &serde_json::Value, prec: usize| format!("{:.prec$}", v.as_f64().unwrap());
+
+    // The race: its time, the equal split and the gain, the monolithic check.
+    let race = table_rows(&page, "plan-race");
+    let value = |what: &str| -> &str {
+        &race
+            .iter()
+            .find(|(_, c)| c[0].starts_with(what))
+            .unwrap_or_else(|| panic!("no row {what}: {race:?}"))
+            .1[1]
+    };
+    assert_eq!(value("race time of the plan"), f(&doc["race_time_s"], 4));
+    assert_eq!(
+        value("race time of the equal split"),
+        f(&doc["equal_split_race_time_s"], 4)
+    );
+    assert_eq!(
+        value("gain of the plan"),
+        f(&doc["gain_over_equal_split_s"], 4)
+    );
+    assert!(doc["gain_over_equal_split_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        value("race time as one SOCP"),
+        f(&doc["monolithic_race_time_s"], 4)
+    );
+    assert_eq!(
+        value("plan − monolithic [s]"),
+        format!(
+            "{:.3e}",
+            doc["monolithic"]["difference_s"].as_f64().unwrap()
+        )
+    );
+
+    // Every lap, every per-lap key of the document.
+    let rows = table_rows(&page, "plan-laps");
+    let laps = doc["laps"].as_array().unwrap();
+    assert_eq!(rows.len(), laps.len());
+    for ((_, c), l) in rows.iter().zip(laps) {
+        assert_eq!(c.len(), 24, "{c:?}");
+        assert_eq!(c[0], l["lap"].to_string());
+        for (i, key, prec) in [
+            (1, "fuel_mj", 3),
+            (2, "fuel_used_mj", 3),
+            (3, "battery_start_mj", 3),
+            (4, "battery_delta_mj", 3),
+            (5, "battery_end_mj", 3),
+            (6, "mass_kg", 2),
+            (8, "kappa", 4),
+            (9, "lap_time_s", 4),
+            (10, "dT_dfuel_s_per_mj", 5),
+            (11, "dT_dbattery_s_per_mj", 5),
+            (14, "fuel_value_s_per_mj", 5),
+            (15, "battery_value_s_per_mj", 5),
+            (16, "deploy_mj", 3),
+            (19, "battery_high_mj", 3),
+        ] {
+            assert_eq!(c[i], f(&l[key], prec), "lap {} {key}", l["lap"]);
+        }
+        assert_eq!(c[21], l["status"].as_str().unwrap());
+    }
+    // The plan moves energy: the laps' fuel targets differ from the equal share.
+    let share = doc["fuel_total_mj"].as_f64().unwrap() / 3.0;
+    assert!(laps
+        .iter()
+        .any(|l| (l["fuel_mj"].as_f64().unwrap() - share).abs() > 0.01));
+
+    // The fuel-mass sensitivity, the tyre-load note and the convergence.
+    let mass = element_text(&page, "plan-fuel-mass");
+    assert!(
+        mass.starts_with(&format!(
+            "{} s per kg per lap",
+            f(&doc["fuel_mass_s_per_kg_lap"], 5)
+        )),
+        "{mass}"
+    );
+    assert!(element_text(&page, "plan-tyre-load").contains("tyre load"));
+    let conv = element_text(&page, "plan-convergence");
+    let iterations = doc["iterations"].as_array().unwrap();
+    assert!(
+        conv.starts_with(&format!(
+            "Converged after {} outer iterations",
+            iterations.len()
+        )),
+        "{conv}"
+    );
+    assert!(
+        conv.contains(&format!("{} lap solves", doc["lap_solves"])),
+        "{conv}"
+    );
+    let its = table_rows(&page, "plan-iterations");
+    assert_eq!(its.len(), iterations.len());
+    assert!(!its.is_empty());
+    assert_eq!(its[0].1[2], f(&iterations[0]["predicted_s"], 4));
+
+    if let Some(exe) = common::browser("a_plans_report_holds_its_race_laps_and_convergence") {
+        let check = out.join("check.html");
+        std::fs::write(&check, page.replace("</body>", CHECK)).unwrap();
+        let o = chromium(
+            &exe,
+            &dir.join("profile"),
+            &[
+                "--virtual-time-budget=10000",
+                "--dump-dom",
+                &format!("file://{}", check.display()),
+            ],
+        );
+        let dom = String::from_utf8_lossy(&o.stdout).into_owned();
+        let list: Vec<&str> = dom
+            .split("IMAGES\n")
+            .nth(1)
+            .and_then(|x| x.split("\nEND").next())
+            .expect("image check in the DOM")
+            .lines()
+            .collect();
+        assert_eq!(list.len(), 1, "{list:?}");
+        let parts: Vec<&str> = list[0].split('|').collect();
+        assert_eq!(parts[1], "true", "{list:?}");
+        assert_eq!(parts[2], "1500x900");
+        assert!(parts[3].parse::<f64>().unwrap() > 0.02, "blank: {list:?}");
+    }
+
+    // With a LAP and a sweep: the lap's figures, the sweep's, then the plan's.
+    let (sweep, _, _) = crate::energy_sweep::oval_sweep(&dir, "4:12:3", "0");
+    let all = dir.join("all");
+    let o = Command::new(common::bin())
+        .args(["report"])
+        .arg(common::repo().join("fixtures/oval.mcap"))
+        .args(["--sweep", sweep.to_str().unwrap()])
+        .args(["--plan", json.to_str().unwrap(), "--out"])
+        .arg(&all)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["plan"], json.to_str().unwrap());
+    let names: Vec<&str> = r["figures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names[..2], ["speed", "gg"]);
+    assert_eq!(
+        names[names.len() - 3..],
+        ["sweep_front", "sweep_marginal", "plan_laps"]
+    );
+    let page = std::fs::read_to_string(all.join("index.html")).unwrap();
+    let at = |t: &str| page.find(t).unwrap_or_else(|| panic!("no {t}"));
+    assert!(at("<table id=\"segments\">") < at("<table id=\"sweep-points\">"));
+    assert!(at("<table id=\"sweep-points\">") < at("<table id=\"plan-laps\">"));
+    assert_eq!(table_rows(&page, "plan-laps").len(), 3);
+    assert!(page.trim_end().ends_with("</body></html>"));
+
+    // Not a plan document (a sweep's among them): exit 2 naming the file and the field;
+    // nothing written.
+    let bad = dir.join("bad.json");
+    let mut wrong = doc.clone();
+    wrong["laps"][1]["fuel_mj"] = "lots".into();
+    let mut short = doc.clone();
+    short["laps"].as_array_mut().unwrap().pop();
+    for (text, field) in [
+        (
+            "{\"schema_version\": \"2.0.0\"}".to_string(),
+            "schema_version",
+        ),
+        ("{\"race_time_s\": 1}".to_string(), "schema_version"),
+        ("not json".to_string(), "not JSON"),
+        (std::fs::read_to_string(&sweep).unwrap(), "race_laps"),
+        (wrong.to_string(), "laps[1].fuel_mj"),
+        (short.to_string(), "laps: 2 laps for race_laps = 3"),
+    ] {
+        std::fs::write(&bad, &text).unwrap();
+        let none = dir.join("none");
+        let o = Command::new(common::bin())
+            .args(["report", "--plan", bad.to_str().unwrap(), "--out"])
+            .arg(&none)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{field}: {err}");
+        assert!(
+            err.contains("bad.json") && err.contains(field),
+            "{field}: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(!none.exists(), "{field}: wrote {}", none.display());
+    }
+}
