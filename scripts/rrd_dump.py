@@ -1,7 +1,7 @@
 """Reads a lapmcap .rrd back with the official Rerun Python SDK (rerun-sdk, the version of
 the `rerun` crate; scripts/requirements-rrd.txt) and prints its content as JSON for
 tests/outputs_rrd.rs: the stores, and per entity the `distance_m` and `lap_time` indexes
-of its temporal rows (`fuel_kj` for a sweep's recording) with their scalars or states, the
+of its temporal rows (`fuel_kj` for a sweep's recording, `lap` for a plan's) with their scalars or states, the
 sizes of its static 2-D data, its static text documents and series names.
 
 Usage: rrd_dump.py REC.rrd
@@ -38,6 +38,7 @@ def main(path: str) -> None:
                 "static_points": 0,
                 "static_strips": [],
                 "fuel_kj": [],
+                "lap": [],
                 "texts": [],
                 "names": [],
             },
@@ -50,6 +51,9 @@ def main(path: str) -> None:
             fuel = column(rb, "fuel_kj")
             if fuel is not None:
                 e["fuel_kj"] += fuel.to_pylist()
+            lap = column(rb, "lap")
+            if lap is not None:
+                e["lap"] += lap.to_pylist()
             if time is not None:
                 e["lap_time_s"] += [ns * 1e-9 for ns in time.cast(pa.int64()).to_pylist()]
             scalars = column(rb, "Scalars:scalars")

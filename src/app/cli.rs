@@ -643,7 +643,8 @@ pub struct PlanArgs {
     /// (no progress display).
     #[arg(long, value_name = "OUT.json", num_args = 0..=1, default_missing_value = "-")]
     pub json: Option<PathBuf>,
-    /// Directory of the plot of the plan lap by lap (PNG and SVG; created if missing).
+    /// Directory of the plot of the plan lap by lap (PNG and SVG) and of its Rerun
+    /// recording plan.rrd (created if missing).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Most outer iterations of the plan (each solves every lap once).

@@ -572,8 +572,16 @@ fn plan(a: PlanArgs) -> Result<u8> {
             .0,
         );
     }
+    let mut rrd_written = None;
     let figures = match &a.out {
-        Some(dir) => lapmcap::report::plan::write_plan_figures(&report, dir)?,
+        Some(dir) => {
+            let figures = lapmcap::report::plan::write_plan_figures(&report, dir)?;
+            let rrd = dir.join("plan.rrd");
+            let doc = lapmcap::study::PlanDocument::of(&report)?;
+            staged.push(lapmcap::outputs::rrd::plan::stage_plan_rrd(&rrd, &doc)?);
+            rrd_written = Some(rrd);
+            figures
+        }
         None => Vec::new(),
     };
     lapmcap::atomic::commit_all(staged)?;
@@ -588,6 +596,7 @@ fn plan(a: PlanArgs) -> Result<u8> {
                     .iter()
                     .flat_map(|f| [f.png.as_path(), f.svg.as_path()]),
             )
+            .chain(rrd_written.as_deref())
             .collect();
         render::emit(&render::plan_text(&report, &written));
     }

@@ -481,3 +481,134 @@ fn sweep_writes_a_recording_of_its_front_and_marginal_values() {
     );
     assert!(rows[1].starts_with(&want), "{} vs {want}", rows[1]);
 }
+
+/// `lapmcap plan --out DIR` writes `DIR/plan.rrd`: the Rerun clients accept it, and read
+/// back it holds on the `lap` timeline one value per lap of every series — the fuel target,
+/// the battery delta, the battery's charge at each lap's end with the car's bounds and the
+/// finish floor, the lap time (and the monolithic race's), the race's marginal values and
+/// the laps' own duals — each equal to the plan document's, named, with a summary that
+/// holds the race time and tables every lap.
+#[test]
+fn plan_writes_a_recording_of_the_plan_lap_by_lap() {
+    let test = "plan_writes_a_recording_of_the_plan_lap_by_lap";
+    let Some((py, cli)) = rerun_cli(test) else {
+        return;
+    };
+    let dir = common::tmp("rrd-plan");
+    let (json, plots, code) = crate::energy_plan::oval_plan(&dir);
+    assert_eq!(code, Some(0));
+    let doc: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let rrd = plots.join("plan.rrd");
+    verify(&cli, &rrd);
+    let d = Dump::read(&py, &rrd);
+    assert_eq!(d.root["application_ids"], serde_json::json!(["lapmcap"]));
+    assert_eq!(d.root["blueprints"], 1);
+    let raw = &d.root;
+    let laps = doc["laps"].as_array().unwrap();
+    assert_eq!(laps.len(), 3);
+    let col = |k: &str| -> Vec<f64> { laps.iter().map(|l| l[k].as_f64().unwrap()).collect() };
+    let every = |k: &str| vec![doc[k].as_f64().unwrap(); 3];
+    let mono = floats(&doc["monolithic"]["solution"]["lap_time_s"]);
+    for (path, want, name) in [
+        ("plan/fuel/target", col("fuel_mj"), "fuel energy target"),
+        (
+            "plan/battery_delta/target",
+            col("battery_delta_mj"),
+            "battery delta target",
+        ),
+        (
+            "plan/battery/end",
+            col("battery_end_mj"),
+            "state of charge at the lap's end",
+        ),
+        (
+            "plan/battery/min",
+            every("battery_min_mj"),
+            "the car's lowest charge",
+        ),
+        (
+            "plan/battery/max",
+            every("battery_max_mj"),
+            "the car's highest charge",
+        ),
+        (
+            "plan/battery/finish_floor",
+            every("battery_end_min_mj"),
+            "finish floor",
+        ),
+        (
+            "plan/lap_time/plan",
+            col("lap_time_s"),
+            "lap time of the plan",
+        ),
+        (
+            "plan/lap_time/monolithic",
+            mono,
+            "lap time as one SOCP (monolithic)",
+        ),
+        (
+            "plan/fuel_value/race",
+            col("fuel_value_s_per_mj"),
+            "race value of fuel (mass-adjusted)",
+        ),
+        (
+            "plan/fuel_value/lap_dual",
+            col("dT_dfuel_s_per_mj"),
+            "the lap's dual dT/dE_f",
+        ),
+        (
+            "plan/battery_value/race",
+            col("battery_value_s_per_mj"),
+            "race value of the battery delta",
+        ),
+        (
+            "plan/battery_value/lap_dual",
+            col("dT_dbattery_s_per_mj"),
+            "the lap's dual dT/dΔE_b",
+        ),
+    ] {
+        assert_close(&d.get(path).scalars, &want, 1e-12, path);
+        let idx: Vec<i64> = raw["entities"][format!("/{path}")]["lap"]
+            .as_array()
+            .unwrap_or_else(|| panic!("{path}: no lap timeline"))
+            .iter()
+            .map(|x| x.as_i64().unwrap())
+            .collect();
+        assert_eq!(idx, [1, 2, 3], "{path}");
+        assert_eq!(
+            raw["entities"][format!("/{path}")]["names"][0],
+            name,
+            "{path}"
+        );
+    }
+    // The car's battery bounds hold the charge; the finish meets its floor.
+    let end = &d.get("plan/battery/end").scalars;
+    assert!(end
+        .iter()
+        .all(|e| *e >= doc["battery_min_mj"].as_f64().unwrap() - 1e-9
+            && *e <= doc["battery_max_mj"].as_f64().unwrap() + 1e-9));
+    assert!(
+        end[2] >= doc["battery_end_min_mj"].as_f64().unwrap() - 1e-6,
+        "{end:?}"
+    );
+    let text = raw["entities"]["/plan/summary"]["texts"][0]
+        .as_str()
+        .expect("summary");
+    assert!(
+        text.contains(&format!(
+            "**Race time {:.4} s**",
+            doc["race_time_s"].as_f64().unwrap()
+        )),
+        "{text}"
+    );
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("| ")).collect();
+    assert_eq!(rows.len(), 1 + laps.len(), "{text}");
+    let l2 = &laps[1];
+    let want = format!(
+        "| 2 | {:.3} | {:.3} | {:.3} |",
+        l2["fuel_mj"].as_f64().unwrap(),
+        l2["battery_delta_mj"].as_f64().unwrap(),
+        l2["battery_end_mj"].as_f64().unwrap()
+    );
+    assert!(rows[2].starts_with(&want), "{} vs {want}", rows[2]);
+}

@@ -8,12 +8,14 @@
 //! Entity paths: `measured/…`, `p1/…`, `p3/…` (speed, accelerations, grip-limited
 //! state), `delta/p1|p3/dv|dt`, `energy/p1|p3/battery|fuel` and
 //! `energy/p1|p3/power/engine|mguk|mguh|brakes`, `envelope/…` (g-g), `track/…` and
-//! `summary`. (`sweep.rs`: the recording of `lapmcap sweep`, `DIR/sweep.rrd`.) 2-D views in Rerun point y down, so the g-g diagram shows −a_p and the track
+//! `summary`. (`sweep.rs`: the recording of `lapmcap sweep`, `DIR/sweep.rrd`; `plan.rs`: the recording of
+//! `lapmcap plan`, `DIR/plan.rrd`.) 2-D views in Rerun point y down, so the g-g diagram shows −a_p and the track
 //! map −y: forward acceleration and north point up on screen.
 
 mod blueprint;
 mod gg;
 mod laps;
+pub mod plan;
 mod style;
 pub mod sweep;
 mod track;
@@ -26,7 +28,8 @@ use rerun::blueprint::{Blueprint, BlueprintActivation};
 use rerun::components::MediaType;
 use rerun::datatypes::TimeRange;
 use rerun::external::re_log_types::BlueprintActivationCommand;
-use rerun::external::re_sdk_types::blueprint::archetypes::TimeAxis;
+use rerun::external::re_sdk_types::blueprint::archetypes::{ScalarAxis, TimeAxis};
+use rerun::external::re_sdk_types::components::Range1D;
 use rerun::log::LogMsg;
 use rerun::{
     AsComponents, Points2D, Radius, RecordingStream, RecordingStreamBuilder, Scalars,
@@ -101,6 +104,18 @@ fn send_blueprint(
     layout: Blueprint,
     plots: &[String],
 ) -> std::result::Result<(), String> {
+    let plots: Vec<(String, Option<[f64; 2]>)> = plots.iter().map(|p| (p.clone(), None)).collect();
+    send_blueprint_over(rec, layout, &plots, TimeRange::EVERYTHING)
+}
+
+/// [`send_blueprint`], every time-series view in `plots` spanning `range` of its timeline
+/// and, where given, that range of its scalar axis.
+fn send_blueprint_over(
+    rec: &RecordingStream,
+    layout: Blueprint,
+    plots: &[(String, Option<[f64; 2]>)],
+    range: TimeRange,
+) -> std::result::Result<(), String> {
     let (capture, captured) = RecordingStreamBuilder::new(APPLICATION_ID)
         .enabled(true)
         .send_properties(false)
@@ -135,11 +150,19 @@ fn send_blueprint(
         .memory()
         .map_err(|e| e.to_string())?;
     props.set_time_sequence("blueprint", 0);
-    let whole_lap = TimeAxis::new().with_view_range(TimeRangeComponent(TimeRange::EVERYTHING));
-    for view in plots {
+    let whole_lap = TimeAxis::new().with_view_range(TimeRangeComponent(range));
+    for (view, y) in plots {
         props
             .log(format!("{view}/TimeAxis"), &whole_lap)
             .map_err(|e| e.to_string())?;
+        if let Some([lo, hi]) = y {
+            props
+                .log(
+                    format!("{view}/ScalarAxis"),
+                    &ScalarAxis::new().with_range(Range1D::new(*lo, *hi)),
+                )
+                .map_err(|e| e.to_string())?;
+        }
     }
     out.extend(
         stored
