@@ -108,9 +108,18 @@ impl Progress for SessionBar {
 }
 
 fn report(a: ReportArgs) -> Result<u8> {
-    let input = match (&a.input, &a.sweep) {
-        (Some(input), _) => input,
-        (None, Some(sweep)) => {
+    let input = match (&a.input, &a.sweep, &a.plan) {
+        (Some(input), _, _) => input,
+        (None, sweep, Some(plan)) => {
+            let done = lapmcap::report::plan::write_plan_report(plan, sweep.as_deref(), &a.out)?;
+            if a.json {
+                render::emit(&render::to_json(&done)?);
+            } else {
+                render::emit(&render::plan_report_text(&done));
+            }
+            return Ok(0);
+        }
+        (None, Some(sweep), None) => {
             let done = lapmcap::report::sweep::write_sweep_report(sweep, &a.out)?;
             if a.json {
                 render::emit(&render::to_json(&done)?);
@@ -119,17 +128,27 @@ fn report(a: ReportArgs) -> Result<u8> {
             }
             return Ok(0);
         }
-        (None, None) => {
+        (None, None, None) => {
             return Err(Error::Usage(
-                "report needs a LAP or --sweep SWEEP.json".into(),
+                "report needs a LAP, --sweep SWEEP.json or --plan PLAN.json".into(),
             ))
         }
     };
     let opts = study_options(&a.study, a.lap, true)?;
     let bar = Bar::new(a.json || a.quiet);
-    let done = match &a.sweep {
-        Some(sweep) => lapmcap::report::report_with_sweep(input, &opts, sweep, &a.out, &bar)?,
-        None => lapmcap::report::report(input, &opts, &a.out, &bar)?,
+    let done = match (&a.sweep, &a.plan) {
+        (Some(sweep), None) => {
+            lapmcap::report::report_with_sweep(input, &opts, sweep, &a.out, &bar)?
+        }
+        (None, None) => lapmcap::report::report(input, &opts, &a.out, &bar)?,
+        (sweep, plan) => lapmcap::report::report_with_documents(
+            input,
+            &opts,
+            sweep.as_deref(),
+            plan.as_deref(),
+            &a.out,
+            &bar,
+        )?,
     };
     if a.json {
         render::emit(&render::to_json(&done)?);
@@ -553,8 +572,16 @@ fn plan(a: PlanArgs) -> Result<u8> {
             .0,
         );
     }
+    let mut rrd_written = None;
     let figures = match &a.out {
-        Some(dir) => lapmcap::report::plan::write_plan_figures(&report, dir)?,
+        Some(dir) => {
+            let figures = lapmcap::report::plan::write_plan_figures(&report, dir)?;
+            let rrd = dir.join("plan.rrd");
+            let doc = lapmcap::study::PlanDocument::of(&report)?;
+            staged.push(lapmcap::outputs::rrd::plan::stage_plan_rrd(&rrd, &doc)?);
+            rrd_written = Some(rrd);
+            figures
+        }
         None => Vec::new(),
     };
     lapmcap::atomic::commit_all(staged)?;
@@ -569,6 +596,7 @@ fn plan(a: PlanArgs) -> Result<u8> {
                     .iter()
                     .flat_map(|f| [f.png.as_path(), f.svg.as_path()]),
             )
+            .chain(rrd_written.as_deref())
             .collect();
         render::emit(&render::plan_text(&report, &written));
     }
