@@ -1,8 +1,7 @@
 //! `lapmcap batch`: every lap of every session of a manifest studied, as one
 //! hive-partitioned Parquet dataset (`DIR/laps/event=E/session=S.parquet`, one row per
 //! lap; `DIR/segments/event=E/session=S.parquet`, time lost per segment). Sessions run
-//! side by side, one per worker (as many as the rayon pool has threads), each worker's
-//! session in line on a one-thread pool of its own ([`on_workers`]); a shard of the manifest
+//! on the rayon pool (their laps too, so both cores stay busy); a shard of the manifest
 //! ([`manifest::Shard`]) lets array jobs (Slurm, Kubernetes Indexed Jobs) split it,
 //! each task writing only the files of its own sessions.
 //!
@@ -590,49 +589,6 @@ pub fn run(manifest: &Path, opts: &BatchOptions, progress: &dyn Progress) -> Res
     run_entries(&read_manifest(manifest)?, manifest, opts, progress)
 }
 
-/// `f` over the entries, one session at a time per worker (as many workers as the rayon
-/// pool has threads), each worker on a one-thread pool of its own, so a session's inner
-/// parallel work (the fit's chunks, P1 beside P3) runs in line instead of being split
-/// across cores that are busy with other sessions anyway: no stealing, no threads
-/// spinning for work. The largest files go first (longest processing time first), so
-/// the last sessions leave no core idle for long. Results come back in the entries'
-/// order. The numbers are the same as on any pool (every parallel reduction in the
-/// study adds its parts in a fixed order).
-fn on_workers<T: Send>(
-    entries: &[&Entry],
-    f: impl Fn(&Entry) -> Option<T> + Sync,
-) -> Vec<Option<T>> {
-    let workers = rayon::current_num_threads().clamp(1, entries.len().max(1));
-    if workers <= 1 {
-        return entries.iter().map(|e| f(e)).collect();
-    }
-    let mut order: Vec<usize> = (0..entries.len()).collect();
-    let size = |i: usize| std::fs::metadata(&entries[i].path).map_or(0, |m| m.len());
-    order.sort_by_key(|&i| std::cmp::Reverse(size(i)));
-    let next = AtomicU64::new(0);
-    let slots: Vec<Mutex<Option<T>>> = entries.iter().map(|_| Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..workers {
-            scope.spawn(|| {
-                let run = || loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed) as usize;
-                    let Some(&i) = order.get(k) else { break };
-                    let r = f(entries[i]);
-                    *slots[i].lock().unwrap_or_else(|p| p.into_inner()) = r;
-                };
-                match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
-                    Ok(pool) => pool.install(run),
-                    Err(_) => run(),
-                }
-            });
-        }
-    });
-    slots
-        .into_iter()
-        .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
-        .collect()
-}
-
 /// [`run`] over entries already parsed (`manifest` names them in the report).
 pub fn run_entries(
     entries: &[Entry],
@@ -651,11 +607,14 @@ pub fn run_entries(
     let done = AtomicU64::new(0);
     let total = mine.len() as u64;
     progress.update("sessions", 0, total);
-    let sessions = on_workers(&mine, |e| {
-        let o = run_session(e, opts, &base_hash, &claims);
-        progress.update("sessions", done.fetch_add(1, Ordering::Relaxed) + 1, total);
-        o
-    });
+    let sessions: Vec<Option<SessionOutcome>> = mine
+        .par_iter()
+        .map(|e| {
+            let o = run_session(e, opts, &base_hash, &claims);
+            progress.update("sessions", done.fetch_add(1, Ordering::Relaxed) + 1, total);
+            o
+        })
+        .collect();
     progress.finish("sessions");
     let landed = sessions.iter().flatten().count();
     if landed < sessions.len() {
