@@ -295,7 +295,7 @@ pub(crate) fn evaluate(model: &Model, x: &[f64]) -> NodeValues {
         out.fuel_w = Some(fw);
         out.battery_w = Some(bw);
         out.eb_j = Some((0..=n).map(|j| h.eb(j).eval(x) * J0).collect());
-        out.ef_j = Some((0..=n).map(|j| h.ef(j).eval(x) * J0).collect());
+        out.ef_j = Some(h.ef_values(x).into_iter().map(|e| e * J0).collect());
     }
     out.gaps = gaps;
     out.wasted_j = wasted;

@@ -9,11 +9,24 @@
 //!   E_b,0 = E_b,init, E_b,min ≤ E_b,k ≤ E_b,max, and per lap E_f,N ≤ E_f,target,
 //!   E_b,N ≥ E_b,init + ΔE_b,target, Σ Δs·F_k⁺ ≤ E_deploy, Σ Δs·F_k⁻ ≤ E_recover.
 //!
-//! Variables per node: the battery and fuel energies after the node (Ê_b,k+1, Ê_f,k+1),
-//! the cumulative MGU-K energies deployed and recovered up to the node's end (D̂_k+1,
-//! R̂_k+1; D_0 = R_0 = 0), F̂_h, F̂_kdc, F̂_hdc. Fuel and battery flows come from the
-//! storage Euler steps, F_k± from the cumulative MGU-K energies (so the per-lap limits
-//! are bounds on D_N, R_N, not dense rows).
+//! Variables per node: the battery energy after the node (Ê_b,k+1, a state: it is
+//! bounded at every node), F̂_h, F̂_kdc, F̂_hdc, and the fuel and the MGU-K's deploy
+//! and recovery in one of two forms ([`Accounting`]):
+//! - per-node increments, the forces F̂_f, F̂_k⁺, F̂_k⁻ at the node, with the lap's fuel
+//!   target and the MGU-K's per-lap limits one lap-wide row each (Σ Δs·F ≤ E): a node's
+//!   rows touch only its own variables;
+//! - cumulative states, the energies after the node (Ê_f,k+1, D̂_k+1, R̂_k+1; zero at
+//!   the start), the forces their Euler steps and the limits bounds on the last state:
+//!   every node is chained to the next.
+//!
+//! Increments take the LDL factor down by a quarter (Silverstone, 261 006 → 196 069
+//! nonzeros at 5 m, 1 305 556 → 980 347 at 1 m) and the factorisations and solves by
+//! 13–18 %. But Clarabel orders the KKT system with AMD and treats a row as dense only
+//! above 15·√(KKT dimension) entries; below that a lap-wide row of n entries is ordered
+//! like any other, which costs more than the factor saves once n reaches a few thousand
+//! (a whole solve at 1 m: 2.8 → 3.7 s). So grids of up to [`INCREMENT_MAX_NODES`]
+//! nodes use increments, finer ones the cumulative states (`cargo bench --bench ocp`
+//! side by side: 10 and 5 m 10–12 % faster, 2 and 1 m unchanged).
 
 use super::{Family, Model};
 use crate::ocp::assembly::Assembly;
@@ -21,15 +34,29 @@ use crate::ocp::lin::Lin;
 use crate::ocp::scaling::{Units, J0};
 use crate::vehicle::{F1Hybrid, Targets};
 
+/// Grids of up to this many nodes account fuel and MGU-K energy by per-node increments,
+/// finer ones by cumulative states (see the module docs).
+pub(crate) const INCREMENT_MAX_NODES: usize = 2000;
+
+/// How the fuel and the MGU-K's deploy and recovery are carried over the lap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Accounting {
+    /// The forces at each node; the lap's totals are lap-wide rows.
+    Increments,
+    /// The energies after each node; the forces are their Euler steps.
+    Cumulative,
+}
+
 /// Field offsets of the hybrid power unit's variables within a node.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct HybridIdx {
     pub eb: usize,
-    pub ef: usize,
-    /// Cumulative MGU-K deploy energy after the node.
-    pub dk: usize,
-    /// Cumulative MGU-K recovered energy after the node.
-    pub rk: usize,
+    /// Fuel: the force F̂_f at the node, or the energy Ê_f after it.
+    pub ff: usize,
+    /// MGU-K deploy: the force F̂_k⁺ at the node, or the energy D̂ after it.
+    pub fkp: usize,
+    /// MGU-K recovery: the force F̂_k⁻ at the node, or the energy R̂ after it.
+    pub fkm: usize,
     pub fh: usize,
     pub fkdc: usize,
     pub fhdc: usize,
@@ -57,6 +84,7 @@ pub(crate) struct HybridUnit {
     pub eb_delta: f64,
     /// Ratings of the loss cones [W]: MGU-K, MGU-H, battery.
     pub rating_w: [f64; 3],
+    pub accounting: Accounting,
     pub idx: HybridIdx,
 }
 
@@ -66,6 +94,7 @@ impl HybridUnit {
         p: &F1Hybrid,
         t: &Targets,
         units: &Units,
+        accounting: Accounting,
         field: &mut impl FnMut() -> usize,
     ) -> HybridUnit {
         let pf = p.fuel_lhv_jpkg * p.fuel_flow_max_kgps;
@@ -92,11 +121,12 @@ impl HybridUnit {
                 rating_h.max(1.0),
                 p.mguk_power_max_w + rating_h + p.aux_power_w,
             ],
+            accounting,
             idx: HybridIdx {
                 eb: field(),
-                ef: field(),
-                dk: field(),
-                rk: field(),
+                ff: field(),
+                fkp: field(),
+                fkm: field(),
                 fh: field(),
                 fkdc: field(),
                 fhdc: field(),
@@ -122,9 +152,46 @@ impl Hybrid<'_> {
         }
     }
 
-    /// Fuel energy Ê_f at state j (E_f,0 = 0).
-    pub fn ef(&self, j: usize) -> Lin {
-        self.state(j, self.u.idx.ef, 0.0)
+    fn increments(&self) -> bool {
+        self.u.accounting == Accounting::Increments
+    }
+
+    /// A lap total Σ_k Δs·F̂_k (E_N) of a field as terms (column, coefficient) over the
+    /// model's variables: the nodes' increments, or the last cumulative state.
+    fn total_terms(&self, field: usize) -> Vec<(usize, f64)> {
+        let (n, stride) = (self.m.lay.n, self.m.lay.stride);
+        if self.increments() {
+            let per = 1.0 / self.m.flow_coef();
+            (0..n).map(|k| (k * stride + field, per)).collect()
+        } else {
+            vec![((n - 1) * stride + field, 1.0)]
+        }
+    }
+
+    /// The lap's fuel energy Ê_f,N as terms (column, coefficient).
+    pub fn fuel_terms(&self) -> Vec<(usize, f64)> {
+        self.total_terms(self.u.idx.ff)
+    }
+
+    /// Fuel energy Ê_f at every state j = 0..=N (E_f,0 = 0), at x.
+    pub fn ef_values(&self, x: &[f64]) -> Vec<f64> {
+        let per = 1.0 / self.m.flow_coef();
+        let mut acc = 0.0;
+        std::iter::once(0.0)
+            .chain((0..self.m.lay.n).map(|k| {
+                acc += self.ff(k).eval(x) * per;
+                acc
+            }))
+            .collect()
+    }
+
+    /// A force at node k: the field itself, or its cumulative state's Euler step.
+    fn flow(&self, k: usize, field: usize) -> Lin {
+        if self.increments() {
+            self.m.at(k, field)
+        } else {
+            (self.state(k + 1, field, 0.0) - self.state(k, field, 0.0)) * self.m.flow_coef()
+        }
     }
 
     /// Battery energy Ê_b at state j (E_b,0 = E_b,init).
@@ -132,19 +199,9 @@ impl Hybrid<'_> {
         self.state(j, self.u.idx.eb, self.u.eb_init)
     }
 
-    /// MGU-K deployed energy after j nodes [MJ].
-    pub fn dk(&self, j: usize) -> Lin {
-        self.state(j, self.u.idx.dk, 0.0)
-    }
-
-    /// MGU-K recovered energy after j nodes [MJ].
-    pub fn rk(&self, j: usize) -> Lin {
-        self.state(j, self.u.idx.rk, 0.0)
-    }
-
-    /// F̂_f from the fuel Euler step.
+    /// F̂_f at node k.
     pub fn ff(&self, k: usize) -> Lin {
-        (self.ef(k + 1) - self.ef(k)) * self.m.flow_coef()
+        self.flow(k, self.u.idx.ff)
     }
 
     /// F̂_i (battery internal) from the battery Euler step.
@@ -158,11 +215,11 @@ impl Hybrid<'_> {
     }
 
     pub fn fkp(&self, k: usize) -> Lin {
-        (self.dk(k + 1) - self.dk(k)) * self.m.flow_coef()
+        self.flow(k, self.u.idx.fkp)
     }
 
     pub fn fkm(&self, k: usize) -> Lin {
-        (self.rk(k + 1) - self.rk(k)) * self.m.flow_coef()
+        self.flow(k, self.u.idx.fkm)
     }
 
     /// F̂_k = F̂_k⁺ − F̂_k⁻.
@@ -252,13 +309,25 @@ impl Hybrid<'_> {
     /// for the sensitivities) and the MGU-K energy limits.
     pub(super) fn lap_rows(&self, asm: &mut Assembly<Family>) -> (usize, usize) {
         let (u, n) = (self.u, self.m.lay.n);
-        let fuel = asm.le0(Family::FuelTarget, self.ef(n) - u.ef_target);
+        let fuel = asm.le0_terms(
+            Family::FuelTarget,
+            self.fuel_terms().into_iter(),
+            -u.ef_target,
+        );
         let batt = asm.le0(
             Family::BatteryTarget,
             -self.eb(n) + (u.eb_init + u.eb_delta),
         );
-        asm.le0(Family::MgukDeploy, self.dk(n) - u.deploy);
-        asm.le0(Family::MgukRecover, self.rk(n) - u.recover);
+        asm.le0_terms(
+            Family::MgukDeploy,
+            self.total_terms(u.idx.fkp).into_iter(),
+            -u.deploy,
+        );
+        asm.le0_terms(
+            Family::MgukRecover,
+            self.total_terms(u.idx.fkm).into_iter(),
+            -u.recover,
+        );
         (fuel, batt)
     }
 }

@@ -240,7 +240,12 @@ impl Model {
                         ),
                     ));
                 }
-                Pu::Hybrid(HybridUnit::new(p, t, &units, &mut field))
+                let acc = if n <= hybrid::INCREMENT_MAX_NODES {
+                    hybrid::Accounting::Increments
+                } else {
+                    hybrid::Accounting::Cumulative
+                };
+                Pu::Hybrid(HybridUnit::new(p, t, &units, acc, &mut field))
             }
         };
         Ok(Model {

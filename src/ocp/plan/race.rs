@@ -140,8 +140,11 @@ pub fn monolithic(
     }
     // Σ_l E_f,N(l) ≤ F_total.
     let r = nn_b.len();
-    for l in 0..laps.len() {
-        nn.push((r, last(l, idx.ef), 1.0));
+    // Each lap's own terms: its units follow its mass.
+    for (l, m) in models.iter().enumerate() {
+        for (j, a) in m.hybrid().map(|h| h.fuel_terms()).unwrap_or_default() {
+            nn.push((r, l * nv + j, a));
+        }
     }
     nn_b.push(fuel_total_mj * 1e6 / J0);
     nn_tag.push(Family::FuelTarget);
@@ -213,8 +216,11 @@ pub fn monolithic(
         let t = m.lap_objective(x) * m.lap_length / V0;
         out.lap_time_s.push(t);
         out.race_time_s += t;
-        out.fuel_mj
-            .push(x[(n - 1) * m.lay.stride + idx.ef] * J0 / 1e6);
+        let burnt: f64 = m
+            .hybrid()
+            .map(|h| h.fuel_terms().iter().map(|&(j, a)| a * x[j]).sum())
+            .unwrap_or(0.0);
+        out.fuel_mj.push(burnt * J0 / 1e6);
         soc_now += (x[(n - 1) * m.lay.stride + idx.eb] - b0) * J0 / 1e6;
         out.battery_end_mj.push(soc_now);
     }
@@ -266,18 +272,19 @@ pub fn least_fuel(
         &Problem::P1(*envelope),
         &vec![p.kappa; n],
     )?;
-    let Some(idx) = m.hybrid().map(|h| h.u.idx) else {
+    let Some(fuel) = m.hybrid().map(|h| h.fuel_terms()) else {
         return Err(Error::model(
             "vehicle powertrain",
             "needs the f1-hybrid power unit",
         ));
     };
     let mut built = m.build(Objective::LapTime { waste_weight: 0.0 });
-    let col = (n - 1) * m.lay.stride + idx.ef;
     built.prog.q.iter_mut().for_each(|v| *v = 0.0);
-    built.prog.q[col] = 1.0;
+    for &(j, a) in &fuel {
+        built.prog.q[j] = a;
+    }
     let s = solve::run(&built.prog, run_options(opts), solve::LADDER_LEN, |_| {
         Verdict::Accept
     })?;
-    Ok(s.x[col] * J0 / 1e6)
+    Ok(fuel.iter().map(|&(j, a)| a * s.x[j]).sum::<f64>() * J0 / 1e6)
 }
