@@ -1190,19 +1190,34 @@ pub fn plan(
     if blocked {
         // The second stage: every lap its own, from the blocks' plan spread over the
         // laps, with the equal split's cuts kept.
+        // The spread plan; where a lap cannot meet it (its block's middle lap could), the
+        // blocks' targets lap by lap; else the stage starts from the first incumbent.
         let (fs, ds) = spread(&first, &st.f_hat, &st.d_hat);
-        let vs = pool.solve_all(&race.points(vehicle, &fs, &ds), &tk)?;
-        let rs: f64 = vs.iter().map(|v| v.lap_time_s).sum();
+        let tried = pool
+            .solve_all(&race.points(vehicle, &fs, &ds), &tk)
+            .map(|v| (fs, ds, v))
+            .or_else(|_| {
+                let (fe, de) = (first.expand(&st.f_hat), first.expand(&st.d_hat));
+                pool.solve_all(&race.points(vehicle, &fe, &de), &tk)
+                    .map(|v| (fe, de, v))
+            })
+            .ok();
         let r_eq: f64 = v_hat.iter().map(|v| v.lap_time_s).sum();
         let mut cuts: Vec<Vec<Cut>> = v_hat.iter().map(|v| vec![Cut { v: v.clone() }]).collect();
-        for (c, v) in cuts.iter_mut().zip(&vs) {
-            c.push(Cut { v: v.clone() });
-        }
         let inertial = spread_slopes(&first, &st.inertial);
-        let (f_hat, d_hat, v_hat, r_hat) = if rs <= r_eq {
-            (fs, ds, vs, rs)
-        } else {
-            (f_hat, d_hat, v_hat, r_eq)
+        let (f_hat, d_hat, v_hat, r_hat) = match tried {
+            Some((fs, ds, vs)) => {
+                for (c, v) in cuts.iter_mut().zip(&vs) {
+                    c.push(Cut { v: v.clone() });
+                }
+                let rs: f64 = vs.iter().map(|v| v.lap_time_s).sum();
+                if rs <= r_eq {
+                    (fs, ds, vs, rs)
+                } else {
+                    (f_hat, d_hat, v_hat, r_eq)
+                }
+            }
+            None => (f_hat, d_hat, v_hat, r_eq),
         };
         st = Descent {
             sigma: if race.fuel_mass {
