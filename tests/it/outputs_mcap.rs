@@ -341,14 +341,24 @@ fn killed_run_leaves_old_or_complete_outputs() {
             .spawn()
             .unwrap()
     };
-    // One full run for its duration; the replacement is its last 7 pauses.
-    let t0 = std::time::Instant::now();
-    assert!(spawn().wait().unwrap().success());
-    let full = t0.elapsed();
     let commit = std::time::Duration::from_millis(7 * pause_ms);
     let mut outcomes: BTreeMap<String, usize> = BTreeMap::new();
     let steps = 28;
-    for i in 0..steps {
+    // The kills are placed by a full run's duration, which a busy machine stretches: a
+    // round whose kills all land in one moment is followed by another, timed again (at
+    // most three rounds; every kill of every round is checked).
+    let mut full = std::time::Duration::ZERO;
+    for i in 0..3 * steps {
+        if i >= steps && outcomes.len() >= 3 {
+            break;
+        }
+        if i % steps == 0 {
+            // One full run for its duration; the replacement is its last 7 pauses.
+            let t0 = std::time::Instant::now();
+            assert!(spawn().wait().unwrap().success());
+            full = t0.elapsed();
+        }
+        let i = i % steps;
         for name in outs {
             std::fs::write(dir.join(name), b"OLD").unwrap();
         }
