@@ -760,18 +760,9 @@ fn mass_slopes(
         .chunks(2)
         .map(|c| (c[0].lap_time_s - c[1].lap_time_s) / (2.0 * h))
         .collect();
-    Ok((0..l_n)
-        .map(|l| {
-            let i = at.iter().rposition(|&a| a <= l).unwrap_or(0);
-            match (at.get(i), at.get(i + 1)) {
-                (Some(&a), Some(&b)) if b > a => {
-                    let w = (l - a) as f64 / (b - a) as f64;
-                    slope[i] * (1.0 - w) + slope[i + 1] * w
-                }
-                _ => slope[i],
-            }
-        })
-        .collect())
+    let at: Vec<f64> = at.iter().map(|&l| l as f64).collect();
+    let laps: Vec<f64> = (0..l_n).map(|l| l as f64).collect();
+    Ok(crate::numeric::interp::linear(&at, &slope, &laps))
 }
 
 /// The race's total lap-time slope σ_l per kg on board: inertial, plus the grip loss.
@@ -983,20 +974,7 @@ fn soc_path(layout: &Layout, d: &[f64]) -> Vec<f64> {
 /// as the blocks' (so every lap's end charge stays inside the bounds the blocks kept).
 fn spread(layout: &Layout, f: &[f64], d: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let n = layout.laps;
-    let reps: Vec<f64> = (0..layout.n()).map(|k| layout.rep(k) as f64).collect();
-    let mut fe: Vec<f64> = (0..n)
-        .map(|l| {
-            let x = l as f64;
-            let i = reps.iter().rposition(|&r| r <= x).unwrap_or(0);
-            match (reps.get(i), reps.get(i + 1)) {
-                (Some(&a), Some(&b)) if x >= a => {
-                    let t = (x - a) / (b - a);
-                    f[i] * (1.0 - t) + f[i + 1] * t
-                }
-                _ => f[i],
-            }
-        })
-        .collect();
+    let mut fe = along_laps(layout, f);
     let total: f64 = (0..layout.n()).map(|k| layout.w(k) * f[k]).sum();
     let shift = (total - fe.iter().sum::<f64>()) / n as f64;
     fe.iter_mut().for_each(|x| *x += shift);
@@ -1006,23 +984,12 @@ fn spread(layout: &Layout, f: &[f64], d: &[f64]) -> (Vec<f64>, Vec<f64>) {
     (fe, layout.expand(d))
 }
 
-/// The per-lap inertial dT/dm from the blocks' (linear in lap number between their
-/// middle laps).
-fn spread_slopes(layout: &Layout, s: &[f64]) -> Vec<f64> {
+/// Per-lap values from the LP laps' (linear in lap number between their representative
+/// laps, held beyond the first and the last): the blocks' inertial dT/dm, say.
+fn along_laps(layout: &Layout, y: &[f64]) -> Vec<f64> {
     let reps: Vec<f64> = (0..layout.n()).map(|k| layout.rep(k) as f64).collect();
-    (0..layout.laps)
-        .map(|l| {
-            let x = l as f64;
-            let i = reps.iter().rposition(|&r| r <= x).unwrap_or(0);
-            match (reps.get(i), reps.get(i + 1)) {
-                (Some(&a), Some(&b)) if x >= a => {
-                    let t = (x - a) / (b - a);
-                    s[i] * (1.0 - t) + s[i + 1] * t
-                }
-                _ => s[i],
-            }
-        })
-        .collect()
+    let laps: Vec<f64> = (0..layout.laps).map(|l| l as f64).collect();
+    crate::numeric::interp::linear(&reps, y, &laps)
 }
 
 /// Plans the race (see the module docs). `tick(stage, done, total)` reports progress:
@@ -1204,7 +1171,7 @@ pub fn plan(
             .ok();
         let r_eq: f64 = v_hat.iter().map(|v| v.lap_time_s).sum();
         let mut cuts: Vec<Vec<Cut>> = v_hat.iter().map(|v| vec![Cut { v: v.clone() }]).collect();
-        let inertial = spread_slopes(&first, &st.inertial);
+        let inertial = along_laps(&first, &st.inertial);
         let (f_hat, d_hat, v_hat, r_hat) = match tried {
             Some((fs, ds, vs)) => {
                 for (c, v) in cuts.iter_mut().zip(&vs) {
