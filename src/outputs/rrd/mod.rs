@@ -88,11 +88,7 @@ pub fn encode_rrd(path: &Path, study: &Study) -> Result<Vec<u8>> {
     log_study(&mut w, study)?;
     let (layout, plots) = blueprint::blueprint(&w.logged, study.optimal.is_some());
     send_blueprint(&rec, layout, &plots).map_err(|e| fail(&e))?;
-    rec.flush_blocking().map_err(|e| fail(&e))?;
-    let bytes = storage.drain_as_bytes().map_err(|e| fail(&e))?;
-    drop(storage);
-    drop(rec);
-    Ok(bytes)
+    finish(rec, storage, path)
 }
 
 /// Sends `layout` as the active and default blueprint of `rec`, with every time-series view
@@ -179,6 +175,25 @@ fn send_blueprint_over(
         },
     );
     Ok(())
+}
+
+/// A recording's bytes: the stream flushed, then its memory sink drained.
+pub(super) fn finish(
+    rec: RecordingStream,
+    storage: rerun::sink::MemorySinkStorage,
+    path: &Path,
+) -> Result<Vec<u8>> {
+    let fail = |e: &dyn Display| rerun_error(path, e);
+    rec.flush_blocking().map_err(|e| fail(&e))?;
+    let bytes = storage.drain_as_bytes().map_err(|e| fail(&e))?;
+    drop(storage);
+    drop(rec);
+    Ok(bytes)
+}
+
+/// A number with `prec` decimals, or "–" (the recordings' summaries).
+pub(super) fn opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or("–".to_string(), |x| format!("{x:.prec$}"))
 }
 
 fn rerun_error(path: &Path, e: &dyn Display) -> Error {

@@ -25,7 +25,7 @@ use rerun::components::{MarkerShape, MediaType};
 use rerun::{RecordingStreamBuilder, Scalars, SeriesLines, SeriesPoints, TextDocument, TimeColumn};
 
 use super::style::{rgb, MGUH, MGUK, P1, P3};
-use super::{rerun_error, send_blueprint_over, APPLICATION_ID};
+use super::{finish, opt, rerun_error, send_blueprint_over, APPLICATION_ID};
 use crate::error::{Error, Result};
 use crate::study::PlanDocument;
 use rerun::datatypes::{TimeInt, TimeRange, TimeRangeBoundary};
@@ -240,15 +240,7 @@ pub fn encode_plan_rrd(path: &Path, d: &PlanDocument) -> Result<Vec<u8>> {
         end: TimeRangeBoundary::Absolute(TimeInt(d.laps.len() as i64 + 1)),
     };
     send_blueprint_over(&rec, layout, &plots, laps_range).map_err(|e| fail(&e))?;
-    rec.flush_blocking().map_err(|e| fail(&e))?;
-    let bytes = storage.drain_as_bytes().map_err(|e| fail(&e))?;
-    drop(storage);
-    drop(rec);
-    Ok(bytes)
-}
-
-fn opt(v: Option<f64>, prec: usize) -> String {
-    v.map_or("–".to_string(), |x| format!("{x:.prec$}"))
+    finish(rec, storage, path)
 }
 
 /// The summary: the race, its times, the fuel-mass sensitivity, the convergence and the

@@ -21,7 +21,7 @@ use rerun::components::{MarkerShape, MediaType};
 use rerun::{RecordingStreamBuilder, Scalars, SeriesLines, SeriesPoints, TextDocument, TimeColumn};
 
 use super::style::{rgb, MGUH, MGUK, P1, P3};
-use super::{rerun_error, send_blueprint, APPLICATION_ID};
+use super::{finish, opt, rerun_error, send_blueprint, APPLICATION_ID};
 use crate::error::{Error, Result};
 use crate::study::SweepReport;
 
@@ -118,15 +118,7 @@ pub fn encode_sweep_rrd(path: &Path, report: &SweepReport) -> Result<Vec<u8>> {
     .map_err(|e| fail(&e))?;
     let (layout, plots) = blueprint();
     send_blueprint(&rec, layout, &plots).map_err(|e| fail(&e))?;
-    rec.flush_blocking().map_err(|e| fail(&e))?;
-    let bytes = storage.drain_as_bytes().map_err(|e| fail(&e))?;
-    drop(storage);
-    drop(rec);
-    Ok(bytes)
-}
-
-fn opt(v: Option<f64>, prec: usize) -> String {
-    v.map_or("–".to_string(), |x| format!("{x:.prec$}"))
+    finish(rec, storage, path)
 }
 
 /// The summary: what was swept and the table of the points.
