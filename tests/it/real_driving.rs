@@ -613,3 +613,71 @@ fn a_lap_timer_file_without_throttle_identifies_the_f1_car_driven_as_real_driver
         100.0 * d_err
     );
 }
+
+/// A GPS-only session (speed, x/y and throttle; the accelerations derived) of the F1 car at
+/// the limit on the repository's circuit. The a_lat the ingest derives from the path
+/// (v·ψ̇ over ±0.5 s) is the path again, smoothed over ±30 m at 60 m/s: auto once chose it
+/// by heading closure and γ missed the track by 7.2 % RMS, which made Problem 1 1.2 %
+/// faster than the lap. The path's own γ, twiced kernel: 3.85 % and −0.10 % (fidelity
+/// bench, `lapmcap-gp/f1/limit/gps`).
+#[test]
+fn a_gps_only_lap_takes_its_curvature_from_the_path_not_from_the_a_lat_derived_from_it() {
+    let track = SimTrack::load(&common::repo().join("fixtures/tracks/lapmcap-gp.toml")).unwrap();
+    let car = Vehicle::f1_hybrid();
+    let opts = SimOptions {
+        envelope: sim::default_envelope(),
+        laps: 3,
+        seed: 21,
+        ..SimOptions::default()
+    };
+    let session = sim::simulate(&track, &car, &opts).unwrap();
+    let dir = common::tmp("real_driving_gps_only");
+    let path = dir.join("gp-gps.mcap");
+    sim::write::write_mcap(&path, &session, sim::write::Layout::Canonical, T0).unwrap();
+    let mut map = ChannelMap::canonical();
+    for s in [Signal::AccelLong, Signal::AccelLat, Signal::YawRate] {
+        map.signals.remove(&s);
+    }
+    let s = study(
+        &path,
+        &StudyOptions {
+            map: Some((map, "gps-only".into())),
+            vehicle: car.clone(),
+            identify: Some(IdentifyOptions::default()),
+            ..StudyOptions::default()
+        },
+    )
+    .unwrap();
+    let t = &s.table;
+    assert_eq!(
+        t.curvature.source,
+        CurvatureSource::Xy,
+        "{}",
+        t.curvature.choice
+    );
+    assert!(
+        t.curvature.choice.contains("derived from the x/y path"),
+        "{}",
+        t.curvature.choice
+    );
+    let err = (t
+        .s_m
+        .iter()
+        .zip(&t.gamma_1pm)
+        .map(|(s, g)| (g - track.gamma_at(*s)).powi(2))
+        .sum::<f64>()
+        / t.s_m.len() as f64)
+        .sqrt()
+        / track.rms_curvature();
+    assert!(
+        err < 0.042,
+        "γ RMS error {:.2} % of the track's",
+        100.0 * err
+    );
+    let p1 = s.optimal.as_ref().unwrap().p1.lap_time_s / t.euler_time_s - 1.0;
+    assert!(
+        p1.abs() < 0.003,
+        "P1 {:+.2} % of the measured lap",
+        100.0 * p1
+    );
+}
