@@ -151,18 +151,7 @@ impl LapTable {
         let (long, accel_long) = longitudinal(lap, opts.accel_long);
         let a_long = at(Signal::AccelLong).unwrap_or_default();
         let a_long_gg = lap.at_s(&long, &s_m);
-        // A GPS-only lap's a_lat is derived from the x/y path (v·ψ̇ over a time window).
-        // When the path's own curvature is the lap's γ, the grid's a_lat is v²·γ: the
-        // lateral acceleration the g-g points and Problem 1 use, not a second, smoother
-        // derivation of the same path (a check of the envelope against the table would
-        // otherwise measure one quantity against a fit of the other).
-        let lateral_of_path =
-            report.source == CurvatureSource::Xy && lap.derived.contains(&Signal::AccelLat);
-        let a_lat = if lateral_of_path {
-            v.iter().zip(&gamma).map(|(v, g)| v * v * g).collect()
-        } else {
-            at(Signal::AccelLat).unwrap_or_default()
-        };
+        let a_lat = at(Signal::AccelLat).unwrap_or_default();
         let throttle = at(Signal::Throttle).unwrap_or_default();
         let slope = at(Signal::Slope).unwrap_or_else(|| vec![0.0; n]);
         let t_s = lap.at_s(&lap.t, &s_m);

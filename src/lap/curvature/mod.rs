@@ -394,16 +394,7 @@ pub fn lap_curvature(
         }
     }
     let (pick, choice) = if opts.source == CurvatureSource::Auto {
-        // An a_lat the ingest derived from the x/y path (v·ψ̇ of local fits over time) is
-        // the path again, smoothed over a time window that widens with speed (±0.5 s is
-        // ±30 m at 60 m/s): the path's own curvature is the better estimate of the same
-        // thing, so auto does not pick it (the fidelity bench's GPS-only laps: γ error
-        // 3.7–7.2 % from the derived a_lat, 2.7–4.6 % from the path).
-        let derived_alat = lap.derived.contains(&Signal::AccelLat)
-            && closures.iter().any(|c| c.source == CurvatureSource::Xy);
-        let eligible = |i: &usize| !(derived_alat && closures[*i].source == CurvatureSource::ALat);
         let best = (0..closures.len())
-            .filter(eligible)
             .min_by(|&a, &b| {
                 closures[a]
                     .closure_error
@@ -414,7 +405,6 @@ pub fn lap_curvature(
         // A near tie goes to the first in preference order (yaw rate, x/y, a_lat).
         let e = closures[best].closure_error.abs();
         let pick = (0..closures.len())
-            .filter(eligible)
             .find(|&i| closures[i].closure_error.abs() <= e + CLOSURE_TIE)
             .unwrap_or(best);
         let others: Vec<String> = closures
@@ -423,7 +413,7 @@ pub fn lap_curvature(
             .map(|c| format!("{} {:+.1} %", c.source, 100.0 * c.closure_error))
             .collect();
         let why = format!(
-            "auto: {} closes best ({:+.1} % of {} turn(s){}){}",
+            "auto: {} closes best ({:+.1} % of {} turn(s){})",
             closures[pick].source,
             100.0 * closures[pick].closure_error,
             closures[pick].turns,
@@ -431,11 +421,6 @@ pub fn lap_curvature(
                 ", the only source".to_string()
             } else {
                 format!("; {}", others.join(", "))
-            },
-            if derived_alat {
-                "; a_lat derived from the x/y path is the path again, not a source of its own"
-            } else {
-                ""
             }
         );
         (pick, why)

@@ -2,7 +2,7 @@
 //! speed floor left out) smoothed over distance, or the curvature of the smoothed x/y
 //! path with its small start/finish gap closed.
 
-use super::xy::{xy_curve, xy_curve_twiced};
+use super::xy::xy_curve;
 use super::{CurvatureSource, XY_LENGTH_SIGMA_M};
 use crate::error::{Error, Result};
 use crate::ingest::Signal;
@@ -36,13 +36,6 @@ fn needs(source: CurvatureSource) -> &'static [Signal] {
 pub(super) fn available(lap: &LapSamples, source: CurvatureSource) -> bool {
     !matches!(source, CurvatureSource::Auto | CurvatureSource::Fused)
         && needs(source).iter().all(|s| lap.col(*s).is_some())
-}
-
-/// Whether the x/y path is the lap's only curvature measurement: no yaw rate, and no
-/// a_lat but one derived from the path itself.
-pub(super) fn path_only(lap: &LapSamples) -> bool {
-    lap.col(Signal::YawRate).is_none()
-        && (lap.col(Signal::AccelLat).is_none() || lap.derived.contains(&Signal::AccelLat))
 }
 
 /// The raw γ of an inertial source per sample, num / v^`pow` (a_lat/v², yaw_rate/v);
@@ -206,16 +199,7 @@ pub(super) fn gamma(
             let gy = y[n] - y[0];
             let xc: Vec<f64> = (0..n).map(|i| x[i] - gx * lap.s[i] / period).collect();
             let yc: Vec<f64> = (0..n).map(|i| y[i] - gy * lap.s[i] / period).collect();
-            // With no inertial sensor the path gives the corners too, and the twiced
-            // kernel's lower bias pays (fidelity bench, GPS-only laps: γ error 4.3 → 3.9 %
-            // on the repository's circuit, 4.1 → 2.6 % on Budapest). Beside a gyro or an
-            // accelerometer it stays the plain Gaussian: there the path is the closure
-            // check and the fusion's long wavelengths, as before.
-            let curve = if path_only(lap) {
-                xy_curve_twiced(&lap.s[..n], &xc, &yc, period, h, 1.0)
-            } else {
-                xy_curve(&lap.s[..n], &xc, &yc, period, h, 1.0)
-            };
+            let curve = xy_curve(&lap.s[..n], &xc, &yc, period, h, 1.0);
             // Smoothing shortens a curve by about σ²γ²/2: measure the length on a lightly
             // smoothed copy, which still averages out the position noise.
             xy_length_m = Some(

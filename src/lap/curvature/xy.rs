@@ -51,41 +51,11 @@ impl XyCurve {
 /// Smooths a closed x(s), y(s) with Gaussian σ = `h` onto a grid of about `step`, and computes
 /// its signed curvature (x'y'' − y'x'')/|r'|³ and length. `s` need not be arc length.
 pub fn xy_curve(s: &[f64], x: &[f64], y: &[f64], period: f64, h: f64, step: f64) -> XyCurve {
-    curve_of(s, x, y, period, h, step, false)
-}
-
-/// [`xy_curve`] with the twiced Gaussian 2·G_σ − G_σ∗G_σ (Tukey's twicing: the smoothing's
-/// residual smoothed once more and added back), a fourth-order kernel. A Gaussian's bias
-/// is −σ²/2·γ'' (a corner's apex flattened, its entry and exit widened); the twiced
-/// kernel cancels that term at the cost of a little more noise at the same σ. The lap's
-/// x/y curvature source uses it: on simulated laps with GPS-grade positions (5 cm at
-/// 100 Hz) it halves the γ error of the plain kernel on the sharpest circuit.
-pub fn xy_curve_twiced(s: &[f64], x: &[f64], y: &[f64], period: f64, h: f64, step: f64) -> XyCurve {
-    curve_of(s, x, y, period, h, step, true)
-}
-
-fn curve_of(
-    s: &[f64],
-    x: &[f64],
-    y: &[f64],
-    period: f64,
-    h: f64,
-    step: f64,
-    twiced: bool,
-) -> XyCurve {
     let m = ((period / step).round() as usize).max(8);
     let d = period / m as f64;
     let grid: Vec<f64> = (0..m).map(|k| k as f64 * d).collect();
-    let mut xs = smooth::periodic(s, x, period, &grid, h);
-    let mut ys = smooth::periodic(s, y, period, &grid, h);
-    if twiced {
-        let xss = smooth::periodic(&grid, &xs, period, &grid, h);
-        let yss = smooth::periodic(&grid, &ys, period, &grid, h);
-        for k in 0..m {
-            xs[k] = 2.0 * xs[k] - xss[k];
-            ys[k] = 2.0 * ys[k] - yss[k];
-        }
-    }
+    let xs = smooth::periodic(s, x, period, &grid, h);
+    let ys = smooth::periodic(s, y, period, &grid, h);
     let mut gamma = vec![0.0; m];
     let mut length = 0.0;
     for k in 0..m {
@@ -223,35 +193,5 @@ mod tests {
         };
         let c = p.curve(5.0, 1.0).by_arc_length(1.0);
         assert!(c.gamma.iter().all(|gi| (gi + 1.0 / r).abs() < 0.01 / r));
-    }
-
-    #[test]
-    fn the_twiced_kernel_removes_the_gaussians_curvature_bias_on_a_tight_circle() {
-        // A Gaussian of σ shrinks a circle of radius R by exp(−σ²/2R²): on R = 40 m with
-        // σ = 8 m, γ comes out 2.0 % high. Twicing leaves 1 − (1 − e^{−a})² of the radius
-        // (a = σ²/2R²): γ 0.04 % high.
-        let r = 40.0;
-        let n = 2000;
-        let (x, y): (Vec<f64>, Vec<f64>) = (0..n)
-            .map(|i| {
-                let a = i as f64 / n as f64 * std::f64::consts::TAU;
-                (r * a.cos(), r * a.sin())
-            })
-            .unzip();
-        let s: Vec<f64> = (0..n)
-            .map(|i| i as f64 / n as f64 * std::f64::consts::TAU * r)
-            .collect();
-        let len = std::f64::consts::TAU * r;
-        let mean = |c: &XyCurve| c.gamma.iter().sum::<f64>() / c.gamma.len() as f64 * r - 1.0;
-        let plain = mean(&xy_curve(&s, &x, &y, len, 8.0, 0.5));
-        let twiced = mean(&xy_curve_twiced(&s, &x, &y, len, 8.0, 0.5));
-        let a: f64 = 64.0 / (2.0 * r * r);
-        assert!((plain - (a.exp() - 1.0)).abs() < 1e-3, "plain {plain}");
-        let expect = 1.0 / (1.0 - (1.0 - (-a).exp()).powi(2)) - 1.0;
-        assert!(
-            (twiced - expect).abs() < 2e-4,
-            "twiced {twiced} vs {expect}"
-        );
-        assert!(twiced.abs() < 0.05 * plain.abs(), "{twiced} vs {plain}");
     }
 }
