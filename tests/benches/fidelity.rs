@@ -8,7 +8,8 @@
 //!   80 m before braking zones, a throttle sensor saturating at 0.985); sensor noise; all
 //!   sensors, GPS only (speed, x/y, throttle, lap: the accelerations derived), and on two
 //!   circuits GPS only without throttle or brake (a lap timer's file: the throttle
-//!   derived from the power the car puts down). Columns:
+//!   derived from the power the car puts down) and GPS only at a logger's rates (`gps10`:
+//!   the `split` layout at 50 Hz, the GPS at 10 Hz, the speed at 25 Hz). Columns:
 //!   γ RMS error / the track's RMS curvature, the worst |a_lat,max / truth − 1| over the
 //!   fit's speed range, r± errors, the identified P/m and c_d0/m errors, P1 against the
 //!   measured lap and against P1 of the true car with the true envelope on the same
@@ -148,6 +149,9 @@ struct SimCase {
     gps_only: bool,
     /// GPS only and no throttle either (a lap timer's file: the throttle is derived).
     no_throttle: bool,
+    /// A logger's rates instead of 100 Hz everywhere: the `split` layout at 50 Hz (GPS at
+    /// 10 Hz, the speed at 25 Hz), read through `fixtures/maps/split.toml`.
+    logger_rates: bool,
 }
 
 fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
@@ -170,6 +174,7 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
         laps: 3,
         seed: 21,
         driver: case.driver,
+        rate_hz: if case.logger_rates { 50.0 } else { 100.0 },
         ..SimOptions::default()
     };
     let session = match sim::simulate(&case.track, &case.car, &opts) {
@@ -180,12 +185,28 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
         }
     };
     let path = dir.join(format!("{}.mcap", case.name.replace(['/', ' '], "_")));
-    if let Err(e) = sim::write::write_mcap(&path, &session, sim::write::Layout::Canonical, T0) {
+    let layout = if case.logger_rates {
+        sim::write::Layout::Split
+    } else {
+        sim::write::Layout::Canonical
+    };
+    if let Err(e) = sim::write::write_mcap(&path, &session, layout, T0) {
         row.error = Some(format!("write: {e}"));
         return row;
     }
+    let base = if case.logger_rates {
+        match ChannelMap::from_file(&repo().join("fixtures/maps/split.toml")) {
+            Ok(m) => m,
+            Err(e) => {
+                row.error = Some(format!("map: {e}"));
+                return row;
+            }
+        }
+    } else {
+        ChannelMap::canonical()
+    };
     let map = case.gps_only.then(|| {
-        let mut m = ChannelMap::canonical();
+        let mut m = base.clone();
         for s in [Signal::AccelLong, Signal::AccelLat, Signal::YawRate] {
             m.signals.remove(&s);
         }
@@ -434,18 +455,25 @@ fn main() {
             {
                 // GPS only without a throttle on two circuits (the throttle derived).
                 let bare = ["lapmcap-gp", "Silverstone"].contains(&track.name.as_str());
-                for (gps_only, no_throttle) in [(false, false), (true, false), (true, true)] {
-                    if no_throttle && !bare {
+                // ... and GPS only at a logger's 10 Hz there.
+                for (gps_only, no_throttle, logger_rates) in [
+                    (false, false, false),
+                    (true, false, false),
+                    (true, true, false),
+                    (true, false, true),
+                ] {
+                    if (no_throttle || logger_rates) && !bare {
                         continue;
                     }
                     cases.push(SimCase {
                         name: format!(
                             "{}/{car_name}/{driver_name}/{}",
                             track.name,
-                            match (gps_only, no_throttle) {
-                                (false, _) => "all",
-                                (true, false) => "gps",
-                                (true, true) => "gps-nothr",
+                            match (gps_only, no_throttle, logger_rates) {
+                                (false, _, _) => "all",
+                                (true, _, true) => "gps10",
+                                (true, false, _) => "gps",
+                                (true, true, _) => "gps-nothr",
                             }
                         ),
                         track: track.clone(),
@@ -454,6 +482,7 @@ fn main() {
                         driver,
                         gps_only,
                         no_throttle,
+                        logger_rates,
                     });
                 }
             }
