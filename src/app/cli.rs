@@ -434,12 +434,14 @@ pub struct LapArgs {
 #[derive(Debug, Args)]
 pub struct FitSettings {
     /// The loss: the paper's distance Σδ; asymmetric (points inside the envelope weigh
-    /// --fit-inside-weight, so samples below the limit pull less); or trimmed (the
+    /// --fit-inside-weight, so samples below the limit pull less); trimmed (the
     /// distance over the points not farther inside than 2.5 × the points' noise about
-    /// the envelope, read from the points outside it).
-    #[arg(long, default_value = "asymmetric", value_parser = ["distance", "asymmetric", "trimmed"])]
+    /// the envelope, read from the points outside it); or screened (the default: the
+    /// asymmetric loss over the points not farther inside than 4 × that noise, so that
+    /// stretches driven well inside the limit do not pull the boundary in).
+    #[arg(long, default_value = "screened", value_parser = ["distance", "asymmetric", "trimmed", "screened"])]
     pub fit_loss: String,
-    /// Weight of the points inside the envelope with --fit-loss asymmetric.
+    /// Weight of the points inside the envelope with --fit-loss asymmetric or screened.
     #[arg(long, default_value_t = DEFAULT_INSIDE_WEIGHT, value_name = "W")]
     pub fit_inside_weight: f64,
     /// Bounds of the fit: physical (a_lat,max non-decreasing with speed, and never more

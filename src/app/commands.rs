@@ -259,6 +259,10 @@ fn fit_options(a: &FitSettings) -> FitOptions {
             "trimmed" => Loss::Trimmed {
                 sigmas: lapmcap::envelope::fit::DEFAULT_TRIM_SIGMAS,
             },
+            "screened" => Loss::Screened {
+                sigmas: lapmcap::envelope::fit::DEFAULT_SCREEN_SIGMAS,
+                inside_weight: a.fit_inside_weight,
+            },
             _ => Loss::Distance,
         },
         bounds: match a.fit_bounds.as_str() {

@@ -135,6 +135,18 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
                 "trimmed distance Σδ ({sigmas} noise σ; nothing left out: the asymmetric fit)"
             ),
         },
+        Loss::Screened {
+            sigmas,
+            inside_weight,
+        } => match &f.trim {
+            Some(t) => format!(
+                "screened asymmetric (inside weight {inside_weight}) over the {} of {} points not farther inside than {sigmas} × the noise {:.3} m/s² ({} round(s))",
+                t.kept, f.n_points, t.noise_mps2, t.rounds
+            ),
+            None => format!(
+                "screened asymmetric (inside weight {inside_weight}, {sigmas} noise σ; nothing left out: the asymmetric fit)"
+            ),
+        },
     };
     let b = &f.bounds;
     let bounds = match (b.non_decreasing, b.percentile_margin, b.exact) {

@@ -25,7 +25,7 @@
 //! (the simulated cases' curvature source instead of `auto`), `-- --smoothing M` (their
 //! curvature σ instead of the cross-validated one), `-- --verbose` (the
 //! derivations and the identification of each case on stderr), `-- --json PATH` (the
-//! rows as JSON too, for a before/after comparison), `-- --fit-loss distance|asymmetric|trimmed`
+//! rows as JSON too, for a before/after comparison), `-- --fit-loss distance|asymmetric|trimmed|screened`
 //! (every case's fit loss instead of the default), `-- --keep` (the simulated sessions'
 //! MCAP files are left in the temporary folder it names).
 
@@ -396,7 +396,11 @@ fn fit_loss_arg() -> Option<lapmcap::envelope::fit::Loss> {
         "trimmed" => Loss::Trimmed {
             sigmas: DEFAULT_TRIM_SIGMAS,
         },
-        other => panic!("--fit-loss: distance, asymmetric or trimmed, not {other}"),
+        "screened" => Loss::Screened {
+            sigmas: lapmcap::envelope::fit::DEFAULT_SCREEN_SIGMAS,
+            inside_weight: DEFAULT_INSIDE_WEIGHT,
+        },
+        other => panic!("--fit-loss: distance, asymmetric, trimmed or screened, not {other}"),
     })
 }
 

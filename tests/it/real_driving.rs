@@ -102,25 +102,46 @@ fn simulated_real_driving_recovers_the_envelope_the_car_and_problem_1() {
         ..StudyOptions::default()
     };
     let new = study(&path, &base).unwrap();
-    let paper = study(
-        &path,
-        &StudyOptions {
-            table: TableOptions {
-                grip: GripOptions {
-                    rule: GripRule::Throttle,
-                    ..GripOptions::default()
-                },
-                ..TableOptions::default()
+    let throttle_rule = StudyOptions {
+        table: TableOptions {
+            grip: GripOptions {
+                rule: GripRule::Throttle,
+                ..GripOptions::default()
             },
-            ..base.clone()
+            ..TableOptions::default()
         },
-    )
-    .unwrap();
+        ..base.clone()
+    };
+    // The paper's throttle rule with the asymmetric loss, which keeps every point it is
+    // given: the stretches driven inside the limit pull the envelope in.
+    let mut asymmetric = throttle_rule.clone();
+    asymmetric.envelope.fit.loss = lapmcap::envelope::fit::Loss::Asymmetric {
+        inside_weight: lapmcap::envelope::fit::DEFAULT_INSIDE_WEIGHT,
+    };
+    let paper = study(&path, &asymmetric).unwrap();
+    // The default (screened) loss leaves those stretches out itself, so the throttle
+    // rule alone holds with it. Measured: a_lat,max 0.16 %, r+ +0.85 %, r- +0.53 %.
+    let screened = study(&path, &throttle_rule).unwrap();
+    let (a_s, rp_s, rn_s) = envelope_errors(&screened, &truth);
+    println!(
+        "throttle rule, screened loss: a_lat,max within {:.2} %, r+ {:+.2} %, r- {:+.2} %",
+        100.0 * a_s,
+        100.0 * rp_s,
+        100.0 * rn_s
+    );
+    assert!(
+        a_s < 0.005 && rp_s.abs() < 0.012 && rn_s.abs() < 0.01,
+        "throttle rule, screened: {a_s} {rp_s} {rn_s}"
+    );
     let (a_new, rp_new, rn_new) = envelope_errors(&new, &truth);
     let (a_old, rp_old, rn_old) = envelope_errors(&paper, &truth);
     for (name, s, (a, rp, rn)) in [
         ("combined", &new, (a_new, rp_new, rn_new)),
-        ("throttle", &paper, (a_old, rp_old, rn_old)),
+        (
+            "throttle (asymmetric loss)",
+            &paper,
+            (a_old, rp_old, rn_old),
+        ),
     ] {
         println!(
             "{name:>8} rule: {} GL samples; a_lat,max within {:.2} % of the truth over {:.1}..{:.1} m/s, r+ {:+.2} %, r- {:+.2} %; {}",
@@ -133,7 +154,8 @@ fn simulated_real_driving_recovers_the_envelope_the_car_and_problem_1() {
             s.table.grip.summary()
         );
     }
-    // The new rules hold the acceptance; the throttle rule alone misses it.
+    // The new rules hold the acceptance; the throttle rule alone with the asymmetric loss
+    // misses it.
     assert!(a_new < 0.03, "a_lat,max {a_new}");
     assert!(
         rp_new.abs() < 0.05 && rn_new.abs() < 0.05,
@@ -141,7 +163,7 @@ fn simulated_real_driving_recovers_the_envelope_the_car_and_problem_1() {
     );
     assert!(
         a_old > 0.03 || rp_old.abs() > 0.05 || rn_old.abs() > 0.05,
-        "the throttle rule alone should miss"
+        "the throttle rule alone with the asymmetric loss should miss"
     );
     assert!(a_old > a_new && rp_old.abs() > rp_new.abs());
     // The throttle sensor's wide-open reading is found, not assumed.

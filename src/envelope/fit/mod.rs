@@ -2,7 +2,8 @@
 //! {c1, c2, c3, r⁺, r⁻} by Nelder–Mead (argmin), with δ_i the exact distance of
 //! [`super::distance::gg_distance`] — or, optionally, a robust loss that weighs points
 //! inside the envelope less ([`Loss::Asymmetric`], like a quantile regression, so that
-//! samples well inside the limit pull less).
+//! samples well inside the limit pull less), and by default that loss over the points
+//! not far inside the envelope for the noise read on the lap ([`Loss::Screened`]).
 //!
 //! [`model`] holds the parametrisation (a_lat,max at three speeds of the data, r±), the
 //! admissible set — r± > 0, a_lat,max > 0, and the [`FitBounds`] that keep the model
@@ -59,13 +60,33 @@ pub enum Loss {
     /// at the limit nothing but noise is left out, and the boundary goes through the
     /// centre of the points instead of out by the asymmetric loss's share of the noise.
     Trimmed { sigmas: f64 },
+    /// The asymmetric loss over the points not farther inside the envelope than `sigmas`
+    /// × the points' noise about it (the RMS distance of the points outside, as
+    /// [`Loss::Trimmed`] reads it); the rest were driven inside the limit. Starts from the
+    /// asymmetric fit of every point and repeats (noise, selection, asymmetric fit) until
+    /// the selection settles. On a lap driven at the limit nothing but the far tail of
+    /// the noise is left out, and it is the asymmetric fit; where the driver stayed well
+    /// inside the limit (a stretch at three quarters of the grip) those points stop
+    /// pulling the boundary in; on a real lap, whose points spread about the limit by
+    /// more than any sensor noise, the noise read is that spread and little is left out.
+    Screened { sigmas: f64, inside_weight: f64 },
 }
 
 /// The default of [`Loss::Trimmed`]: points farther inside than 2.5 noise standard
 /// deviations (0.6 % of the points of a lap driven at the limit) are the driver's.
 pub const DEFAULT_TRIM_SIGMAS: f64 = 2.5;
 
-/// Fits of [`Loss::Trimmed`] after its asymmetric start, at most.
+/// The default of [`Loss::Screened`]: points farther inside than 4 noise deviations are
+/// the driver's. The asymmetric fit puts the boundary out by about 0.4 σ, so the
+/// screen is about 3.6 σ below the limit on a lap driven at it (0.02 % of the points),
+/// while a stretch at 75 % of the grip is tens of σ inside. Fidelity bench, the 16
+/// all-sensor simulated laps against the asymmetric default: a_lat,max worst 10.05 →
+/// 2.11 %, r⁻ 2.57 → 1.32 %, r⁺ 1.45 → 1.50 %; the laps at the limit and the real laps
+/// unchanged to ±0.15 % in P1.
+pub const DEFAULT_SCREEN_SIGMAS: f64 = 4.0;
+
+/// Fits of [`Loss::Trimmed`] and [`Loss::Screened`] after their asymmetric start, at
+/// most.
 const TRIM_ROUNDS: usize = 4;
 
 /// Bounds that keep the envelope physical over the data's speed range.
@@ -117,8 +138,8 @@ impl FitBounds {
 }
 
 /// Settings of the Problem 2 search. `Default` is what `lapmcap fit` and `ingest` use:
-/// the physical bounds and the asymmetric loss; [`FitOptions::paper`] is Problem 2 as
-/// printed.
+/// the physical bounds and the screened asymmetric loss; [`FitOptions::paper`] is Problem 2
+/// as printed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FitOptions {
     /// Iteration cap of one Nelder–Mead run.
@@ -152,7 +173,8 @@ impl Default for FitOptions {
             initial_step: 0.1,
             restart_step: 0.05,
             initial: None,
-            loss: Loss::Asymmetric {
+            loss: Loss::Screened {
+                sigmas: DEFAULT_SCREEN_SIGMAS,
                 inside_weight: DEFAULT_INSIDE_WEIGHT,
             },
             bounds: FitBounds::default(),
@@ -190,10 +212,12 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
         let d = gg_distance(env, p.a_lat, p.a_p, p.v);
         match loss {
             Loss::Distance | Loss::Trimmed { .. } => d,
-            Loss::Asymmetric { inside_weight } if normalised_radius(env, p) < 1.0 => {
+            Loss::Asymmetric { inside_weight } | Loss::Screened { inside_weight, .. }
+                if normalised_radius(env, p) < 1.0 =>
+            {
                 inside_weight * d
             }
-            Loss::Asymmetric { .. } => d,
+            Loss::Asymmetric { .. } | Loss::Screened { .. } => d,
         }
     };
     let chunk_sum = |c: &[GlPoint]| -> f64 { c.iter().map(one).sum() };
@@ -211,8 +235,23 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
 /// acceleration at all, or invalid options.
 pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
     validate(points, opts)?;
-    if let Loss::Trimmed { sigmas } = opts.loss {
-        return fit_trimmed(points, opts, sigmas);
+    match opts.loss {
+        Loss::Trimmed { sigmas } => {
+            return fit_trimmed(points, opts, sigmas, DEFAULT_INSIDE_WEIGHT, Loss::Distance)
+        }
+        Loss::Screened {
+            sigmas,
+            inside_weight,
+        } => {
+            return fit_trimmed(
+                points,
+                opts,
+                sigmas,
+                inside_weight,
+                Loss::Asymmetric { inside_weight },
+            )
+        }
+        Loss::Distance | Loss::Asymmetric { .. } => {}
     }
     let model = SpeedModel::new(points, &opts.bounds);
     let guess = match &opts.initial {
@@ -364,14 +403,21 @@ fn signed_distance(env: &Envelope, p: &GlPoint) -> f64 {
     }
 }
 
-/// [`Loss::Trimmed`]: the asymmetric fit, then (noise, selection, distance fit) until the
-/// selection stops changing. The report's statistics are over every point.
-fn fit_trimmed(points: &[GlPoint], opts: &FitOptions, sigmas: f64) -> Result<FitReport> {
+/// [`Loss::Trimmed`] and [`Loss::Screened`]: the asymmetric fit (inside weight
+/// `start_weight`), then (noise, selection, fit with the `inner` loss) until the selection
+/// stops changing. The report's statistics are over every point.
+fn fit_trimmed(
+    points: &[GlPoint],
+    opts: &FitOptions,
+    sigmas: f64,
+    start_weight: f64,
+    inner: Loss,
+) -> Result<FitReport> {
     let start = fit(
         points,
         &FitOptions {
             loss: Loss::Asymmetric {
-                inside_weight: DEFAULT_INSIDE_WEIGHT,
+                inside_weight: start_weight,
             },
             ..opts.clone()
         },
@@ -400,7 +446,7 @@ fn fit_trimmed(points: &[GlPoint], opts: &FitOptions, sigmas: f64) -> Result<Fit
             .map(|(p, _)| *p)
             .collect();
         let distance = FitOptions {
-            loss: Loss::Distance,
+            loss: inner,
             initial: Some(env),
             ..opts.clone()
         };
@@ -573,6 +619,10 @@ fn validate(points: &[GlPoint], opts: &FitOptions) -> Result<()> {
         Loss::Distance => true,
         Loss::Asymmetric { inside_weight } => inside_weight > 0.0 && inside_weight <= 1.0,
         Loss::Trimmed { sigmas } => sigmas.is_finite() && sigmas > 0.0,
+        Loss::Screened {
+            sigmas,
+            inside_weight,
+        } => sigmas.is_finite() && sigmas > 0.0 && inside_weight > 0.0 && inside_weight <= 1.0,
     };
     let b = &opts.bounds;
     let bounds_ok = b.percentile_margin.is_none_or(|m| (0.0..1.0).contains(&m))
@@ -781,6 +831,73 @@ mod tests {
         );
         let tr = t_report.trim.expect("a trim report");
         assert!(tr.kept < inside.len() * 82 / 100, "{tr:?}");
+    }
+
+    #[test]
+    fn the_screened_loss_is_the_asymmetric_fit_at_the_limit_and_ignores_the_driver_inside_it() {
+        let truth = REFERENCE_ENVELOPE;
+        let noisy = SynthOptions {
+            n: 4000,
+            noise_sigma: 0.4,
+            seed: 7,
+            ..SynthOptions::default()
+        };
+        let fit_with = |pts: &[GlPoint], loss: Loss| {
+            fit(
+                pts,
+                &FitOptions {
+                    loss,
+                    ..FitOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let asym = Loss::Asymmetric {
+            inside_weight: DEFAULT_INSIDE_WEIGHT,
+        };
+        let screened = FitOptions::default().loss;
+        assert_eq!(
+            screened,
+            Loss::Screened {
+                sigmas: DEFAULT_SCREEN_SIGMAS,
+                inside_weight: DEFAULT_INSIDE_WEIGHT
+            }
+        );
+        let pts = sample_points(&truth, &noisy);
+        let a = errors(&fit_with(&pts, asym).envelope, &truth);
+        let s_report = fit_with(&pts, screened);
+        let s = errors(&s_report.envelope, &truth);
+        eprintln!("at the limit: asymmetric {a:?}, screened {s:?}");
+        for (x, y) in [(a.0, s.0), (a.1, s.1), (a.2, s.2)] {
+            assert!((x - y).abs() < 1e-3, "asymmetric {a:?} vs screened {s:?}");
+        }
+        let tr = s_report.trim.expect("a screen report");
+        assert!(tr.kept as f64 > 0.995 * pts.len() as f64, "{tr:?}");
+        // A fifth of the points driven at 50–80 % of the limit: the asymmetric fit is
+        // pulled in, the screened one leaves them out and keeps its at-the-limit error.
+        let inside = sample_points(
+            &truth,
+            &SynthOptions {
+                inside_fraction: 0.2,
+                inside_radius: (0.5, 0.8),
+                ..noisy.clone()
+            },
+        );
+        let ai = errors(&fit_with(&inside, asym).envelope, &truth);
+        let s_report = fit_with(&inside, screened);
+        let si = errors(&s_report.envelope, &truth);
+        eprintln!("a fifth inside: asymmetric {ai:?}, screened {si:?}");
+        assert!((si.0 - s.0).abs() < 0.003, "screened: {s:?} → {si:?}");
+        assert!(
+            (si.1 - s.1).abs() < 0.003 && (si.2 - s.2).abs() < 0.003,
+            "{s:?} → {si:?}"
+        );
+        let tr = s_report.trim.expect("a screen report");
+        assert!(tr.kept < inside.len() * 82 / 100, "{tr:?}");
+        // Measured: at the limit 1.77 % / +0.74 % / −0.15 %; a fifth inside 1.54 % /
+        // +0.87 % / −0.04 %. (A speed band driven only inside the limit is not recovered:
+        // every point above 70 m/s at 75 % of the grip bends a_lat,max 19 % low with
+        // either loss, the start fitting them as the limit.)
     }
 
     #[test]

@@ -81,13 +81,13 @@ pub struct FitReport {
     pub termination: String,
     /// `verdict` is `Converged`.
     pub converged: bool,
-    /// With [`super::Loss::Trimmed`]: the noise read from the points and what was left
+    /// With [`super::Loss::Trimmed`] or [`super::Loss::Screened`]: the noise read from the points and what was left
     /// out as driven inside the limit.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub trim: Option<TrimReport>,
 }
 
-/// What [`super::Loss::Trimmed`] left out, and the noise it read.
+/// What [`super::Loss::Trimmed`] or [`super::Loss::Screened`] left out, and the noise it read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrimReport {
     /// The points' noise about the boundary: the RMS distance of the points outside the
