@@ -482,7 +482,7 @@ fn fit_trimmed(
     let model = SpeedModel::new(points, &opts.bounds);
     Ok(FitReport {
         objective: st.objective,
-        loss_objective: trim.as_ref().map_or(st.objective, |_| best.objective),
+        loss_objective: trim.as_ref().map_or(st.objective, |_| best.loss_objective),
         mean_distance: st.mean,
         rms_distance: st.rms,
         max_distance: st.max,
