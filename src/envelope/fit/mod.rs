@@ -78,7 +78,8 @@ pub const DEFAULT_TRIM_SIGMAS: f64 = 2.5;
 
 /// The default of [`Loss::Screened`]: points farther inside than 4 noise deviations are
 /// the driver's. The asymmetric fit puts the boundary out by about 0.4 σ, so the
-/// screen is about 3.6 σ below the limit on a lap driven at it (0.02 % of the points),
+/// screen is about 3.6 σ below the limit on a lap driven at it (0.02 % of Gaussian
+/// noise; 32 of the 5243 grip-limited points of `fixtures/gp.mcap`, a lap at the limit),
 /// while a stretch at 75 % of the grip is tens of σ inside. Fidelity bench, the 16
 /// all-sensor simulated laps against the asymmetric default: a_lat,max worst 10.05 →
 /// 2.11 %, r⁻ 2.57 → 1.32 %, r⁺ 1.45 → 1.50 %; the laps at the limit and the real laps
