@@ -439,7 +439,8 @@ pub struct FitSettings {
     /// the envelope, read from the points outside it); or screened (the default: the
     /// asymmetric loss over the points not farther inside than 4 × that noise, so that
     /// stretches driven well inside the limit do not pull the boundary in).
-    #[arg(long, default_value = "screened", value_parser = ["distance", "asymmetric", "trimmed", "screened"])]
+    #[arg(long, default_value = "screened",
+          value_parser = PossibleValuesParser::new(lapmcap::envelope::fit::Loss::NAMES))]
     pub fit_loss: String,
     /// Weight of the points inside the envelope with --fit-loss asymmetric or screened.
     #[arg(long, default_value_t = DEFAULT_INSIDE_WEIGHT, value_name = "W")]

@@ -252,19 +252,8 @@ fn table_options(grid: &GridArg, lap: &LapArgs) -> TableOptions {
 
 fn fit_options(a: &FitSettings) -> FitOptions {
     FitOptions {
-        loss: match a.fit_loss.as_str() {
-            "asymmetric" => Loss::Asymmetric {
-                inside_weight: a.fit_inside_weight,
-            },
-            "trimmed" => Loss::Trimmed {
-                sigmas: lapmcap::envelope::fit::DEFAULT_TRIM_SIGMAS,
-            },
-            "screened" => Loss::Screened {
-                sigmas: lapmcap::envelope::fit::DEFAULT_SCREEN_SIGMAS,
-                inside_weight: a.fit_inside_weight,
-            },
-            _ => Loss::Distance,
-        },
+        // clap holds --fit-loss to Loss::NAMES.
+        loss: Loss::named(&a.fit_loss, a.fit_inside_weight).unwrap_or(Loss::Distance),
         bounds: match a.fit_bounds.as_str() {
             "none" => FitBounds::none(),
             _ => FitBounds {

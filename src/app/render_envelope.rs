@@ -6,6 +6,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use lapmcap::envelope::fit::TrimReport;
 use lapmcap::envelope::{envelope_json, EnvelopeCheck, EnvelopeChoice, FitReport, Loss};
 use lapmcap::study::IdentifyReport;
 use lapmcap::vehicle::identify::Identified;
@@ -120,6 +121,15 @@ pub fn identify_text(r: &IdentifyReport, output: Option<&Path>, toml: &str) -> S
     o
 }
 
+/// What a trimmed or screened fit kept: "the K of N points not farther inside than σ × the
+/// noise X m/s²".
+fn kept(t: &TrimReport, n: usize, sigmas: f64) -> String {
+    format!(
+        "the {} of {n} points not farther inside than {sigmas} × the noise {:.3} m/s²",
+        t.kept, t.noise_mps2
+    )
+}
+
 fn render_fit_setup(o: &mut String, f: &FitReport) {
     let loss = match f.loss {
         Loss::Distance => "distance Σδ".to_string(),
@@ -128,8 +138,9 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
         }
         Loss::Trimmed { sigmas } => match &f.trim {
             Some(t) => format!(
-                "trimmed distance Σδ (the asymmetric fit, then the distance over the {} of {} points not farther inside than {sigmas} × the noise {:.3} m/s², {} round(s))",
-                t.kept, f.n_points, t.noise_mps2, t.rounds
+                "trimmed distance Σδ (the asymmetric fit, then the distance over {}, {} round(s))",
+                kept(t, f.n_points, sigmas),
+                t.rounds
             ),
             None => format!(
                 "trimmed distance Σδ ({sigmas} noise σ; nothing left out: the asymmetric fit)"
@@ -140,8 +151,9 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
             inside_weight,
         } => match &f.trim {
             Some(t) => format!(
-                "screened asymmetric (inside weight {inside_weight}) over the {} of {} points not farther inside than {sigmas} × the noise {:.3} m/s² ({} round(s))",
-                t.kept, f.n_points, t.noise_mps2, t.rounds
+                "screened asymmetric (inside weight {inside_weight}) over {} ({} round(s))",
+                kept(t, f.n_points, sigmas),
+                t.rounds
             ),
             None => format!(
                 "screened asymmetric (inside weight {inside_weight}, {sigmas} noise σ; nothing left out: the asymmetric fit)"

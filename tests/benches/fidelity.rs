@@ -387,20 +387,10 @@ fn curvature_arg() -> Option<lapmcap::lap::curvature::CurvatureSource> {
 
 /// `--fit-loss NAME`: every case's fit loss (the defaults' weights and σ).
 fn fit_loss_arg() -> Option<lapmcap::envelope::fit::Loss> {
-    use lapmcap::envelope::fit::{Loss, DEFAULT_INSIDE_WEIGHT, DEFAULT_TRIM_SIGMAS};
-    arg_value("--fit-loss").map(|s| match s.as_str() {
-        "distance" => Loss::Distance,
-        "asymmetric" => Loss::Asymmetric {
-            inside_weight: DEFAULT_INSIDE_WEIGHT,
-        },
-        "trimmed" => Loss::Trimmed {
-            sigmas: DEFAULT_TRIM_SIGMAS,
-        },
-        "screened" => Loss::Screened {
-            sigmas: lapmcap::envelope::fit::DEFAULT_SCREEN_SIGMAS,
-            inside_weight: DEFAULT_INSIDE_WEIGHT,
-        },
-        other => panic!("--fit-loss: distance, asymmetric, trimmed or screened, not {other}"),
+    use lapmcap::envelope::fit::{Loss, DEFAULT_INSIDE_WEIGHT};
+    arg_value("--fit-loss").map(|s| {
+        Loss::named(&s, DEFAULT_INSIDE_WEIGHT)
+            .unwrap_or_else(|| panic!("--fit-loss: one of {:?}, not {s}", Loss::NAMES))
     })
 }
 

@@ -72,6 +72,28 @@ pub enum Loss {
     Screened { sigmas: f64, inside_weight: f64 },
 }
 
+impl Loss {
+    /// The names of the losses on the command line (`--fit-loss`).
+    pub const NAMES: [&'static str; 4] = ["distance", "asymmetric", "trimmed", "screened"];
+
+    /// The loss of a name of [`Loss::NAMES`], with `inside_weight` for the asymmetric and
+    /// screened losses and the defaults' σ for the trimmed and screened ones.
+    pub fn named(name: &str, inside_weight: f64) -> Option<Loss> {
+        Some(match name {
+            "distance" => Loss::Distance,
+            "asymmetric" => Loss::Asymmetric { inside_weight },
+            "trimmed" => Loss::Trimmed {
+                sigmas: DEFAULT_TRIM_SIGMAS,
+            },
+            "screened" => Loss::Screened {
+                sigmas: DEFAULT_SCREEN_SIGMAS,
+                inside_weight,
+            },
+            _ => return None,
+        })
+    }
+}
+
 /// The default of [`Loss::Trimmed`]: points farther inside than 2.5 noise standard
 /// deviations (0.6 % of the points of a lap driven at the limit) are the driver's.
 pub const DEFAULT_TRIM_SIGMAS: f64 = 2.5;
@@ -772,34 +794,52 @@ mod tests {
         )
     }
 
-    #[test]
-    fn the_trimmed_loss_is_unbiased_at_the_limit_and_ignores_the_driver_inside_it() {
-        let truth = REFERENCE_ENVELOPE;
+    /// The point sets of the loss tests: the reference envelope sampled at the limit with
+    /// 0.4 m/s² of noise, and the same with a fifth of the points at 50–80 % of the limit.
+    fn at_limit_and_inside() -> (Vec<GlPoint>, Vec<GlPoint>) {
         let noisy = SynthOptions {
             n: 4000,
             noise_sigma: 0.4,
             seed: 7,
             ..SynthOptions::default()
         };
-        let fit_with = |pts: &[GlPoint], loss: Loss| {
-            fit(
-                pts,
-                &FitOptions {
-                    loss,
-                    ..FitOptions::default()
-                },
-            )
-            .unwrap()
+        let inside = SynthOptions {
+            inside_fraction: 0.2,
+            inside_radius: (0.5, 0.8),
+            ..noisy.clone()
         };
-        let asym = Loss::Asymmetric {
-            inside_weight: DEFAULT_INSIDE_WEIGHT,
-        };
+        (
+            sample_points(&REFERENCE_ENVELOPE, &noisy),
+            sample_points(&REFERENCE_ENVELOPE, &inside),
+        )
+    }
+
+    /// The default fit with `loss`.
+    fn fit_with(pts: &[GlPoint], loss: Loss) -> FitReport {
+        fit(
+            pts,
+            &FitOptions {
+                loss,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap()
+    }
+
+    const ASYMMETRIC: Loss = Loss::Asymmetric {
+        inside_weight: DEFAULT_INSIDE_WEIGHT,
+    };
+
+    #[test]
+    fn the_trimmed_loss_is_unbiased_at_the_limit_and_ignores_the_driver_inside_it() {
+        let truth = REFERENCE_ENVELOPE;
+        let (pts, inside) = at_limit_and_inside();
+        let asym = ASYMMETRIC;
         let trimmed = Loss::Trimmed {
             sigmas: DEFAULT_TRIM_SIGMAS,
         };
         // At the limit with noise: the asymmetric loss sits out by its share of the noise,
         // the trimmed one goes through the centre and reads the noise.
-        let pts = sample_points(&truth, &noisy);
         let a = errors(&fit_with(&pts, asym).envelope, &truth);
         let t_report = fit_with(&pts, trimmed);
         let t = errors(&t_report.envelope, &truth);
@@ -814,14 +854,6 @@ mod tests {
         assert!((tr.noise_mps2 / 0.4 - 1.0).abs() < 0.15, "{tr:?}");
         assert!(tr.kept as f64 > 0.98 * pts.len() as f64, "{tr:?}");
         // A fifth of the points driven at 50–80 % of the limit: left out, the fit holds.
-        let inside = sample_points(
-            &truth,
-            &SynthOptions {
-                inside_fraction: 0.2,
-                inside_radius: (0.5, 0.8),
-                ..noisy.clone()
-            },
-        );
         let t_report = fit_with(&inside, trimmed);
         let t = errors(&t_report.envelope, &truth);
         eprintln!("a fifth inside: trimmed {t:?}");
@@ -837,25 +869,8 @@ mod tests {
     #[test]
     fn the_screened_loss_is_the_asymmetric_fit_at_the_limit_and_ignores_the_driver_inside_it() {
         let truth = REFERENCE_ENVELOPE;
-        let noisy = SynthOptions {
-            n: 4000,
-            noise_sigma: 0.4,
-            seed: 7,
-            ..SynthOptions::default()
-        };
-        let fit_with = |pts: &[GlPoint], loss: Loss| {
-            fit(
-                pts,
-                &FitOptions {
-                    loss,
-                    ..FitOptions::default()
-                },
-            )
-            .unwrap()
-        };
-        let asym = Loss::Asymmetric {
-            inside_weight: DEFAULT_INSIDE_WEIGHT,
-        };
+        let (pts, inside) = at_limit_and_inside();
+        let asym = ASYMMETRIC;
         let screened = FitOptions::default().loss;
         assert_eq!(
             screened,
@@ -864,7 +879,6 @@ mod tests {
                 inside_weight: DEFAULT_INSIDE_WEIGHT
             }
         );
-        let pts = sample_points(&truth, &noisy);
         let a = errors(&fit_with(&pts, asym).envelope, &truth);
         let s_report = fit_with(&pts, screened);
         let s = errors(&s_report.envelope, &truth);
@@ -876,14 +890,6 @@ mod tests {
         assert!(tr.kept as f64 > 0.995 * pts.len() as f64, "{tr:?}");
         // A fifth of the points driven at 50–80 % of the limit: the asymmetric fit is
         // pulled in, the screened one leaves them out and keeps its at-the-limit error.
-        let inside = sample_points(
-            &truth,
-            &SynthOptions {
-                inside_fraction: 0.2,
-                inside_radius: (0.5, 0.8),
-                ..noisy.clone()
-            },
-        );
         let ai = errors(&fit_with(&inside, asym).envelope, &truth);
         let s_report = fit_with(&inside, screened);
         let si = errors(&s_report.envelope, &truth);
