@@ -1,10 +1,10 @@
 //! Accelerations derived from the speed and the GPS path, for a session that logs no IMU
-//! axes (issue 20: GPS-only laps are a first-class case). Every derivative is the slope
-//! of a local quadratic least-squares fit ([`window_quadratic_slope`]: unbiased on a
+//! axes (issue 20: GPS-only laps are a first-class case). Every derivative is taken from
+//! a local quadratic least-squares fit ([`window_quadratic_slope`]: unbiased on a
 //! curved signal even where the window is lopsided). a_long = dv/dt over
 //! ±[`LONG_HALF_WIDTH_S`] (the window of the lap's own dv/dt, `lap::accel`); a_lat = v·ψ̇,
-//! ψ the heading of the x/y path from the slopes of x and y over ±[`HALF_WIDTH_S`], and ψ̇
-//! the slope of the unwrapped heading. Without a throttle channel (GPS lap timers such as
+//! ψ̇ from the first and second derivatives of the x/y path in one fit per axis, over the
+//! half-width of least error for the path's own measured noise ([`accel_lat`]). Without a throttle channel (GPS lap timers such as
 //! RaceBox or VBOX log none), a stand-in throttle from the power the car puts down
 //! ([`throttle`]). The derivation is stated with every derived column
 //! ([`Derived::how`]): inspect, stderr and the summary say so. Pure functions.
@@ -12,12 +12,8 @@
 use serde::Serialize;
 
 use super::map::{ChannelMap, Signal};
-use crate::numeric::path::unwrap_angles;
 use crate::numeric::stats::window_quadratic_slope;
 
-/// Half-width of the least-squares windows [s]: ±0.5 s passes the ~1 Hz content of
-/// braking and cornering and averages GPS position noise over 1 s.
-pub const HALF_WIDTH_S: f64 = 0.5;
 /// Half-width of the speed's window [s] (a speed sensor is far less noisy than a GPS
 /// position, and braking onsets are sharp).
 pub const LONG_HALF_WIDTH_S: f64 = 0.25;
@@ -285,38 +281,245 @@ pub fn accel_long(t: &[f64], v: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// Half-width of the pilot fit [s] whose acceleration gives the path's a̋ for
+/// [`mse_half_width`] (at least [`MIN_FIXES_PER_WINDOW`] fixes).
+pub const PILOT_HALF_WIDTH_S: f64 = 0.5;
+/// The fewest fixes a window of the quadratic of least error spans (the quartic's spans
+/// [`quartic_widening`] times as many).
+pub const MIN_FIXES_PER_WINDOW: f64 = 5.0;
+/// The widest half-width of the path's quartic fits [s] (a path with no measurable noise
+/// or no cornering would otherwise get no bound).
+pub const MAX_HALF_WIDTH_S: f64 = 2.0;
+
+/// How much wider a local quartic's window is than a quadratic's for the same noise in
+/// its second derivative: the variance factors of their τ² coefficients on a uniform
+/// window are 2205/16 and 45/4, and the variance goes as 1/h⁵, so (49/4)^(1/5) = 1.65.
+pub fn quartic_widening() -> f64 {
+    (49.0f64 / 4.0).powf(0.2)
+}
+/// Fewest distinct fixes for the path's noise to be measured.
+const MIN_FIXES: usize = 10;
+
+/// How a_lat was derived from the GPS path: the fixes, their rate and white position
+/// noise, and the half-width of the fits chosen from them ([`accel_lat`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PathDerivation {
+    /// Distinct fixes (a repeated position is not a new fix).
+    pub fixes: usize,
+    /// The median fix rate [Hz].
+    pub rate_hz: f64,
+    /// The white noise of a position [m] ([`path_noise`]); NaN below ten fixes.
+    pub noise_m: f64,
+    /// RMS of the pilot acceleration's second time derivative [m/s⁴], less the share of
+    /// the position noise.
+    pub a_dd_rms: f64,
+    /// The half-width of least error of a quadratic fit [s] ([`mse_half_width`]).
+    pub quadratic_half_width_s: f64,
+    /// The half-width of the quartic fits used [s].
+    pub half_width_s: f64,
+}
+
 /// v·ψ̇ of the x/y path (ISO 8855: positive turning left, i.e. anticlockwise seen from
-/// above with x east and y north).
-pub fn accel_lat(t: &[f64], v: &[f64], x: &[f64], y: &[f64]) -> Vec<f64> {
-    let vx = window_quadratic_slope(t, x, HALF_WIDTH_S);
-    let vy = window_quadratic_slope(t, y, HALF_WIDTH_S);
-    let moving: Vec<bool> = vx
+/// above with x east and y north), at the times `t` of the speed `v`. ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²)
+/// at the path's own fixes (times `tp`), the derivatives from one local quartic
+/// least-squares fit per axis over ±h, then interpolated to `t`. The window is set by
+/// this path's own noise: the half-width of least error of a local quadratic
+/// ([`mse_half_width`]: the path's white position noise, [`path_noise`], against the bias
+/// a wide window leaves on a lap's fast changes of acceleration, measured on a pilot fit
+/// over ±[`PILOT_HALF_WIDTH_S`]; at least [`MIN_FIXES_PER_WINDOW`] fixes), widened to the
+/// quartic's half-width of the same noise ([`quartic_widening`]), whose bias is of fourth
+/// order instead of second; at most ±[`MAX_HALF_WIDTH_S`]. One fit, not the heading's
+/// slope and then its rate's: two cascaded windows blur a corner's entry twice.
+pub fn accel_lat(
+    t: &[f64],
+    v: &[f64],
+    tp: &[f64],
+    x: &[f64],
+    y: &[f64],
+) -> (Vec<f64>, PathDerivation) {
+    // The distinct fixes: a logger that repeats the last position between fixes adds
+    // none.
+    let n = tp.len().min(x.len()).min(y.len());
+    let (mut ft, mut fx, mut fy) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..n {
+        if !(tp[i].is_finite() && x[i].is_finite() && y[i].is_finite()) {
+            continue;
+        }
+        if let (Some(&lt), Some(&lx), Some(&ly)) = (ft.last(), fx.last(), fy.last()) {
+            if tp[i] <= lt || (x[i] == lx && y[i] == ly) {
+                continue;
+            }
+        }
+        ft.push(tp[i]);
+        fx.push(x[i]);
+        fy.push(y[i]);
+    }
+    let (noise, rate) = path_noise(&ft, &fx, &fy).unwrap_or((f64::NAN, f64::NAN));
+    let min_h = if rate.is_finite() {
+        0.5 * MIN_FIXES_PER_WINDOW / rate
+    } else {
+        PILOT_HALF_WIDTH_S
+    };
+    let pilot_h = PILOT_HALF_WIDTH_S.max(min_h);
+    let (a_dd_rms, h) = if noise.is_finite() {
+        let pilot = normal_accel(&ft, &fx, &fy, pilot_h);
+        let add: Vec<f64> = crate::numeric::stats::window_quadratic(&ft, &pilot, pilot_h)
+            .into_iter()
+            .map(|d| d[1])
+            .filter(|d| d.is_finite())
+            .collect();
+        // The position noise's own share of that mean square, through the pilot's
+        // two second-derivative filters, is not the lap's.
+        let ms = add.iter().map(|d| d * d).sum::<f64>() / add.len().max(1) as f64;
+        let w = second_derivative_weights(pilot_h, rate);
+        let ww = convolve(&w, &w);
+        let noise_ms = noise * noise * ww.iter().map(|c| c * c).sum::<f64>();
+        let rms = (ms - noise_ms).max(0.0).sqrt();
+        let h = mse_half_width(noise, rate, rms);
+        (rms, if h.is_finite() { h } else { f64::INFINITY })
+    } else {
+        (f64::NAN, PILOT_HALF_WIDTH_S)
+    };
+    let h2 = h.max(min_h);
+    let h = (h2 * quartic_widening()).min(MAX_HALF_WIDTH_S);
+    let out = accel_lat_over(t, v, &ft, &fx, &fy, h);
+    let how = PathDerivation {
+        fixes: ft.len(),
+        rate_hz: rate,
+        noise_m: noise,
+        a_dd_rms,
+        quadratic_half_width_s: h2,
+        half_width_s: h,
+    };
+    (out, how)
+}
+
+/// v·ψ̇ at the times `t` from the fixes (`ft`, `fx`, `fy`) with quartic fits over ±`h`.
+fn accel_lat_over(t: &[f64], v: &[f64], ft: &[f64], fx: &[f64], fy: &[f64], h: f64) -> Vec<f64> {
+    if ft.len() < 2 {
+        return vec![0.0; t.len()];
+    }
+    let dx = crate::numeric::stats::window_quartic(ft, fx, h);
+    let dy = crate::numeric::stats::window_quartic(ft, fy, h);
+    // ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²) at the fixes, then v·ψ̇ at the speed's times.
+    let rate_of_heading: Vec<f64> = dx
         .iter()
-        .zip(&vy)
-        .map(|(a, b)| a.hypot(*b) > MIN_SPEED_MPS)
+        .zip(&dy)
+        .map(|(a, b)| {
+            let s2 = a[0] * a[0] + b[0] * b[0];
+            let r = (a[0] * b[1] - b[0] * a[1]) / s2;
+            if s2.sqrt() > MIN_SPEED_MPS && r.is_finite() {
+                r
+            } else {
+                0.0
+            }
+        })
         .collect();
-    // The heading where moving, unwrapped; a stop holds the last heading (0 before any).
-    let mut psi: Vec<f64> = vx
+    crate::numeric::interp::linear(ft, &rate_of_heading, t)
         .iter()
-        .zip(&vy)
-        .zip(&moving)
-        .map(|((a, b), m)| if *m { b.atan2(*a) } else { f64::NAN })
-        .collect();
-    unwrap_angles(&mut psi);
-    let mut last = 0.0;
-    for p in &mut psi {
-        if p.is_finite() {
-            last = *p;
-        } else {
-            *p = last;
+        .zip(v)
+        .map(|(r, vi)| if r.is_finite() { vi * r } else { 0.0 })
+        .collect()
+}
+
+/// The path's acceleration normal to its direction of travel, (ẋÿ − ẏẍ)/|ṗ|, from local
+/// quadratic fits over ±`h` at each fix; 0 where the path's speed is below
+/// [`MIN_SPEED_MPS`] (no heading).
+fn normal_accel(tp: &[f64], x: &[f64], y: &[f64], h: f64) -> Vec<f64> {
+    let dx = crate::numeric::stats::window_quadratic(tp, x, h);
+    let dy = crate::numeric::stats::window_quadratic(tp, y, h);
+    dx.iter()
+        .zip(&dy)
+        .map(|(a, b)| {
+            let s = a[0].hypot(b[0]);
+            let r = (a[0] * b[1] - b[0] * a[1]) / s;
+            if s > MIN_SPEED_MPS && r.is_finite() {
+                r
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// The weights of a local quadratic fit's second derivative over ±`h` on samples at
+/// `rate`, uniformly spaced (the filter [`window_quadratic`] applies in the interior).
+fn second_derivative_weights(h: f64, rate: f64) -> Vec<f64> {
+    let k = (h * rate + 1e-9).floor() as i64;
+    let taus: Vec<f64> = (-k..=k).map(|j| j as f64 / (rate * h)).collect();
+    // The even part of the normal equations: [Σ1 Στ²; Στ² Στ⁴]; c₂'s row of its inverse.
+    let (s0, s2, s4) = taus.iter().fold((0.0, 0.0, 0.0), |(a, b, c), t| {
+        (a + 1.0, b + t * t, c + t.powi(4))
+    });
+    let det = s0 * s4 - s2 * s2;
+    taus.iter()
+        .map(|t| 2.0 / (h * h) * (s0 * t * t - s2) / det)
+        .collect()
+}
+
+fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; a.len() + b.len() - 1];
+    for (i, x) in a.iter().enumerate() {
+        for (j, y) in b.iter().enumerate() {
+            out[i + j] += x * y;
         }
     }
-    let rate = window_quadratic_slope(t, &psi, HALF_WIDTH_S);
-    rate.iter()
-        .zip(v)
-        .zip(&moving)
-        .map(|((r, v), m)| if *m && r.is_finite() { v * r } else { 0.0 })
-        .collect()
+    out
+}
+
+/// The white noise of a GPS path's positions [m] and its median fix rate [Hz], from the
+/// third differences of x and y at the fixes: a smooth path's third difference is its
+/// jerk times Δt³, far below the noise's 20σ² almost everywhere, and the median makes
+/// the few places where it is not count for nothing. `None` below ten fixes.
+pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    let n = tp.len().min(x.len()).min(y.len());
+    if n < MIN_FIXES {
+        return None;
+    }
+    let mut dt: Vec<f64> = tp[..n]
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| *d > 0.0)
+        .collect();
+    if dt.is_empty() {
+        return None;
+    }
+    dt.sort_by(f64::total_cmp);
+    let rate = 1.0 / crate::numeric::stats::quantile_sorted(&dt, 0.5);
+    let mut d3: Vec<f64> = Vec::with_capacity(2 * n);
+    for c in [x, y] {
+        for i in 0..n - 3 {
+            let d = c[i + 3] - 3.0 * c[i + 2] + 3.0 * c[i + 1] - c[i];
+            d3.push(d * d);
+        }
+    }
+    d3.sort_by(f64::total_cmp);
+    // The median of a χ²₁ variable is 0.4549 of its mean; Var(Δ³) = 20σ².
+    let var = crate::numeric::stats::quantile_sorted(&d3, 0.5) / 0.4549 / 20.0;
+    (var.is_finite() && rate.is_finite()).then(|| (var.sqrt(), rate))
+}
+
+/// The half-width [s] of least mean squared error for the second derivative of a local
+/// quadratic fit over ±h to positions with white noise σ [m] sampled at f [Hz]: the bias
+/// a̋·h²/14 (a̋ the RMS second time derivative of the acceleration) against the variance
+/// 45σ²/(2f·h⁵); the minimum of B²h⁴ + V/h⁵ is at h⁹ = 5V/(4B²).
+pub fn mse_half_width(sigma: f64, rate: f64, a_dd_rms: f64) -> f64 {
+    let v = 45.0 * sigma * sigma / (2.0 * rate);
+    let b = a_dd_rms / 14.0;
+    (5.0 * v / (4.0 * b * b)).powf(1.0 / 9.0)
+}
+
+/// The statement of a_lat derived from the path, with the fits' half-width and why.
+pub fn how_accel_lat(d: &PathDerivation) -> String {
+    format!(
+        "accel_lat derived as v·ψ̇ of the GPS x/y path, ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²) from local quartic least-squares fits of x and y over ±{:.2} s at its {} fixes ({:.1} Hz): a local quadratic's half-width of least error for the path's white position noise of {:.3} m, ±{:.2} s, widened {:.2}× to the quartic's of the same noise; the file logs no lateral acceleration",
+        d.half_width_s,
+        d.fixes,
+        d.rate_hz,
+        d.noise_m,
+        d.quadratic_half_width_s,
+        quartic_widening()
+    )
 }
 
 /// The statement of each derivation.
@@ -330,9 +533,7 @@ pub fn how(sig: Signal) -> String {
         Signal::AccelLong => format!(
             "accel_long derived as dv/dt of the speed (slope of a local quadratic least-squares fit over ±{LONG_HALF_WIDTH_S} s): the file logs no longitudinal acceleration"
         ),
-        _ => format!(
-            "accel_lat derived as v·ψ̇ of the GPS x/y path (heading and its rate as slopes of local quadratic least-squares fits over ±{HALF_WIDTH_S} s): the file logs no lateral acceleration"
-        ),
+        _ => "accel_lat derived as v·ψ̇ of the GPS x/y path: the file logs no lateral acceleration".to_string(),
     }
 }
 
@@ -430,16 +631,82 @@ mod tests {
         let x: Vec<f64> = t.iter().map(|t| r * (v / r * t).cos()).collect();
         let y: Vec<f64> = t.iter().map(|t| r * (v / r * t).sin()).collect();
         let vs = vec![v; t.len()];
-        let a = accel_lat(&t, &vs, &x, &y);
-        // Two windows (the x/y slopes, then the heading's) from either end.
-        for (i, &ai) in a.iter().enumerate().take(375).skip(25) {
-            assert!((ai - v * v / r).abs() < 1e-3 * v * v / r, "{i}: {ai}");
+        let (a, how) = accel_lat(&t, &vs, &t, &x, &y);
+        assert!(how.noise_m < 1e-3, "{how:?}");
+        // A circle is not a quadratic: the fit's second derivative reads low by about
+        // (h·ω)²/14 of it, 1.2e-3 here.
+        for (i, &ai) in a.iter().enumerate().take(370).skip(30) {
+            assert!((ai - v * v / r).abs() < 2e-3 * v * v / r, "{i}: {ai}");
         }
         // Driven the other way: right-hand, negative.
         let y2: Vec<f64> = y.iter().map(|y| -y).collect();
-        let a2 = accel_lat(&t, &vs, &x, &y2);
-        assert!((a2[200] + v * v / r).abs() < 0.01 * v * v / r);
+        let (a2, _) = accel_lat(&t, &vs, &t, &x, &y2);
+        assert!((a2[200] + v * v / r).abs() < 2e-3 * v * v / r);
         let dv = accel_long(&t, &t.iter().map(|t| 10.0 + 2.0 * t).collect::<Vec<_>>());
         assert!(dv.iter().all(|a| (a - 2.0).abs() < 1e-9));
+    }
+
+    /// Corners of 100 m radius between straights at 25 m/s, the curvature ramped in and
+    /// out over a second, sampled at 10 Hz with white position noise: the noise is
+    /// measured as it was made, a noisier path gets a wider window, and that window's
+    /// a_lat is nearer the truth than a much narrower or wider one's.
+    #[test]
+    fn the_path_noise_is_measured_and_sets_the_window() {
+        let v: f64 = 25.0;
+        let dt = 0.1;
+        let curvature = |t: f64| {
+            let p = t % 17.0;
+            0.01 * if p < 10.0 {
+                0.0
+            } else if p < 11.0 {
+                p - 10.0
+            } else if p < 16.0 {
+                1.0
+            } else {
+                17.0 - p
+            }
+        };
+        let mut rng = crate::numeric::rng::Rng::new(7);
+        let (mut t, mut x, mut y, mut truth) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let (mut px, mut py, mut psi) = (0.0f64, 0.0f64, 0.0f64);
+        for k in 0..6000 {
+            let tk = k as f64 * dt;
+            t.push(tk);
+            x.push(px);
+            y.push(py);
+            truth.push(v * v * curvature(tk));
+            // The midpoint heading of the step, so the path's curvature is the profile's.
+            let dpsi = v * curvature(tk + 0.5 * dt) * dt;
+            px += v * dt * (psi + 0.5 * dpsi).cos();
+            py += v * dt * (psi + 0.5 * dpsi).sin();
+            psi += dpsi;
+        }
+        let vs = vec![v; t.len()];
+        let rms_err = |a: &[f64]| {
+            (a.iter()
+                .zip(&truth)
+                .skip(100)
+                .take(5800)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                / 5800.0)
+                .sqrt()
+        };
+        let mut last_h = 0.0;
+        for sigma in [0.02, 0.1, 0.5] {
+            let xn: Vec<f64> = x.iter().map(|p| p + sigma * rng.normal()).collect();
+            let yn: Vec<f64> = y.iter().map(|p| p + sigma * rng.normal()).collect();
+            let (a, how) = accel_lat(&t, &vs, &t, &xn, &yn);
+            assert!((how.noise_m / sigma - 1.0).abs() < 0.05, "{sigma}: {how:?}");
+            assert!((how.rate_hz - 10.0).abs() < 1e-6);
+            assert!(how.half_width_s > last_h, "{sigma}: {how:?}");
+            last_h = how.half_width_s;
+            let e = rms_err(&a);
+            for k in [0.6, 1.6] {
+                let other = accel_lat_over(&t, &vs, &t, &xn, &yn, k * how.half_width_s);
+                let eo = rms_err(&other);
+                assert!(e < eo, "{sigma}: rms {e} at {how:?}, {eo} at ×{k}");
+            }
+        }
     }
 }

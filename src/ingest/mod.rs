@@ -286,15 +286,26 @@ pub fn read_telemetry_bytes(
             continue;
         }
         let v = &cols[&Signal::Speed];
+        let mut how = derive::how(sig);
         let col = match sig {
             Signal::AccelLong => derive::accel_long(&t, v),
-            _ => derive::accel_lat(&t, v, &cols[&Signal::X], &cols[&Signal::Y]),
+            _ => {
+                // The path at its own fixes (y at x's times: one receiver's fixes).
+                let sx = &series[&Signal::X];
+                let at: Vec<u64> = sx.iter().map(|p| p.0).collect();
+                let tp: Vec<f64> = at
+                    .iter()
+                    .map(|&ti| (ti as i128 - t0_ns as i128) as f64 * 1e-9)
+                    .collect();
+                let x: Vec<f64> = sx.iter().map(|p| p.1).collect();
+                let y = interp::linear_series(&series[&Signal::Y], &at);
+                let (col, d) = derive::accel_lat(&t, v, &tp, &x, &y);
+                how = derive::how_accel_lat(&d);
+                col
+            }
         };
         cols.insert(sig, col);
-        derived.push(derive::Derived {
-            signal: sig,
-            how: derive::how(sig),
-        });
+        derived.push(derive::Derived { signal: sig, how });
     }
     // A stand-in throttle when the file logs none, from dv/dt of the speed (the car's
     // real acceleration, whatever an accelerometer's mount adds).

@@ -79,12 +79,23 @@ pub fn window_slope(t: &[f64], y: &[f64], half_width: f64) -> Vec<f64> {
 /// time stamps or the ends of the series does not bias it on a curved signal); the
 /// linear slope where the window holds fewer than 4 samples or the fit is singular.
 pub fn window_quadratic_slope(t: &[f64], y: &[f64], half_width: f64) -> Vec<f64> {
+    window_quadratic(t, y, half_width)
+        .into_iter()
+        .map(|d| d[0])
+        .collect()
+}
+
+/// The first and second derivatives of y at each sample from the local quadratic
+/// least-squares fit over ±`half_width` (as [`window_quadratic_slope`]); the second is NaN
+/// where the window holds fewer than four samples or the fit is singular (the slope is
+/// then the linear one).
+pub fn window_quadratic(t: &[f64], y: &[f64], half_width: f64) -> Vec<[f64; 2]> {
     let n = t.len().min(y.len());
     let h = half_width;
     windows(&t[..n], half_width)
         .map(|(i, lo, hi)| {
             if hi + 1 - lo < 4 {
-                return linear_slope(t, y, lo, hi);
+                return [linear_slope(t, y, lo, hi), f64::NAN];
             }
             // Normal equations in τ = (t − t_i)/h.
             let mut m = [[0.0f64; 3]; 3];
@@ -100,8 +111,53 @@ pub fn window_quadratic_slope(t: &[f64], y: &[f64], half_width: f64) -> Vec<f64>
                 }
             }
             match solve3(m, b) {
-                Some(x) => x[1] / h,
-                None => linear_slope(t, y, lo, hi),
+                Some(x) => [x[1] / h, 2.0 * x[2] / (h * h)],
+                None => [linear_slope(t, y, lo, hi), f64::NAN],
+            }
+        })
+        .collect()
+}
+
+/// The first and second derivatives of y at each sample from a local quartic
+/// least-squares fit over ±`half_width` (in the interior, a second derivative whose bias
+/// is of fourth order in the half-width, the quadratic's of second); NaN where the window
+/// holds fewer than seven samples or the fit is singular.
+pub fn window_quartic(t: &[f64], y: &[f64], half_width: f64) -> Vec<[f64; 2]> {
+    let n = t.len().min(y.len());
+    let h = half_width;
+    windows(&t[..n], half_width)
+        .map(|(i, lo, hi)| {
+            if hi + 1 - lo < 7 {
+                return [f64::NAN, f64::NAN];
+            }
+            // Normal equations in τ = (t − t_i)/h: Σ τ^(r+c) and Σ τ^r·y.
+            let mut pw = [0.0f64; 9];
+            let mut b = [0.0f64; 5];
+            for j in lo..=hi {
+                let tau = (t[j] - t[i]) / h;
+                let mut p = 1.0;
+                for (k, q) in pw.iter_mut().enumerate() {
+                    *q += p;
+                    if k < 5 {
+                        b[k] += p * y[j];
+                    }
+                    p *= tau;
+                }
+            }
+            let mut m: Vec<Vec<f64>> = (0..5)
+                .map(|r| {
+                    let mut row: Vec<f64> = (0..5).map(|c| pw[r + c]).collect();
+                    row.push(b[r]);
+                    row
+                })
+                .collect();
+            match gauss_jordan(&mut m, 5) {
+                Some(()) => {
+                    let x1 = m[1][5] / m[1][1];
+                    let x2 = m[2][5] / m[2][2];
+                    [x1 / h, 2.0 * x2 / (h * h)]
+                }
+                None => [f64::NAN, f64::NAN],
             }
         })
         .collect()
@@ -202,6 +258,27 @@ pub fn gram_inverse_diag(rows: &[Vec<f64>]) -> Option<Vec<f64>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A quartic is its own local quartic fit, at a sample in the middle of its window and
+    /// at the ends where the window is lopsided, on irregular times; a quadratic fit of the
+    /// same series reads its second derivative off by the quartic term's share.
+    #[test]
+    fn a_local_quartic_recovers_a_quartic_and_a_quadratic_does_not() {
+        let t: Vec<f64> = (0..200)
+            .map(|k| k as f64 * 0.01 + 0.003 * ((k * 7) % 5) as f64)
+            .collect();
+        let f = |t: f64| 1.0 + 2.0 * t - 3.0 * t * t + 0.5 * t.powi(3) + 4.0 * t.powi(4);
+        let d1 = |t: f64| 2.0 - 6.0 * t + 1.5 * t * t + 16.0 * t.powi(3);
+        let d2 = |t: f64| -6.0 + 3.0 * t + 48.0 * t * t;
+        let y: Vec<f64> = t.iter().map(|t| f(*t)).collect();
+        let q = window_quartic(&t, &y, 0.2);
+        for i in [0, 100, 199] {
+            assert!((q[i][0] - d1(t[i])).abs() < 1e-6, "{i}: {:?}", q[i]);
+            assert!((q[i][1] - d2(t[i])).abs() < 1e-5, "{i}: {:?}", q[i]);
+        }
+        let quad = window_quadratic(&t, &y, 0.2);
+        assert!((quad[100][1] - d2(t[100])).abs() > 0.1, "{:?}", quad[100]);
+    }
 
     #[test]
     fn quantiles_interpolate_between_order_statistics() {

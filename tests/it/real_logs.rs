@@ -209,9 +209,10 @@ fn a_gps_only_session_derives_its_accelerations_and_says_so() {
     let (e_lat, r_lat) = rms(Signal::AccelLat);
     let (e_long, r_long) = rms(Signal::AccelLong);
     println!("a_lat derived: RMS error {e_lat:.3} of RMS {r_lat:.3} m/s²; a_long {e_long:.3} of {r_long:.3}");
-    // Reached: a_lat 6.9 % and a_long 17 % of their RMS (the simulator's a_long steps at
-    // every braking point, which the ±0.25 s slope of the speed spreads over 0.5 s).
-    assert!(e_lat < 0.075 * r_lat, "a_lat RMS error {e_lat} of {r_lat}");
+    // Reached: a_lat 3.6 % (6.9 % with the heading's slope and then its rate's, two
+    // ±0.5 s windows) and a_long 17 % of their RMS (the simulator's a_long steps at every
+    // braking point, which the ±0.25 s slope of the speed spreads over 0.5 s).
+    assert!(e_lat < 0.04 * r_lat, "a_lat RMS error {e_lat} of {r_lat}");
     assert!(
         e_long < 0.18 * r_long,
         "a_long RMS error {e_long} of {r_long}"
@@ -222,7 +223,8 @@ fn a_gps_only_session_derives_its_accelerations_and_says_so() {
         gps.optimal.as_ref().unwrap().p1.lap_time_s,
     );
     println!("P1 full {p_full:.3} s, GPS-only {p_gps:.3} s");
-    assert!((p_gps / p_full - 1.0).abs() < 0.01, "{p_full} vs {p_gps}");
+    // Reached: 0.19 % faster.
+    assert!((p_gps / p_full - 1.0).abs() < 0.0025, "{p_full} vs {p_gps}");
 }
 
 #[test]

@@ -65,9 +65,11 @@ const CV_SAMPLES: usize = 4000;
 /// The σ of an inertial source (a_lat/v², yaw_rate/v) chosen by leave-one-out
 /// cross-validation over [`CV_SIGMAS_M`], those at least half the median distance between
 /// samples; and its note (the per-sample noise of the raw γ that the score reads).
-/// None for the x/y path (positions are differentiated twice: their score would not
-/// measure the curvature's error), for a signal derived from another (already smooth),
-/// and when too few samples have neighbours.
+/// For a signal derived from the GPS path, the narrowest σ of [`CV_SIGMAS_M`]: it is
+/// smooth already, its fits over the window of least error for the path's noise
+/// (`ingest::derive::accel_lat`), and a wider kernel only blurs it again. None for the
+/// x/y path (positions are differentiated twice: their score would not measure the
+/// curvature's error) and when too few samples have neighbours.
 pub(super) fn cv_sigma(
     lap: &LapSamples,
     source: CurvatureSource,
@@ -79,7 +81,11 @@ pub(super) fn cv_sigma(
         _ => return None,
     };
     if lap.derived.contains(&sig) {
-        return None;
+        let h = CV_SIGMAS_M[0];
+        return Some((
+            h,
+            format!("σ = {h} m: {sig} is derived from the GPS path, smoothed already by its fits over the window of least error for the path's noise"),
+        ));
     }
     let num = lap.col(sig)?;
     let v = lap.col(Signal::Speed)?;
