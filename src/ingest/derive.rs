@@ -287,6 +287,14 @@ pub const PILOT_HALF_WIDTH_S: f64 = 0.5;
 /// The fewest fixes a window of the quadratic of least error spans (the quartic's spans
 /// [`quartic_widening`] times as many).
 pub const MIN_FIXES_PER_WINDOW: f64 = 5.0;
+/// The narrowest half-width of the quadratic of least error [s], the window the
+/// derivation used before (twice, in cascade). The rule's white noise is the simulator's
+/// kind; a real receiver's errors are not white (its own filter, multipath, a logger's
+/// rows interpolated between fixes): on the shared RaceChrono lap with its calculated
+/// accelerations left out, ±0.25 s (the quartic ±0.41 s) made the envelope's a_lat,max
+/// 16.4 m/s² against 11.1 from the logger's own and P1 8.9 % faster than the lap. The
+/// rule only widens it (a noisier or slower GPS).
+pub const MIN_HALF_WIDTH_S: f64 = 0.5;
 /// The widest half-width of the path's quartic fits [s] (a path with no measurable noise
 /// or no cornering would otherwise get no bound).
 pub const MAX_HALF_WIDTH_S: f64 = 2.0;
@@ -308,8 +316,11 @@ pub struct PathDerivation {
     pub fixes: usize,
     /// The median fix rate [Hz].
     pub rate_hz: f64,
-    /// The white noise of a position [m] ([`path_noise`]); NaN below ten fixes.
+    /// The white noise of the path's means over [`NOISE_BIN_S`] [m]
+    /// ([`path_noise_of_means`]); NaN below ten fixes.
     pub noise_m: f64,
+    /// The rate of those means [Hz].
+    pub noise_rate_hz: f64,
     /// RMS of the pilot acceleration's second time derivative [m/s⁴], less the share of
     /// the position noise.
     pub a_dd_rms: f64,
@@ -326,7 +337,8 @@ pub struct PathDerivation {
 /// this path's own noise: the half-width of least error of a local quadratic
 /// ([`mse_half_width`]: the path's white position noise, [`path_noise`], against the bias
 /// a wide window leaves on a lap's fast changes of acceleration, measured on a pilot fit
-/// over ±[`PILOT_HALF_WIDTH_S`]; at least [`MIN_FIXES_PER_WINDOW`] fixes), widened to the
+/// over ±[`PILOT_HALF_WIDTH_S`]; at least [`MIN_FIXES_PER_WINDOW`] fixes and
+/// ±[`MIN_HALF_WIDTH_S`]), widened to the
 /// quartic's half-width of the same noise ([`quartic_widening`]), whose bias is of fourth
 /// order instead of second; at most ±[`MAX_HALF_WIDTH_S`]. One fit, not the heading's
 /// slope and then its rate's: two cascaded windows blur a corner's entry twice.
@@ -354,7 +366,10 @@ pub fn accel_lat(
         fx.push(x[i]);
         fy.push(y[i]);
     }
-    let (noise, rate) = path_noise(&ft, &fx, &fy).unwrap_or((f64::NAN, f64::NAN));
+    let rate = path_noise(&ft, &fx, &fy).map_or(f64::NAN, |(_, r)| r);
+    // The noise that matters at the fits' scale: that of the path's means over
+    // NOISE_BIN_S (or its fixes, when slower), as white noise at the means' rate.
+    let (noise, noise_rate) = path_noise_of_means(&ft, &fx, &fy).unwrap_or((f64::NAN, f64::NAN));
     let min_h = if rate.is_finite() {
         0.5 * MIN_FIXES_PER_WINDOW / rate
     } else {
@@ -373,20 +388,23 @@ pub fn accel_lat(
         let ms = add.iter().map(|d| d * d).sum::<f64>() / add.len().max(1) as f64;
         let w = second_derivative_weights(pilot_h, rate);
         let ww = convolve(&w, &w);
-        let noise_ms = noise * noise * ww.iter().map(|c| c * c).sum::<f64>();
+        // White noise of the same density at the fixes' rate.
+        let sigma2 = noise * noise * rate / noise_rate;
+        let noise_ms = sigma2 * ww.iter().map(|c| c * c).sum::<f64>();
         let rms = (ms - noise_ms).max(0.0).sqrt();
-        let h = mse_half_width(noise, rate, rms);
+        let h = mse_half_width(noise, noise_rate, rms);
         (rms, if h.is_finite() { h } else { f64::INFINITY })
     } else {
         (f64::NAN, PILOT_HALF_WIDTH_S)
     };
-    let h2 = h.max(min_h);
+    let h2 = h.max(min_h).max(MIN_HALF_WIDTH_S);
     let h = (h2 * quartic_widening()).min(MAX_HALF_WIDTH_S);
     let out = accel_lat_over(t, v, &ft, &fx, &fy, h);
     let how = PathDerivation {
         fixes: ft.len(),
         rate_hz: rate,
         noise_m: noise,
+        noise_rate_hz: noise_rate,
         a_dd_rms,
         quadratic_half_width_s: h2,
         half_width_s: h,
@@ -468,9 +486,13 @@ fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
 }
 
 /// The white noise of a GPS path's positions [m] and its median fix rate [Hz], from the
-/// third differences of x and y at the fixes: a smooth path's third difference is its
-/// jerk times Δt³, far below the noise's 20σ² almost everywhere, and the median makes
-/// the few places where it is not count for nothing. `None` below ten fixes.
+/// third divided differences of x and y over every four consecutive fixes, each scaled
+/// to the variance of one position (Σ_j x_j/Π_{k≠j}(t_j − t_k) over √Σ_j 1/Π²: for
+/// evenly spaced fixes the third difference over √20). A smooth path's third divided
+/// difference is its jerk over six, far below the noise's almost everywhere, and the
+/// median makes the few places where it is not count for nothing; uneven fix times (a
+/// logger's rows on the union of its channels' times) count as they are. `None` below
+/// ten fixes.
 pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     let n = tp.len().min(x.len()).min(y.len());
     if n < MIN_FIXES {
@@ -486,17 +508,63 @@ pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     }
     dt.sort_by(f64::total_cmp);
     let rate = 1.0 / crate::numeric::stats::quantile_sorted(&dt, 0.5);
-    let mut d3: Vec<f64> = Vec::with_capacity(2 * n);
-    for c in [x, y] {
-        for i in 0..n - 3 {
-            let d = c[i + 3] - 3.0 * c[i + 2] + 3.0 * c[i + 1] - c[i];
-            d3.push(d * d);
+    let mut z2: Vec<f64> = Vec::with_capacity(2 * n);
+    for i in 0..n - 3 {
+        let ts = &tp[i..i + 4];
+        let mut w = [0.0f64; 4];
+        for (j, wj) in w.iter_mut().enumerate() {
+            let p: f64 = (0..4).filter(|k| *k != j).map(|k| ts[j] - ts[k]).product();
+            *wj = 1.0 / p;
+        }
+        let norm: f64 = w.iter().map(|v| v * v).sum();
+        if !(norm.is_finite() && norm > 0.0) {
+            continue;
+        }
+        for c in [x, y] {
+            let d: f64 = w.iter().zip(&c[i..i + 4]).map(|(a, b)| a * b).sum();
+            z2.push(d * d / norm);
         }
     }
-    d3.sort_by(f64::total_cmp);
-    // The median of a χ²₁ variable is 0.4549 of its mean; Var(Δ³) = 20σ².
-    let var = crate::numeric::stats::quantile_sorted(&d3, 0.5) / 0.4549 / 20.0;
+    if z2.is_empty() {
+        return None;
+    }
+    z2.sort_by(f64::total_cmp);
+    // The median of a χ²₁ variable is 0.4549 of its mean.
+    let var = crate::numeric::stats::quantile_sorted(&z2, 0.5) / 0.4549;
     (var.is_finite() && rate.is_finite()).then(|| (var.sqrt(), rate))
+}
+
+/// The span of the means whose noise sets the fits' window [s]: longer than a logger's
+/// fix interval at 10 Hz or faster, so that positions a logger writes between its fixes
+/// (interpolated, or the receiver's own filter) count as the one fix they are.
+pub const NOISE_BIN_S: f64 = 0.1;
+
+/// The white noise [m] of the path's means over [`NOISE_BIN_S`] (over single fixes when
+/// they come slower) and the rate of those means [Hz] ([`path_noise`] of the means): the
+/// density of the noise at the scale of the fits, whatever the logger does between its
+/// fixes. For white noise σ at f Hz it reads σ/√(f·Δ) at 1/Δ, the same density σ²/f.
+pub fn path_noise_of_means(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
+    let (_, rate) = path_noise(tp, x, y)?;
+    let bin = NOISE_BIN_S.max(1.0 / rate);
+    let n = tp.len().min(x.len()).min(y.len());
+    let (mut mt, mut mx, mut my) = (Vec::new(), Vec::new(), Vec::new());
+    let mut i = 0;
+    while i < n {
+        let k = (tp[i] / bin).floor();
+        let (mut st, mut sx, mut sy, mut c) = (0.0, 0.0, 0.0, 0.0);
+        while i < n && (tp[i] / bin).floor() == k {
+            st += tp[i];
+            sx += x[i];
+            sy += y[i];
+            c += 1.0;
+            i += 1;
+        }
+        mt.push(st / c);
+        mx.push(sx / c);
+        my.push(sy / c);
+    }
+    let (sigma, _) = path_noise(&mt, &mx, &my)?;
+    Some((sigma, 1.0 / bin))
 }
 
 /// The half-width [s] of least mean squared error for the second derivative of a local
@@ -512,11 +580,12 @@ pub fn mse_half_width(sigma: f64, rate: f64, a_dd_rms: f64) -> f64 {
 /// The statement of a_lat derived from the path, with the fits' half-width and why.
 pub fn how_accel_lat(d: &PathDerivation) -> String {
     format!(
-        "accel_lat derived as v·ψ̇ of the GPS x/y path, ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²) from local quartic least-squares fits of x and y over ±{:.2} s at its {} fixes ({:.1} Hz): a local quadratic's half-width of least error for the path's white position noise of {:.3} m, ±{:.2} s, widened {:.2}× to the quartic's of the same noise; the file logs no lateral acceleration",
+        "accel_lat derived as v·ψ̇ of the GPS x/y path, ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²) from local quartic least-squares fits of x and y over ±{:.2} s at its {} fixes ({:.1} Hz): a local quadratic's half-width of least error for the path's white noise of {:.3} m in its {:.2} s means, ±{:.2} s, widened {:.2}× to the quartic's of the same noise; the file logs no lateral acceleration",
         d.half_width_s,
         d.fixes,
         d.rate_hz,
         d.noise_m,
+        1.0 / d.noise_rate_hz,
         d.quadratic_half_width_s,
         quartic_widening()
     )
@@ -644,6 +713,31 @@ mod tests {
         assert!((a2[200] + v * v / r).abs() < 2e-3 * v * v / r);
         let dv = accel_long(&t, &t.iter().map(|t| 10.0 + 2.0 * t).collect::<Vec<_>>());
         assert!(dv.iter().all(|a| (a - 2.0).abs() < 1e-9));
+    }
+
+    /// A circle at 30 m/s logged on uneven rows (3 to 24 ms apart, as a logger writes
+    /// its rows on the union of its channels' times) with 1 cm of white noise: the noise
+    /// reads 1 cm, not the speed times the rows' unevenness.
+    #[test]
+    fn the_path_noise_of_uneven_rows_is_the_positions_own() {
+        let mut rng = crate::numeric::rng::Rng::new(3);
+        let (r, v, sigma): (f64, f64, f64) = (150.0, 30.0, 0.01);
+        let mut t = Vec::new();
+        let mut tk = 0.0;
+        for k in 0..6000 {
+            t.push(tk);
+            tk += [0.003, 0.012, 0.024, 0.009][k % 4];
+        }
+        let x: Vec<f64> = t
+            .iter()
+            .map(|t| r * (v / r * t).cos() + sigma * rng.normal())
+            .collect();
+        let y: Vec<f64> = t
+            .iter()
+            .map(|t| r * (v / r * t).sin() + sigma * rng.normal())
+            .collect();
+        let (noise, _) = path_noise(&t, &x, &y).unwrap();
+        assert!((noise / sigma - 1.0).abs() < 0.1, "{noise}");
     }
 
     /// Corners of 100 m radius between straights at 25 m/s, the curvature ramped in and
