@@ -395,7 +395,8 @@ pub struct LapArgs {
           value_parser = choice::<CurvatureSource>(&CurvatureSource::NAMES))]
     pub curvature_source: CurvatureSource,
     /// σ of the distance-domain (Gaussian) curvature smoothing [m]; default: chosen by
-    /// cross-validation (1-8 m) for a measured a-lat or yaw rate, 4 for a derived one, 8 (xy).
+    /// cross-validation (1-8 m) for a measured a-lat or yaw rate, 1 for one derived from the
+    /// GPS path (smooth already), 8 (xy).
     #[arg(long, value_name = "M")]
     pub curvature_smoothing: Option<f64>,
     /// Samples below this speed do not contribute to the curvature [m/s].
