@@ -26,8 +26,10 @@
 //! curvature σ instead of the cross-validated one), `-- --verbose` (the
 //! derivations and the identification of each case on stderr), `-- --json PATH` (the
 //! rows as JSON too, for a before/after comparison), `-- --fit-loss distance|asymmetric|trimmed|screened`
-//! (every case's fit loss instead of the default), `-- --keep` (the simulated sessions'
-//! MCAP files are left in the temporary folder it names).
+//! (every case's fit loss instead of the default), `-- --inside-weight W` (the inside
+//! weight of the asymmetric or screened loss instead of the default; alone, the screened
+//! loss's), `-- --keep` (the simulated sessions' MCAP files are left in the temporary
+//! folder it names).
 
 use std::path::{Path, PathBuf};
 
@@ -388,10 +390,15 @@ fn curvature_arg() -> Option<lapmcap::lap::curvature::CurvatureSource> {
 /// `--fit-loss NAME`: every case's fit loss (the defaults' weights and σ).
 fn fit_loss_arg() -> Option<lapmcap::envelope::fit::Loss> {
     use lapmcap::envelope::fit::{Loss, DEFAULT_INSIDE_WEIGHT};
-    arg_value("--fit-loss").map(|s| {
-        Loss::named(&s, DEFAULT_INSIDE_WEIGHT)
-            .unwrap_or_else(|| panic!("--fit-loss: one of {:?}, not {s}", Loss::NAMES))
-    })
+    let weight = arg_value("--inside-weight").map(|w| {
+        w.parse::<f64>()
+            .expect("--inside-weight: a number in (0, 1]")
+    });
+    let name = arg_value("--fit-loss").or_else(|| weight.map(|_| "screened".to_string()))?;
+    Some(
+        Loss::named(&name, weight.unwrap_or(DEFAULT_INSIDE_WEIGHT))
+            .unwrap_or_else(|| panic!("--fit-loss: one of {:?}, not {name}", Loss::NAMES)),
+    )
 }
 
 /// The value after the command-line flag `name`, if given.
