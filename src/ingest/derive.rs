@@ -305,6 +305,10 @@ pub const MAX_HALF_WIDTH_S: f64 = 2.0;
 pub fn quartic_widening() -> f64 {
     (49.0f64 / 4.0).powf(0.2)
 }
+/// The highest rate at which the pilot's filters are sampled to take the noise's share
+/// of its mean square [Hz] (their length goes as the rate, their convolution as its
+/// square).
+const NOISE_WEIGHTS_MAX_HZ: f64 = 200.0;
 /// Fewest distinct fixes for the path's noise to be measured.
 const MIN_FIXES: usize = 10;
 
@@ -386,10 +390,13 @@ pub fn accel_lat(
         // The position noise's own share of that mean square, through the pilot's
         // two second-derivative filters, is not the lap's.
         let ms = add.iter().map(|d| d * d).sum::<f64>() / add.len().max(1) as f64;
-        let w = second_derivative_weights(pilot_h, rate);
+        // White noise of the same density at the fixes' rate (at most
+        // NOISE_WEIGHTS_MAX_HZ: the product below depends on the density alone, and the
+        // filters' length on the rate).
+        let wrate = rate.min(NOISE_WEIGHTS_MAX_HZ);
+        let w = second_derivative_weights(pilot_h, wrate);
         let ww = convolve(&w, &w);
-        // White noise of the same density at the fixes' rate.
-        let sigma2 = noise * noise * rate / noise_rate;
+        let sigma2 = noise * noise * wrate / noise_rate;
         let noise_ms = sigma2 * ww.iter().map(|c| c * c).sum::<f64>();
         let rms = (ms - noise_ms).max(0.0).sqrt();
         let h = mse_half_width(noise, noise_rate, rms);
