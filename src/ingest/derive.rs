@@ -370,10 +370,15 @@ pub fn accel_lat(
         fx.push(x[i]);
         fy.push(y[i]);
     }
-    let rate = path_noise(&ft, &fx, &fy).map_or(f64::NAN, |(_, r)| r);
+    let rate = if ft.len() >= MIN_FIXES {
+        fix_rate(&ft).unwrap_or(f64::NAN)
+    } else {
+        f64::NAN
+    };
     // The noise that matters at the fits' scale: that of the path's means over
     // NOISE_BIN_S (or its fixes, when slower), as white noise at the means' rate.
-    let (noise, noise_rate) = path_noise_of_means(&ft, &fx, &fy).unwrap_or((f64::NAN, f64::NAN));
+    let (noise, noise_rate) =
+        path_noise_of_means(&ft, &fx, &fy, rate).unwrap_or((f64::NAN, f64::NAN));
     let min_h = if rate.is_finite() {
         0.5 * MIN_FIXES_PER_WINDOW / rate
     } else {
@@ -424,22 +429,12 @@ fn accel_lat_over(t: &[f64], v: &[f64], ft: &[f64], fx: &[f64], fy: &[f64], h: f
     if ft.len() < 2 {
         return vec![0.0; t.len()];
     }
-    let dx = crate::numeric::stats::window_quartic(ft, fx, h);
-    let dy = crate::numeric::stats::window_quartic(ft, fy, h);
     // ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²) at the fixes, then v·ψ̇ at the speed's times.
-    let rate_of_heading: Vec<f64> = dx
-        .iter()
-        .zip(&dy)
-        .map(|(a, b)| {
-            let s2 = a[0] * a[0] + b[0] * b[0];
-            let r = (a[0] * b[1] - b[0] * a[1]) / s2;
-            if s2.sqrt() > MIN_SPEED_MPS && r.is_finite() {
-                r
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let rate_of_heading = turning(
+        &crate::numeric::stats::window_quartic(ft, fx, h),
+        &crate::numeric::stats::window_quartic(ft, fy, h),
+        2,
+    );
     crate::numeric::interp::linear(ft, &rate_of_heading, t)
         .iter()
         .zip(v)
@@ -451,13 +446,22 @@ fn accel_lat_over(t: &[f64], v: &[f64], ft: &[f64], fx: &[f64], fy: &[f64], h: f
 /// quadratic fits over ±`h` at each fix; 0 where the path's speed is below
 /// [`MIN_SPEED_MPS`] (no heading).
 fn normal_accel(tp: &[f64], x: &[f64], y: &[f64], h: f64) -> Vec<f64> {
-    let dx = crate::numeric::stats::window_quadratic(tp, x, h);
-    let dy = crate::numeric::stats::window_quadratic(tp, y, h);
+    turning(
+        &crate::numeric::stats::window_quadratic(tp, x, h),
+        &crate::numeric::stats::window_quadratic(tp, y, h),
+        1,
+    )
+}
+
+/// (ẋÿ − ẏẍ)/|ṗ|^`power` from each fix's [first, second] derivatives of x and y: the
+/// acceleration normal to the path for 1, the heading's rate for 2; 0 where the path's
+/// speed |ṗ| is below [`MIN_SPEED_MPS`] (no heading) or the value is not finite.
+fn turning(dx: &[[f64; 2]], dy: &[[f64; 2]], power: i32) -> Vec<f64> {
     dx.iter()
-        .zip(&dy)
+        .zip(dy)
         .map(|(a, b)| {
             let s = a[0].hypot(b[0]);
-            let r = (a[0] * b[1] - b[0] * a[1]) / s;
+            let r = (a[0] * b[1] - b[0] * a[1]) / s.powi(power);
             if s > MIN_SPEED_MPS && r.is_finite() {
                 r
             } else {
@@ -505,16 +509,7 @@ pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     if n < MIN_FIXES {
         return None;
     }
-    let mut dt: Vec<f64> = tp[..n]
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|d| *d > 0.0)
-        .collect();
-    if dt.is_empty() {
-        return None;
-    }
-    dt.sort_by(f64::total_cmp);
-    let rate = 1.0 / crate::numeric::stats::quantile_sorted(&dt, 0.5);
+    let rate = fix_rate(&tp[..n])?;
     let mut z2: Vec<f64> = Vec::with_capacity(2 * n);
     for i in 0..n - 3 {
         let ts = &tp[i..i + 4];
@@ -546,12 +541,23 @@ pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
 /// (interpolated, or the receiver's own filter) count as the one fix they are.
 pub const NOISE_BIN_S: f64 = 0.1;
 
+/// The median rate of fixes at times `tp` [Hz] (over the positive gaps); `None` without
+/// one.
+pub fn fix_rate(tp: &[f64]) -> Option<f64> {
+    let gap =
+        crate::numeric::stats::median(tp.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0))?;
+    Some(1.0 / gap)
+}
+
 /// The white noise [m] of the path's means over [`NOISE_BIN_S`] (over single fixes when
-/// they come slower) and the rate of those means [Hz] ([`path_noise`] of the means): the
-/// density of the noise at the scale of the fits, whatever the logger does between its
-/// fixes. For white noise σ at f Hz it reads σ/√(f·Δ) at 1/Δ, the same density σ²/f.
-pub fn path_noise_of_means(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
-    let (_, rate) = path_noise(tp, x, y)?;
+/// they come slower than `rate`, their [`fix_rate`]) and the rate of those means [Hz]
+/// ([`path_noise`] of the means): the density of the noise at the scale of the fits,
+/// whatever the logger does between its fixes. For white noise σ at f Hz it reads
+/// σ/√(f·Δ) at 1/Δ, the same density σ²/f.
+pub fn path_noise_of_means(tp: &[f64], x: &[f64], y: &[f64], rate: f64) -> Option<(f64, f64)> {
+    if !rate.is_finite() {
+        return None;
+    }
     let bin = NOISE_BIN_S.max(1.0 / rate);
     let n = tp.len().min(x.len()).min(y.len());
     let (mut mt, mut mx, mut my) = (Vec::new(), Vec::new(), Vec::new());
