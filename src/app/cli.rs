@@ -454,6 +454,12 @@ pub struct FitSettings {
     /// Margin of the percentile floors of the physical bounds (fraction).
     #[arg(long, default_value_t = FitBounds::default().percentile_margin.unwrap_or(0.1))]
     pub fit_margin: f64,
+    /// How a_lat,max depends on speed: held-out (the default: constant, unless the
+    /// quadratic's loss on stretches of the lap left out of the fit is lower by more than
+    /// 1 %), or constant, linear or quadratic as given (quadratic is the paper's).
+    #[arg(long, default_value = "held-out",
+          value_parser = ["held-out", "constant", "linear", "quadratic"])]
+    pub fit_speed_model: String,
 }
 
 /// Which envelope Problem 1 uses on a measured lap.

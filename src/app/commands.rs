@@ -6,7 +6,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use lapmcap::atomic::write_bytes_atomic;
 use lapmcap::envelope::{
-    fit_gl_file, read_envelope_json, EnvelopeRequest, FitBounds, FitOptions, Loss,
+    fit_gl_file, read_envelope_json, EnvelopeRequest, FitBounds, FitOptions, Loss, SpeedKind,
 };
 use lapmcap::ingest::ChannelMap;
 use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
@@ -261,6 +261,8 @@ fn fit_options(a: &FitSettings) -> FitOptions {
                 ..FitBounds::default()
             },
         },
+        // clap holds --fit-speed-model to held-out and SpeedKind's names.
+        speed_model: SpeedKind::named(&a.fit_speed_model),
         ..FitOptions::default()
     }
 }

@@ -22,7 +22,7 @@ pub use check::{check_envelope, BandCheck, CheckOptions, EnvelopeCheck};
 pub use choice::{choose_envelope, EnvelopeChoice, EnvelopeRequest};
 pub use distance::{ellipse_distance, gg_distance, normalised_radius};
 pub use evidence::{fit_evidence, EvidenceOptions, FitEvidence};
-pub use fit::{fit, objective, FitBounds, FitOptions, FitReport, FitVerdict, Loss};
+pub use fit::{fit, objective, FitBounds, FitOptions, FitReport, FitVerdict, Loss, SpeedKind};
 pub use io::{
     envelope_json, fit_gl_file, read_envelope_json, read_gl_csv, write_envelope_json, write_gl_csv,
 };

@@ -285,6 +285,23 @@ fn cli_fit_prints_the_envelope_json() {
     let text = String::from_utf8_lossy(&human.stdout);
     println!("{text}");
     assert!(text.contains("Nelder–Mead") && text.contains("converged") && text.contains("r_pos"));
+    // The reference envelope's downforce: the quadratic wins on held-out stretches.
+    assert!(
+        text.contains("speed quadratic a_lat,max, chosen by held-out loss"),
+        "{text}"
+    );
+
+    let constant = Command::new(common::bin())
+        .args(["fit", "--json", "--fit-speed-model", "constant"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(constant.status.success());
+    std::fs::write(&json, &constant.stdout).unwrap();
+    let flat = read_envelope_json(&json).unwrap();
+    assert!(flat.c1 == 0.0 && flat.c2 == 0.0, "{flat:?}");
+    // A constant cannot follow 12.9 → 21.3 m/s² over 20–85 m/s.
+    assert!(a_lat_max_error(&flat, &REFERENCE_ENVELOPE) > 0.2);
 }
 
 #[test]

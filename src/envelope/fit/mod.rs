@@ -10,6 +10,11 @@
 //! physical over the data's speed range — and the data-driven start; [`search`] runs
 //! Nelder–Mead over it, restarting from the best vertex with a fresh simplex until a
 //! restart stops improving; [`report`] says what came out, with one convergence verdict.
+//! How a_lat,max depends on speed goes only as far as the data's evidence: by default a
+//! constant and the quadratic are compared by their loss on held-out stretches of the lap
+//! ([`choose_speed_model`]), and the constant is fitted unless the quadratic's is lower by
+//! more than [`HELD_OUT_MIN_GAIN`].
+//!
 //! Everything is deterministic for a given input.
 
 mod model;
@@ -26,11 +31,68 @@ pub use super::distance::normalised_radius;
 use super::{Envelope, GlPoint};
 use crate::{Error, Result};
 use model::{initial_guess, SpeedModel};
-pub use report::{FitReport, FitVerdict, StartReport, TrimReport};
+pub use report::{FitReport, FitVerdict, SpeedChoice, SpeedScore, StartReport, TrimReport};
 use search::{nelder_mead, Cost};
 
 /// Below this speed span [m/s] of the data a constant a_lat,max is fitted.
 pub const MIN_SPEED_SPAN: f64 = 1.0;
+
+/// How a_lat,max depends on speed: c1 = c2 = 0, c1 = 0, or the paper's quadratic.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpeedKind {
+    Constant,
+    Linear,
+    Quadratic,
+}
+
+impl SpeedKind {
+    /// The models from the simplest up.
+    pub const ALL: [SpeedKind; 3] = [SpeedKind::Constant, SpeedKind::Linear, SpeedKind::Quadratic];
+
+    /// The models the held-out choice compares: the physical ones, a grip that does not
+    /// change with speed and one that gains downforce (∝ v², the paper's quadratic). The
+    /// linear model is no law of a car and is left to be asked for: on the fidelity
+    /// bench's GT laps whose driver brakes inside the limit from top speed (no cornering
+    /// there), it beat the quadratic on held-out loss by 1–3 % and then missed the true
+    /// a_lat,max at top speed by 9–11 %.
+    pub const HELD_OUT: [SpeedKind; 2] = [SpeedKind::Constant, SpeedKind::Quadratic];
+
+    /// Its name in reports and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            SpeedKind::Constant => "constant",
+            SpeedKind::Linear => "linear",
+            SpeedKind::Quadratic => "quadratic",
+        }
+    }
+
+    /// The model of a name of [`SpeedKind::name`].
+    pub fn named(name: &str) -> Option<SpeedKind> {
+        SpeedKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// Contiguous stretches of the lap the held-out choice leaves out in turn.
+pub const HELD_OUT_FOLDS: usize = 4;
+
+/// The held-out fits see at most this many of their stretch's points (every k-th): the
+/// model choice needs the shape of the cloud, not every sample, and stays a small share
+/// of the fit's cost.
+pub const HELD_OUT_MAX_POINTS: usize = 1000;
+
+/// A richer speed model must lower the held-out loss by more than this share of it. Not
+/// one standard error of the stretches' differences: with four stretches that error is
+/// itself uncertain, and on laps of a car with downforce whose driver stays inside the
+/// limit for stretches (fidelity bench, Silverstone F1 GPS-only) the quadratic's 10 %
+/// lower held-out loss was within it, and the linear model chosen by it missed a_lat,max
+/// by 10.6 %. A gain under 1 % moves a_lat,max by far less than the noise.
+pub const HELD_OUT_MIN_GAIN: f64 = 0.01;
+
+/// The held-out fits' convergence: a looser simplex spread and fewer restarts than the
+/// fit's own (they rank models whose held-out losses differ by far more than that).
+const HELD_OUT_SD_TOLERANCE: f64 = 1e-8;
+const HELD_OUT_MAX_STARTS: usize = 2;
 
 /// Fewest points with a_p ≥ 0, and with a_p < 0, that identify r⁺ and r⁻.
 pub const MIN_POINTS_PER_HALF: usize = 3;
@@ -184,6 +246,10 @@ pub struct FitOptions {
     pub loss: Loss,
     /// Bounds of the admissible envelopes.
     pub bounds: FitBounds,
+    /// How a_lat,max depends on speed; `None`: chosen by held-out loss
+    /// ([`choose_speed_model`]).
+    #[serde(default)]
+    pub speed_model: Option<SpeedKind>,
 }
 
 impl Default for FitOptions {
@@ -201,6 +267,7 @@ impl Default for FitOptions {
                 inside_weight: DEFAULT_INSIDE_WEIGHT,
             },
             bounds: FitBounds::default(),
+            speed_model: None,
         }
     }
 }
@@ -211,6 +278,7 @@ impl FitOptions {
         FitOptions {
             loss: Loss::Distance,
             bounds: FitBounds::none(),
+            speed_model: Some(SpeedKind::Quadratic),
             ..FitOptions::default()
         }
     }
@@ -258,6 +326,32 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
 /// acceleration at all, or invalid options.
 pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
     validate(points, opts)?;
+    let Some(kind) = opts.speed_model else {
+        let quadratic = fit(
+            points,
+            &FitOptions {
+                speed_model: Some(SpeedKind::Quadratic),
+                ..opts.clone()
+            },
+        )?;
+        if quadratic.speed_model != SpeedKind::Quadratic.name() {
+            // A speed span too short for any speed dependence: constant already.
+            return Ok(quadratic);
+        }
+        let choice = choose_speed_model(points, opts, &quadratic.envelope);
+        let mut r = match choice.as_ref().map(|c| c.chosen) {
+            Some(k) if k != SpeedKind::Quadratic => fit(
+                points,
+                &FitOptions {
+                    speed_model: Some(k),
+                    ..opts.clone()
+                },
+            )?,
+            _ => quadratic,
+        };
+        r.speed_choice = choice;
+        return Ok(r);
+    };
     match opts.loss {
         Loss::Trimmed { sigmas } => {
             return fit_trimmed(points, opts, sigmas, DEFAULT_INSIDE_WEIGHT, Loss::Distance)
@@ -276,9 +370,9 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         }
         Loss::Distance | Loss::Asymmetric { .. } => {}
     }
-    let model = SpeedModel::new(points, &opts.bounds);
+    let model = SpeedModel::new(points, &opts.bounds, kind);
     let guess = match &opts.initial {
-        Some(env) => model.theta(env),
+        Some(env) => model.project(&model.theta(env)),
         None => initial_guess(points, &model),
     };
     if !model.admissible(&guess) {
@@ -304,7 +398,7 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         };
         if let Ok(r) = fit(points, &free) {
             total_evals += r.evaluations;
-            let th = model.theta(&r.envelope);
+            let th = model.project(&model.theta(&r.envelope));
             let th = if model.admissible(&th) {
                 Some(th)
             } else {
@@ -362,12 +456,8 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         n_points: points.len(),
         v_min: model.v_min,
         v_max: model.v_max,
-        speed_model: if model.constant {
-            "constant"
-        } else {
-            "quadratic"
-        }
-        .into(),
+        speed_model: model.kind().name().into(),
+        speed_choice: None,
         loss: opts.loss,
         bounds: opts.bounds.clone(),
         active_bounds: model.active(&theta),
@@ -502,7 +592,11 @@ fn fit_trimmed(
     // The statistics over every point, as the other losses report them.
     let envelope = best.envelope;
     let st = PointStats::of(&envelope, points);
-    let model = SpeedModel::new(points, &opts.bounds);
+    let model = SpeedModel::new(
+        points,
+        &opts.bounds,
+        opts.speed_model.unwrap_or(SpeedKind::Quadratic),
+    );
     Ok(FitReport {
         objective: st.objective,
         loss_objective: trim.as_ref().map_or(st.objective, |_| best.loss_objective),
@@ -519,6 +613,115 @@ fn fit_trimmed(
         evaluations,
         trim,
         ..best
+    })
+}
+
+/// The speed dependence of a_lat,max the data supports: the points (in lap order) are cut
+/// into [`HELD_OUT_FOLDS`] contiguous stretches; each model of [`SpeedKind::HELD_OUT`]
+/// (constant, quadratic) is fitted to all but one stretch, from `start` (the quadratic fit of every point) and
+/// with the loss that the fit's own loss weighs its points by (the distance for the
+/// distance and trimmed losses, the asymmetric loss for the asymmetric and screened ones),
+/// and scored by that loss per point on the stretch left out. A stretch holds other
+/// corners at other speeds, so a speed trend the rest of the lap does not support
+/// predicts it badly. The simplest model whose held-out loss is within
+/// [`HELD_OUT_MIN_GAIN`] of the best is chosen; the standard error of each model's excess
+/// over the best (of the stretches' paired differences) is reported beside it.
+///
+/// `None` when a stretch cannot be fitted by every model (too few points in a half of the
+/// g-g plane once a stretch is left out): the quadratic stands then.
+pub fn choose_speed_model(
+    points: &[GlPoint],
+    opts: &FitOptions,
+    start: &Envelope,
+) -> Option<SpeedChoice> {
+    let n = points.len();
+    let k = HELD_OUT_FOLDS;
+    if n < 2 * k * MIN_POINTS_PER_HALF {
+        return None;
+    }
+    let loss = match opts.loss {
+        Loss::Distance | Loss::Trimmed { .. } => Loss::Distance,
+        Loss::Asymmetric { inside_weight } | Loss::Screened { inside_weight, .. } => {
+            Loss::Asymmetric { inside_weight }
+        }
+    };
+    let fold = |f: usize| (f * n / k, (f + 1) * n / k);
+    // Every (model, stretch) fit side by side on rayon's threads; each is deterministic
+    // and they are collected in order, so the choice is the same on any number of threads.
+    let held_out = |kind: SpeedKind, f: usize| -> Option<f64> {
+        let (lo, hi) = fold(f);
+        let rest = n - (hi - lo);
+        let stride = rest.div_ceil(HELD_OUT_MAX_POINTS).max(1);
+        let train: Vec<GlPoint> = points[..lo]
+            .iter()
+            .chain(&points[hi..])
+            .step_by(stride)
+            .copied()
+            .collect();
+        let o = FitOptions {
+            loss,
+            speed_model: Some(kind),
+            initial: Some(*start),
+            sd_tolerance: HELD_OUT_SD_TOLERANCE,
+            max_starts: HELD_OUT_MAX_STARTS,
+            ..opts.clone()
+        };
+        // The start can break a bound of the stretch's own floors: then the held-out
+        // fit starts from its data-driven guess.
+        let env = fit(&train, &o)
+            .or_else(|_| {
+                fit(
+                    &train,
+                    &FitOptions {
+                        initial: None,
+                        ..o.clone()
+                    },
+                )
+            })
+            .ok()?
+            .envelope;
+        let held = &points[lo..hi];
+        let score = loss_sum(&env, held, loss) / held.len() as f64;
+        score.is_finite().then_some(score)
+    };
+    let jobs: Vec<(SpeedKind, usize)> = SpeedKind::HELD_OUT
+        .into_iter()
+        .flat_map(|kind| (0..k).map(move |f| (kind, f)))
+        .collect();
+    let flat: Vec<Option<f64>> = jobs
+        .par_iter()
+        .map(|&(kind, f)| held_out(kind, f))
+        .collect();
+    let flat: Vec<f64> = flat.into_iter().collect::<Option<Vec<f64>>>()?;
+    let scores: Vec<Vec<f64>> = flat.chunks(k).map(|c| c.to_vec()).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let best = (0..scores.len()).min_by(|&a, &b| mean(&scores[a]).total_cmp(&mean(&scores[b])))?;
+    let mut out = Vec::new();
+    let mut chosen = None;
+    for (i, kind) in SpeedKind::HELD_OUT.into_iter().enumerate() {
+        let d: Vec<f64> = scores[i]
+            .iter()
+            .zip(&scores[best])
+            .map(|(a, b)| a - b)
+            .collect();
+        let md = mean(&d);
+        let sd = (d.iter().map(|x| (x - md) * (x - md)).sum::<f64>() / (k - 1) as f64).sqrt();
+        let se = sd / (k as f64).sqrt();
+        if chosen.is_none() && md <= HELD_OUT_MIN_GAIN * mean(&scores[best]) {
+            chosen = Some(kind);
+        }
+        out.push(SpeedScore {
+            model: kind,
+            held_out_loss: mean(&scores[i]),
+            excess: md,
+            standard_error: se,
+        });
+    }
+    Some(SpeedChoice {
+        chosen: chosen.unwrap_or(SpeedKind::HELD_OUT[best]),
+        folds: k,
+        loss,
+        scores: out,
     })
 }
 
@@ -767,7 +970,14 @@ mod tests {
         };
         let pts = sample_points(&falling, &SynthOptions::default());
         let free = fit(&pts, &FitOptions::paper()).unwrap();
-        let bounded = fit(&pts, &FitOptions::default()).unwrap();
+        let bounded = fit(
+            &pts,
+            &FitOptions {
+                speed_model: Some(SpeedKind::Quadratic),
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
         let e = bounded.envelope;
         let (lo, hi) = (bounded.v_min, bounded.v_max);
         assert!(free.envelope.a_lat_max(hi) < 0.8 * free.envelope.a_lat_max(lo));
@@ -780,6 +990,77 @@ mod tests {
             "{:?}",
             bounded.active_bounds
         );
+    }
+
+    /// The held-out choice on noisy points of three envelopes whose truth is constant,
+    /// linear and quadratic in speed: the constant is found with exactly c1 = c2 = 0, the
+    /// others gain from the quadratic by far more than it needs, and a_lat,max comes
+    /// within the accuracy reached.
+    #[test]
+    fn held_out_loss_finds_the_speed_dependence_of_the_data() {
+        let flat = Envelope {
+            c1: 0.0,
+            c2: 0.0,
+            c3: 11.0,
+            r_pos: 0.5,
+            r_neg: 0.9,
+        };
+        let rising = Envelope {
+            c2: 0.08,
+            c3: 9.0,
+            ..flat
+        };
+        let opts = SynthOptions {
+            n: 3000,
+            noise_sigma: 0.3,
+            seed: 11,
+            ..SynthOptions::default()
+        };
+        for (truth, kind, worst) in [
+            (flat, SpeedKind::Constant, 0.017),
+            (rising, SpeedKind::Quadratic, 0.015),
+            (REFERENCE_ENVELOPE, SpeedKind::Quadratic, 0.013),
+        ] {
+            let pts = sample_points(&truth, &opts);
+            let r = fit(&pts, &FitOptions::default()).unwrap();
+            let c = r.speed_choice.as_ref().expect("a held-out choice");
+            assert_eq!(c.chosen, kind, "{truth:?}: {c:?}");
+            assert_eq!(r.speed_model, kind.name());
+            assert_eq!(c.scores.len(), SpeedKind::HELD_OUT.len());
+            let e = r.envelope;
+            if kind == SpeedKind::Constant {
+                assert!(e.c1 == 0.0 && e.c2 == 0.0, "{e:?}");
+            } else {
+                // The constant misses the trend by far more than the gain the quadratic
+                // needs, and than its standard error.
+                let s = &c.scores[0];
+                let best = c.scores[1].held_out_loss;
+                assert!(s.excess > 10.0 * HELD_OUT_MIN_GAIN * best, "{s:?}");
+                assert!(s.excess > 3.0 * s.standard_error, "{s:?}");
+            }
+            // The asymmetric loss puts the boundary out by about 0.4 σ on each axis: reached
+            // 1.45 %, 1.31 % and 1.10 % of a_lat,max.
+            let (a, _, _) = errors(&e, &truth);
+            assert!(a < worst, "{truth:?}: a_lat,max off by {a}");
+        }
+    }
+
+    #[test]
+    fn a_given_speed_model_is_fitted_without_a_choice() {
+        let pts = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default());
+        let paper = fit(&pts, &FitOptions::paper()).unwrap();
+        assert!(paper.speed_choice.is_none());
+        assert_eq!(paper.speed_model, "quadratic");
+        let linear = fit(
+            &pts,
+            &FitOptions {
+                speed_model: Some(SpeedKind::Linear),
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(linear.speed_choice.is_none() && linear.envelope.c1 == 0.0);
+        assert_eq!(linear.speed_model, "linear");
     }
 
     /// Worst |A/A_true − 1| over 20–85 m/s and the r± errors of a fit.

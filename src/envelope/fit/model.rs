@@ -6,7 +6,9 @@
 //! lowest, middle and highest), which determine the quadratic exactly and are of one
 //! order of magnitude, plus r⁺ and r⁻ (θ = [A_lo, A_mid, A_hi, r⁺, r⁻]); a speed span under
 //! [`MIN_SPEED_SPAN`] leaves the quadratic unidentifiable, and a constant a_lat,max is
-//! fitted then (θ = [A, r⁺, r⁻]).
+//! fitted then (θ = [A, r⁺, r⁻]), as it is when [`SpeedKind::Constant`] is asked for. A
+//! [`SpeedKind::Linear`] a_lat,max keeps the quadratic's θ with A_mid the mean of A_lo and
+//! A_hi, and searches one coordinate fewer.
 //!
 //! Admissible: r± > 0 and a_lat,max(v) > 0 over the data's speed range, and the
 //! [`FitBounds`] asked for — a_lat,max non-decreasing over that range, and in every speed
@@ -16,7 +18,7 @@
 //! violation is graded, so a penalised trial point still tells the simplex which way
 //! to go.
 
-use super::{FitBounds, MIN_SPEED_SPAN};
+use super::{FitBounds, SpeedKind, MIN_SPEED_SPAN};
 use crate::envelope::check::{band_stats, BandStats};
 use crate::envelope::{Envelope, GlPoint};
 use crate::numeric::stats::{least_squares, quantile};
@@ -29,6 +31,8 @@ pub(super) struct SpeedModel {
     mid: f64,
     half: f64,
     pub constant: bool,
+    /// a_lat,max linear in v (θ's middle node the mean of its ends).
+    linear: bool,
     non_decreasing: bool,
     exact: bool,
     /// (speed, a_lat,max floor, braking floor) per band of the bounds.
@@ -36,7 +40,7 @@ pub(super) struct SpeedModel {
 }
 
 impl SpeedModel {
-    pub fn new(points: &[GlPoint], bounds: &FitBounds) -> Self {
+    pub fn new(points: &[GlPoint], bounds: &FitBounds, kind: SpeedKind) -> Self {
         let v_min = points.iter().map(|p| p.v).fold(f64::INFINITY, f64::min);
         let v_max = points.iter().map(|p| p.v).fold(f64::NEG_INFINITY, f64::max);
         let floors = match bounds.percentile_margin {
@@ -52,16 +56,39 @@ impl SpeedModel {
                 .collect(),
             None => Vec::new(),
         };
+        let constant = v_max - v_min < MIN_SPEED_SPAN || kind == SpeedKind::Constant;
         SpeedModel {
             v_min,
             v_max,
             mid: 0.5 * (v_min + v_max),
             half: 0.5 * (v_max - v_min),
-            constant: v_max - v_min < MIN_SPEED_SPAN,
+            constant,
+            linear: !constant && kind == SpeedKind::Linear,
             non_decreasing: bounds.non_decreasing,
             exact: bounds.exact,
             floors,
         }
+    }
+
+    /// The speed dependence fitted.
+    pub fn kind(&self) -> SpeedKind {
+        if self.constant {
+            SpeedKind::Constant
+        } else if self.linear {
+            SpeedKind::Linear
+        } else {
+            SpeedKind::Quadratic
+        }
+    }
+
+    /// θ moved into this model's family: a linear model's middle node to the mean of its
+    /// ends (the other models are unchanged).
+    pub fn project(&self, th: &[f64]) -> Vec<f64> {
+        let mut out = th.to_vec();
+        if self.linear {
+            out[1] = 0.5 * (th[0] + th[2]);
+        }
+        out
     }
 
     /// Normalised speed u ∈ [−1, 1] over the data.
@@ -109,8 +136,26 @@ impl SpeedModel {
     /// searched as (A_mid, σ_lo, σ_hi) with the slopes dA/du = σ² at u = −1 and u = 1, so
     /// that bound holds by construction instead of as a wall the simplex runs into.
     /// Needs θ non-decreasing (as every admissible θ is).
+    /// A linear model searches (A_lo, A_hi), or with that bound (A_mid, σ) with the slope
+    /// dA/du = σ².
     pub fn search_of(&self, th: &[f64]) -> Vec<f64> {
-        if !self.non_decreasing || self.constant {
+        if self.constant {
+            return th.to_vec();
+        }
+        if self.linear {
+            let (lo, hi) = (th[0], th[2]);
+            return if self.non_decreasing {
+                vec![
+                    0.5 * (lo + hi),
+                    (0.5 * (hi - lo)).max(0.0).sqrt(),
+                    th[3],
+                    th[4],
+                ]
+            } else {
+                vec![lo, hi, th[3], th[4]]
+            };
+        }
+        if !self.non_decreasing {
             return th.to_vec();
         }
         let (alpha, beta) = quad(th);
@@ -126,7 +171,18 @@ impl SpeedModel {
 
     /// θ of search coordinates (see [`SpeedModel::search_of`]).
     pub fn theta_of_search(&self, z: &[f64]) -> Vec<f64> {
-        if !self.non_decreasing || self.constant {
+        if self.constant {
+            return z.to_vec();
+        }
+        if self.linear {
+            return if self.non_decreasing {
+                let s = z[1] * z[1];
+                vec![z[0] - s, z[0], z[0] + s, z[2], z[3]]
+            } else {
+                vec![z[0], 0.5 * (z[0] + z[1]), z[1], z[2], z[3]]
+            };
+        }
+        if !self.non_decreasing {
             return z.to_vec();
         }
         let (s_lo, s_hi) = (z[1] * z[1], z[2] * z[2]);
@@ -142,7 +198,8 @@ impl SpeedModel {
         z0.iter()
             .enumerate()
             .map(|(j, z)| {
-                let slope = self.non_decreasing && !self.constant && (j == 1 || j == 2);
+                let slope =
+                    self.non_decreasing && !self.constant && (j == 1 || (j == 2 && !self.linear));
                 if slope {
                     z.abs().max(slope_unit).max(f64::MIN_POSITIVE)
                 } else {
@@ -350,6 +407,7 @@ pub(super) fn initial_guess(points: &[GlPoint], model: &SpeedModel) -> Vec<f64> 
     let mut th = a_nodes;
     th.push(0.0);
     th.push(0.0);
+    let mut th = model.project(&th);
     let base = model.envelope(&th);
     let ratio = |upper: bool| {
         let r = points
@@ -382,7 +440,7 @@ mod tests {
     #[test]
     fn speed_model_round_trips_the_quadratic() {
         let pts = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default());
-        let m = SpeedModel::new(&pts, &free());
+        let m = SpeedModel::new(&pts, &free(), SpeedKind::Quadratic);
         let e = m.envelope(&m.theta(&REFERENCE_ENVELOPE));
         for (a, b) in [
             (e.c1, 1.2e-3),
@@ -409,7 +467,7 @@ mod tests {
                 v: 30.0,
             },
         ];
-        let m = SpeedModel::new(&pts, &free());
+        let m = SpeedModel::new(&pts, &free(), SpeedKind::Quadratic);
         // Values 4, 0.5, 4 at u = −1, 0, 1: the minimum is the middle node.
         assert!((m.min_a_lat(&[4.0, 0.5, 4.0, 1.0, 1.0]) - 0.5).abs() < 1e-12);
         // Values 4, −0.1 (dip), 3: inadmissible.
@@ -423,6 +481,7 @@ mod tests {
                 non_decreasing: true,
                 ..free()
             },
+            SpeedKind::Quadratic,
         );
         assert!(!bounded.admissible(&[4.0, 3.5, 3.0, 1.0, 1.0]));
         assert!(bounded.admissible(&[3.0, 3.4, 4.0, 1.0, 1.0]));
@@ -433,7 +492,7 @@ mod tests {
     #[test]
     fn initial_guess_is_near_the_truth() {
         let pts = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default());
-        let m = SpeedModel::new(&pts, &FitBounds::default());
+        let m = SpeedModel::new(&pts, &FitBounds::default(), SpeedKind::Quadratic);
         let th = initial_guess(&pts, &m);
         assert!(m.admissible(&th));
         let g = m.envelope(&th);

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{FitBounds, Loss};
+use super::{FitBounds, Loss, SpeedKind};
 use crate::envelope::Envelope;
 
 /// One Nelder–Mead run of the fit.
@@ -18,6 +18,31 @@ pub struct StartReport {
     pub objective: f64,
     /// argmin's termination reason of this run alone.
     pub termination: String,
+}
+
+/// The held-out choice of a_lat,max's speed dependence ([`super::choose_speed_model`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpeedChoice {
+    /// The model fitted.
+    pub chosen: SpeedKind,
+    /// Contiguous stretches of the lap left out in turn.
+    pub folds: usize,
+    /// The loss the held-out fits minimised and were scored by.
+    pub loss: Loss,
+    /// Each model's score, the simplest first.
+    pub scores: Vec<SpeedScore>,
+}
+
+/// One model's held-out score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpeedScore {
+    pub model: SpeedKind,
+    /// Mean over the stretches of the loss per held-out point [m/s²].
+    pub held_out_loss: f64,
+    /// Mean excess over the best model's, stretch by stretch [m/s²].
+    pub excess: f64,
+    /// The standard error of that excess [m/s²].
+    pub standard_error: f64,
 }
 
 /// Whether the search as a whole converged.
@@ -54,8 +79,13 @@ pub struct FitReport {
     /// Speed range of the data [m/s]; a_lat,max > 0 is enforced over it.
     pub v_min: f64,
     pub v_max: f64,
-    /// "quadratic", or "constant" when the speed span is below [`super::MIN_SPEED_SPAN`].
+    /// "constant", "linear" or "quadratic" (constant also when the speed span is below
+    /// [`super::MIN_SPEED_SPAN`]).
     pub speed_model: String,
+    /// How the speed model was chosen by held-out loss (`None`: it was given, or the
+    /// choice could not be made).
+    #[serde(default)]
+    pub speed_choice: Option<SpeedChoice>,
     /// The loss minimised.
     pub loss: Loss,
     /// The bounds the fit kept.
