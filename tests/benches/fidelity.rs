@@ -307,6 +307,26 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
             at(&truth, vs[0]), at(&truth, vs[1]), at(&truth, vs[2]),
             e.r_pos, truth.r_pos, e.r_neg, truth.r_neg, f.n_points, f.speed_model, f.active_bounds
         );
+        if let Some(c) = &f.speed_choice {
+            let scores: Vec<String> = c
+                .scores
+                .iter()
+                .map(|s| {
+                    format!(
+                        "{} {:.4} (+{:.4} ± {:.4})",
+                        s.model.name(),
+                        s.held_out_loss,
+                        s.excess,
+                        s.standard_error
+                    )
+                })
+                .collect();
+            eprintln!(
+                "  {}: speed model held out: {}",
+                case.name,
+                scores.join(", ")
+            );
+        }
     }
     if let Some(f) = study.envelope.fit.as_ref() {
         row.a_lat_max_err = (0..=100)

@@ -1,13 +1,15 @@
 //! Benchmarks (divan) of the envelope fit (Problem 2) on synthetic grip-limited points
 //! (sensor noise σ = 0.3 m/s², 10 % off-limit points inside the envelope): one objective
-//! evaluation (n exact g-g distances) and a whole `envelope::fit`.
+//! evaluation (n exact g-g distances) and a whole `envelope::fit`, by default (the speed
+//! model chosen by held-out loss) and with the quadratic given (the reference the choice's
+//! cost is read against, in the same run).
 //! Run: `cargo bench --bench fit`.
 
 use divan::counter::ItemsCount;
 use divan::Bencher;
 
 use lapmcap::envelope::synth::{sample_points, SynthOptions, REFERENCE_ENVELOPE};
-use lapmcap::envelope::{fit, objective, FitOptions, GlPoint};
+use lapmcap::envelope::{fit, objective, FitOptions, GlPoint, SpeedKind};
 
 fn main() {
     divan::main();
@@ -40,4 +42,15 @@ fn objective_evaluation(bencher: Bencher, n: usize) {
 fn whole_fit(bencher: Bencher, n: usize) {
     let pts = points(n);
     bencher.bench(|| fit(divan::black_box(&pts), &FitOptions::default()).expect("fit"));
+}
+
+/// The whole fit with the quadratic given: no held-out choice.
+#[divan::bench(args = [1000, 5000], sample_count = 7, sample_size = 1)]
+fn whole_fit_given_quadratic(bencher: Bencher, n: usize) {
+    let pts = points(n);
+    let opts = FitOptions {
+        speed_model: Some(SpeedKind::Quadratic),
+        ..FitOptions::default()
+    };
+    bencher.bench(|| fit(divan::black_box(&pts), &opts).expect("fit"));
 }
