@@ -487,6 +487,17 @@ fn real_motec_laps_with_the_car_identified_from_the_log() {
             100.0 * p3,
             t.euler_time_s
         );
+        // The car shows no downforce the held-out stretches confirm: a constant a_lat,max
+        // (the quadratic's held-out loss is not 1 % lower).
+        let choice = s.envelope.fit.as_ref().and_then(|f| f.speed_choice.clone());
+        let choice = choice.unwrap_or_else(|| panic!("lap {lap}: no held-out choice"));
+        println!("  speed model held out: {:?}", choice.scores);
+        assert_eq!(
+            choice.chosen,
+            lapmcap::envelope::SpeedKind::Constant,
+            "lap {lap}"
+        );
+        assert!(env.c1 == 0.0 && env.c2 == 0.0, "lap {lap}: {env:?}");
         // The heading of the chosen source closes within 3 %.
         assert_eq!(c.source, CurvatureSource::YawRate);
         assert!(closure.abs() < 0.03, "lap {lap}: closure {closure}");
