@@ -195,17 +195,7 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
             "{} a_lat,max, chosen by held-out loss (the constant unless the quadratic is lower by more than 1 %; {} stretches of the lap left out in turn), loss per held-out point in m/s² (excess over the best ± its standard error): {}",
             c.chosen.name(),
             c.folds,
-            c.scores
-                .iter()
-                .map(|s| format!(
-                    "{} {:.4} (+{:.4} ± {:.4})",
-                    s.model.name(),
-                    s.held_out_loss,
-                    s.excess,
-                    s.standard_error
-                ))
-                .collect::<Vec<_>>()
-                .join(", ")
+            c.scores_text()
         ),
         None => format!("{} a_lat,max (given)", f.speed_model),
     };

@@ -308,24 +308,7 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
             e.r_pos, truth.r_pos, e.r_neg, truth.r_neg, f.n_points, f.speed_model, f.active_bounds
         );
         if let Some(c) = &f.speed_choice {
-            let scores: Vec<String> = c
-                .scores
-                .iter()
-                .map(|s| {
-                    format!(
-                        "{} {:.4} (+{:.4} ± {:.4})",
-                        s.model.name(),
-                        s.held_out_loss,
-                        s.excess,
-                        s.standard_error
-                    )
-                })
-                .collect();
-            eprintln!(
-                "  {}: speed model held out: {}",
-                case.name,
-                scores.join(", ")
-            );
+            eprintln!("  {}: speed model held out: {}", case.name, c.scores_text());
         }
     }
     if let Some(f) = study.envelope.fit.as_ref() {

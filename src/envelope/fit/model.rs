@@ -30,9 +30,9 @@ pub(super) struct SpeedModel {
     pub v_max: f64,
     mid: f64,
     half: f64,
-    pub constant: bool,
-    /// a_lat,max linear in v (θ's middle node the mean of its ends).
-    linear: bool,
+    /// The speed dependence fitted (constant also below [`MIN_SPEED_SPAN`]); a linear
+    /// model keeps θ's middle node at the mean of its ends.
+    kind: SpeedKind,
     non_decreasing: bool,
     exact: bool,
     /// (speed, a_lat,max floor, braking floor) per band of the bounds.
@@ -56,14 +56,17 @@ impl SpeedModel {
                 .collect(),
             None => Vec::new(),
         };
-        let constant = v_max - v_min < MIN_SPEED_SPAN || kind == SpeedKind::Constant;
+        let kind = if v_max - v_min < MIN_SPEED_SPAN {
+            SpeedKind::Constant
+        } else {
+            kind
+        };
         SpeedModel {
             v_min,
             v_max,
             mid: 0.5 * (v_min + v_max),
             half: 0.5 * (v_max - v_min),
-            constant,
-            linear: !constant && kind == SpeedKind::Linear,
+            kind,
             non_decreasing: bounds.non_decreasing,
             exact: bounds.exact,
             floors,
@@ -72,20 +75,23 @@ impl SpeedModel {
 
     /// The speed dependence fitted.
     pub fn kind(&self) -> SpeedKind {
-        if self.constant {
-            SpeedKind::Constant
-        } else if self.linear {
-            SpeedKind::Linear
-        } else {
-            SpeedKind::Quadratic
-        }
+        self.kind
+    }
+
+    /// θ = [A, r⁺, r⁻].
+    pub fn is_constant(&self) -> bool {
+        self.kind == SpeedKind::Constant
+    }
+
+    fn is_linear(&self) -> bool {
+        self.kind == SpeedKind::Linear
     }
 
     /// θ moved into this model's family: a linear model's middle node to the mean of its
     /// ends (the other models are unchanged).
     pub fn project(&self, th: &[f64]) -> Vec<f64> {
         let mut out = th.to_vec();
-        if self.linear {
+        if self.is_linear() {
             out[1] = 0.5 * (th[0] + th[2]);
         }
         out
@@ -97,7 +103,7 @@ impl SpeedModel {
     }
 
     pub fn envelope(&self, th: &[f64]) -> Envelope {
-        if self.constant {
+        if self.is_constant() {
             return Envelope {
                 c1: 0.0,
                 c2: 0.0,
@@ -119,7 +125,7 @@ impl SpeedModel {
     }
 
     pub fn theta(&self, env: &Envelope) -> Vec<f64> {
-        if self.constant {
+        if self.is_constant() {
             vec![env.a_lat_max(self.mid), env.r_pos, env.r_neg]
         } else {
             vec![
@@ -139,10 +145,10 @@ impl SpeedModel {
     /// A linear model searches (A_lo, A_hi), or with that bound (A_mid, σ) with the slope
     /// dA/du = σ².
     pub fn search_of(&self, th: &[f64]) -> Vec<f64> {
-        if self.constant {
+        if self.is_constant() {
             return th.to_vec();
         }
-        if self.linear {
+        if self.is_linear() {
             let (lo, hi) = (th[0], th[2]);
             return if self.non_decreasing {
                 vec![
@@ -171,10 +177,10 @@ impl SpeedModel {
 
     /// θ of search coordinates (see [`SpeedModel::search_of`]).
     pub fn theta_of_search(&self, z: &[f64]) -> Vec<f64> {
-        if self.constant {
+        if self.is_constant() {
             return z.to_vec();
         }
-        if self.linear {
+        if self.is_linear() {
             return if self.non_decreasing {
                 let s = z[1] * z[1];
                 vec![z[0] - s, z[0], z[0] + s, z[2], z[3]]
@@ -198,8 +204,9 @@ impl SpeedModel {
         z0.iter()
             .enumerate()
             .map(|(j, z)| {
-                let slope =
-                    self.non_decreasing && !self.constant && (j == 1 || (j == 2 && !self.linear));
+                let slope = self.non_decreasing
+                    && !self.is_constant()
+                    && (j == 1 || (j == 2 && !self.is_linear()));
                 if slope {
                     z.abs().max(slope_unit).max(f64::MIN_POSITIVE)
                 } else {
@@ -211,7 +218,7 @@ impl SpeedModel {
 
     /// Smallest a_lat,max over the data's speed range.
     pub fn min_a_lat(&self, th: &[f64]) -> f64 {
-        if self.constant {
+        if self.is_constant() {
             return th[0];
         }
         let (alpha, beta) = quad(th);
@@ -236,13 +243,13 @@ impl SpeedModel {
                 v += 1.0 - x;
             }
         }
-        if self.non_decreasing && !self.constant {
+        if self.non_decreasing && !self.is_constant() {
             // A'(u) = 2αu + β is linear in u: non-negative at both ends is enough.
             let (alpha, beta) = quad(th);
             let scale = th[1].abs().max(1e-9);
             v += ((2.0 * alpha - beta).max(0.0) + (-2.0 * alpha - beta).max(0.0)) / scale;
         }
-        if self.exact && !self.constant {
+        if self.exact && !self.is_constant() {
             // c2 ≥ 0, graded in a_lat,max units at the middle speed.
             let c2 = self.envelope(th).c2;
             if c2 < 0.0 {
@@ -268,7 +275,7 @@ impl SpeedModel {
     /// The bounds that hold θ (within 0.1 % of binding), in words.
     pub fn active(&self, th: &[f64]) -> Vec<String> {
         let mut out = Vec::new();
-        if self.non_decreasing && !self.constant {
+        if self.non_decreasing && !self.is_constant() {
             let (alpha, beta) = quad(th);
             let tol = 1e-3 * th[1].abs();
             for (end, slope, v) in [
@@ -284,7 +291,7 @@ impl SpeedModel {
         }
         let env = self.envelope(th);
         if self.exact
-            && !self.constant
+            && !self.is_constant()
             && env.c2 <= 1e-6 * env.c3.abs().max(1.0) / self.mid.max(1.0)
         {
             out.push("c2 ≥ 0 (Problem 1's SOCP exact): c2 = 0".to_string());
@@ -314,7 +321,7 @@ impl SpeedModel {
     /// rather than from a constant keeps Nelder–Mead near the data (from a constant at the
     /// hull's maximum it can settle in a poor local minimum).
     pub(super) fn repaired_start(&self, th: &[f64]) -> Vec<f64> {
-        if self.constant {
+        if self.is_constant() {
             return th.to_vec();
         }
         let lo = th[0];
@@ -376,7 +383,7 @@ fn quad(th: &[f64]) -> (f64, f64) {
 pub(super) fn initial_guess(points: &[GlPoint], model: &SpeedModel) -> Vec<f64> {
     let hull_max = points.iter().map(|p| p.a_lat.abs()).fold(0.0, f64::max);
     let floor = 0.2 * hull_max;
-    let a_nodes: Vec<f64> = if model.constant {
+    let a_nodes: Vec<f64> = if model.is_constant() {
         vec![hull_max]
     } else {
         let nb = (points.len() / 40).clamp(3, 16);

@@ -33,6 +33,26 @@ pub struct SpeedChoice {
     pub scores: Vec<SpeedScore>,
 }
 
+impl SpeedChoice {
+    /// Each model's held-out loss per point, its excess over the best and that excess's
+    /// standard error: "constant 0.8209 (+0.0005 ± 0.0009), quadratic …" [m/s²].
+    pub fn scores_text(&self) -> String {
+        self.scores
+            .iter()
+            .map(|s| {
+                format!(
+                    "{} {:.4} (+{:.4} ± {:.4})",
+                    s.model.name(),
+                    s.held_out_loss,
+                    s.excess,
+                    s.standard_error
+                )
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
 /// One model's held-out score.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpeedScore {
