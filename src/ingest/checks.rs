@@ -2,7 +2,7 @@
 //! map got wrong show in how the signals relate to each other. Speed must change as fast
 //! as the longitudinal acceleration integrates (dv/dt = a_long), lateral acceleration must
 //! equal v·yaw_rate (ISO 8855: both positive in left-hand corners) and turn the way the
-//! x/y path turns, speed must be mostly positive and throttle a fraction. Each finding
+//! x/y path turns, the GPS course must turn with the path (clockwise, in radians), speed must be mostly positive and throttle a fraction. Each finding
 //! names the map entry and the fix to put in the map.
 
 use serde::Serialize;
@@ -48,6 +48,11 @@ pub struct Consistency {
     pub yaw_path_sign_agreement: Option<f64>,
     /// Share of cornering samples where a_lat turns the way the x/y path turns.
     pub alat_path_sign_agreement: Option<f64>,
+    /// Share of cornering samples where the course (clockwise) turns the way the x/y path
+    /// turns, −χ̇ against the path's counter-clockwise turning rate.
+    pub course_path_sign_agreement: Option<f64>,
+    /// Least-squares k of −χ̇ ≈ k·(the path's turning rate) over cornering samples.
+    pub course_per_path_turn: Option<f64>,
     /// Share of samples with a negative speed.
     pub negative_speed_share: f64,
     /// 99th percentile of throttle.
@@ -176,6 +181,27 @@ pub fn consistency_of(t: &[f64], cols: &BTreeMap<Signal, Vec<f64>>) -> Consisten
                 agree += usize::from(a[i].signum() == turn[i].signum());
             }
             c.alat_path_sign_agreement = share(agree, m);
+        }
+        if let Some(chi) = col(Signal::Course) {
+            // −χ̇ over the path's own ½-s spans (the course is unwrapped on reading).
+            let k = ((0.25 / median_step(t)).round() as usize).max(1);
+            let (mut agree, mut m, mut sxy, mut sxx) = (0, 0, 0.0, 0.0);
+            for i in (0..n).filter(|&i| cornering(i)) {
+                let (a, b) = (i.saturating_sub(k), (i + k).min(n - 1));
+                if b <= a || t[b] <= t[a] {
+                    continue;
+                }
+                let rate = -(chi[b] - chi[a]) / (t[b] - t[a]);
+                if !rate.is_finite() || rate == 0.0 {
+                    continue;
+                }
+                m += 1;
+                agree += usize::from(rate.signum() == turn[i].signum());
+                sxy += rate * turn[i];
+                sxx += turn[i] * turn[i];
+            }
+            c.course_path_sign_agreement = share(agree, m);
+            c.course_per_path_turn = (sxx > 0.0).then(|| sxy / sxx);
         }
     }
     if let Some(th) = col(Signal::Throttle) {
@@ -319,6 +345,25 @@ pub fn findings(c: &Consistency, map: &ChannelMap) -> Vec<Finding> {
                 "{} (or, if a_lat is left-positive, negate the scale of [yaw_rate])",
                 rescale(Signal::AccelLat, -1.0)
             ),
+        ),
+        _ => {}
+    }
+    // The course: clockwise from north, in radians once read.
+    match (c.course_path_sign_agreement, c.course_per_path_turn) {
+        (Some(a), _) if flipped(Some(a)) => add(
+            Signal::Course,
+            format!("the course turns against the x/y path in {:.0} % of the cornering samples (a course is clockwise from north, a compass bearing)", 100.0 * (1.0 - a)),
+            rescale(Signal::Course, -1.0),
+        ),
+        (_, Some(k)) if near(k, 180.0 / std::f64::consts::PI) => add(
+            Signal::Course,
+            format!("the course turns {k:.1} times faster than the x/y path: it looks like degrees read as radians"),
+            or_unit(Signal::Course, std::f64::consts::PI / 180.0, "deg"),
+        ),
+        (_, Some(k)) if near(k, std::f64::consts::PI / 180.0) => add(
+            Signal::Course,
+            format!("the course turns {k:.4} times as fast as the x/y path: it looks like radians read as degrees"),
+            or_unit(Signal::Course, 180.0 / std::f64::consts::PI, "rad"),
         ),
         _ => {}
     }

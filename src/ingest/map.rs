@@ -33,11 +33,14 @@ pub enum Signal {
     Slope,
     Lap,
     Distance,
+    /// The GPS course over ground: the direction of travel, clockwise from north (a
+    /// compass bearing), unwrapped into a continuous angle on reading.
+    Course,
 }
 
 impl Signal {
     /// All signals, required ones first.
-    pub const ALL: [Signal; 11] = [
+    pub const ALL: [Signal; 12] = [
         Signal::Speed,
         Signal::AccelLong,
         Signal::AccelLat,
@@ -49,6 +52,7 @@ impl Signal {
         Signal::Slope,
         Signal::Lap,
         Signal::Distance,
+        Signal::Course,
     ];
 
     /// Signals without which no lap can be rebuilt.
@@ -73,6 +77,7 @@ impl Signal {
             Signal::Slope => "slope",
             Signal::Lap => "lap",
             Signal::Distance => "distance",
+            Signal::Course => "course",
         }
     }
 
@@ -90,6 +95,7 @@ impl Signal {
             Signal::Slope => "slope_rad",
             Signal::Lap => "lap",
             Signal::Distance => "distance_m",
+            Signal::Course => "course_rad",
         }
     }
 }
@@ -179,7 +185,7 @@ impl Signal {
             Signal::Throttle | Signal::Brake => Some(Quantity::Ratio),
             Signal::YawRate => Some(Quantity::AngularRate),
             Signal::X | Signal::Y | Signal::Distance => Some(Quantity::Length),
-            Signal::Slope => Some(Quantity::Angle),
+            Signal::Slope | Signal::Course => Some(Quantity::Angle),
             Signal::Lap => None,
         }
     }

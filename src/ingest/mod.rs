@@ -251,6 +251,15 @@ pub fn read_telemetry_bytes(
         }
         align::sort_dedup(s);
     }
+    // A course is an angle: unwrapped in time order into a continuous one, so that it
+    // interpolates across north and differentiates into the turning rate.
+    if let Some(s) = series.get_mut(&Signal::Course) {
+        let mut psi: Vec<f64> = s.iter().map(|p| p.1).collect();
+        crate::numeric::path::unwrap_angles(&mut psi);
+        for (p, v) in s.iter_mut().zip(psi) {
+            p.1 = v;
+        }
+    }
     for r in &mut resolved {
         r.rate_hz = align::rate_hz(&series[&r.signal]);
     }

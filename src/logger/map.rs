@@ -225,6 +225,20 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
             ],
             Quantity::Length,
         ),
+        Signal::Course => (
+            &[
+                // RaceChrono (its GPS source), AiM, MoTeC, VBOX, the lap-timer apps.
+                "bearing",
+                "bearing (gps)",
+                "GPS Heading",
+                "GPS Course",
+                "Course",
+                "heading",
+                "Heading",
+                "COURSE",
+            ],
+            Quantity::Angle,
+        ),
         Signal::X | Signal::Y | Signal::Slope | Signal::Lap => (&[], Quantity::Length),
     }
 }
@@ -478,10 +492,11 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         let mut rejected = Vec::new();
         'outer: for n in names {
             for l in logged.iter().filter(|l| same_name(&l.title, n)) {
-                let unit = if l.unit.trim().is_empty() && s == Signal::Throttle {
-                    "%"
-                } else {
-                    l.unit.as_str()
+                let unit = match s {
+                    Signal::Throttle if l.unit.trim().is_empty() => "%",
+                    // Loggers and GPS receivers give the course in degrees.
+                    Signal::Course if l.unit.trim().is_empty() => "deg",
+                    _ => l.unit.as_str(),
                 };
                 let conv = units::lookup_as(unit, quantity).or_else(|| {
                     (s == Signal::Brake)
@@ -512,6 +527,13 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         let (mut scale, mut offset, mut note) = (u.scale, u.offset, String::new());
         if l.unit.trim().is_empty() && s == Signal::Throttle {
             note = "no unit in the file: taken as %".into();
+        }
+        if s == Signal::Course {
+            note = if l.unit.trim().is_empty() {
+                "no unit in the file: taken as degrees; clockwise from north, checked against the GPS path".into()
+            } else {
+                "clockwise from north (a compass bearing), checked against the GPS path".into()
+            };
         }
         if s == Signal::Brake && u.quantity == Quantity::Pressure {
             match field_max(path, data, &l.topic, &l.field)? {

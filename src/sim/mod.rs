@@ -87,6 +87,12 @@ pub mod noise {
     pub const ACCEL_MPS2: f64 = 0.15;
     pub const YAW_RADPS: f64 = 0.003;
     pub const POS_M: f64 = 0.05;
+    /// The GPS course's noise is that of the receiver's Doppler velocity across the
+    /// direction of travel, σ_χ = this / v [rad] per fix: a u-blox M8/M9 receiver's
+    /// stated speed accuracy (0.1° at 30 m/s; the real RaceChrono export of
+    /// `../shared/data/real` reads ≤ 0.17° per 25 Hz fix in its second differences, which
+    /// hold the car's own yaw accelerations too).
+    pub const COURSE_VEL_MPS: f64 = 0.15;
 }
 
 /// One time sample of the simulated car (SI, canonical signals).
@@ -104,6 +110,14 @@ pub struct Sample {
     pub slope_rad: f64,
     pub lap: i64,
     pub distance_m: f64,
+    /// GPS course over ground, clockwise from north (the y axis) [rad, 0..2π).
+    pub course_rad: f64,
+}
+
+/// A heading ψ (counter-clockwise from the x axis) as a course over ground (clockwise
+/// from the y axis), in [0, 2π).
+pub fn course_of_heading(psi: f64) -> f64 {
+    (std::f64::consts::FRAC_PI_2 - psi).rem_euclid(std::f64::consts::TAU)
 }
 
 /// What the simulator knows to be true, for checks.
@@ -162,6 +176,13 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
     let n = track.gamma.len();
     let s_len = track.length_m;
     let mut rng = Rng::new(opts.seed);
+    // The track's heading at each node, from its neighbours (counter-clockwise from x).
+    let heading: Vec<f64> = (0..n)
+        .map(|k| {
+            let (a, b) = ((k + n - 1) % n, (k + 1) % n);
+            (track.y[b] - track.y[a]).atan2(track.x[b] - track.x[a])
+        })
+        .collect();
 
     // The session as a list of (lap number, start node, end node, κ, power factor).
     let mut parts: Vec<(i64, usize, usize, f64, f64)> = Vec::new();
@@ -338,6 +359,10 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
         let nxt = (node + 1) % n;
         let g = track.gamma[node] + (track.gamma[nxt] - track.gamma[node]) * f;
         let x = track.x[node] + (track.x[nxt] - track.x[node]) * f;
+        let turn = (heading[nxt] - heading[node] + std::f64::consts::PI)
+            .rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        let psi = heading[node] + turn * f;
         let y = track.y[node] + (track.y[nxt] - track.y[node]) * f;
         let sl = track.slope[node];
         let a_p = prof.a_p[j];
@@ -373,10 +398,13 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
             slope_rad: sl,
             lap: lap_of[j],
             distance_m: dist,
+            course_rad: course_of_heading(psi),
         });
     }
-    // The throttle sensor's noise has its own generator: without it nothing else moves.
+    // The throttle sensor's and the course's noise have their own generators: without
+    // them nothing else moves.
     let mut th_rng = Rng::new(opts.seed ^ 0x0074_077e);
+    let mut course_rng = Rng::new(opts.seed ^ 0x00c0_75e0);
     let samples = if opts.noise {
         clean
             .iter()
@@ -392,6 +420,9 @@ pub fn simulate(track: &SimTrack, vehicle: &Vehicle, opts: &SimOptions) -> Resul
                 } else {
                     s.throttle
                 },
+                course_rad: (s.course_rad
+                    + noise::COURSE_VEL_MPS / s.speed_mps.max(1.0) * course_rng.normal())
+                .rem_euclid(std::f64::consts::TAU),
                 ..*s
             })
             .collect()

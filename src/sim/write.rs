@@ -89,7 +89,7 @@ fn canonical_json(s: &Sample) -> String {
         concat!(
             r#"{{"speed_mps":{:.2},"accel_long_mps2":{:.2},"accel_lat_mps2":{:.2},"throttle":{:.3},"#,
             r#""brake":{:.3},"yaw_rate_radps":{:.3},"x_m":{:.2},"y_m":{:.2},"slope_rad":{:.4},"#,
-            r#""lap":{},"distance_m":{:.1}}}"#
+            r#""lap":{},"distance_m":{:.1},"course_rad":{:.3}}}"#
         ),
         s.speed_mps,
         s.accel_long_mps2,
@@ -101,7 +101,8 @@ fn canonical_json(s: &Sample) -> String {
         s.y_m,
         s.slope_rad,
         s.lap,
-        s.distance_m
+        s.distance_m,
+        s.course_rad
     )
 }
 
@@ -141,6 +142,7 @@ pub(super) fn as_logged(s: &Sample) -> Sample {
         y_m: r(s.y_m, 2),
         slope_rad: r(s.slope_rad, 4),
         distance_m: r(s.distance_m, 1),
+        course_rad: r(s.course_rad, 3),
         ..*s
     }
 }
@@ -284,7 +286,7 @@ fn write_split<W: std::io::Write + std::io::Seek>(
     let gps = add(
         w,
         "logger.LocalPosition",
-        r#""position":{"type":"object"}"#,
+        r#""position":{"type":"object"},"course_deg":{"type":"number"}"#,
         "/gps/local",
     )?;
     let timing = add(
@@ -342,7 +344,13 @@ fn write_split<W: std::io::Write + std::io::Seek>(
             w.put(
                 gps,
                 s.t_s,
-                format!(r#"{{"position":{{"x":{:.2},"y":{:.2}}}}}"#, s.x_m, s.y_m).as_bytes(),
+                format!(
+                    r#"{{"position":{{"x":{:.2},"y":{:.2}}},"course_deg":{:.2}}}"#,
+                    s.x_m,
+                    s.y_m,
+                    s.course_rad.to_degrees()
+                )
+                .as_bytes(),
             )?;
         }
     }

@@ -179,14 +179,15 @@ impl SessionRead {
         let table = LapTable::build(&samples, &vehicle, &opts.table, &self.session.path)?;
         // Curvature sources that turn the lap opposite ways with no sign finding above
         // (too few cornering samples for the ratios): refused all the same.
-        let sign_found = self
-            .findings
-            .iter()
-            .chain(&lap_findings)
-            .any(|f| matches!(f.signal, Signal::AccelLat | Signal::YawRate));
+        let sign_found = self.findings.iter().chain(&lap_findings).any(|f| {
+            matches!(
+                f.signal,
+                Signal::AccelLat | Signal::YawRate | Signal::Course
+            )
+        });
         if let (Some(conflict), false) = (table.curvature.sign_conflict(), sign_found) {
             let fix = format!(
-                "lap {}: {conflict}; fix: negate the scale of [accel_lat] or of [yaw_rate] in the map, whichever is not left-positive (ISO 8855: left-hand corners positive)",
+                "lap {}: {conflict}; fix: negate the scale of [accel_lat] or of [yaw_rate] in the map, whichever is not left-positive (ISO 8855: left-hand corners positive), or of [course], which turns clockwise",
                 lap.number
             );
             refuse_unless_accepted(

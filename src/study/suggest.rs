@@ -113,6 +113,18 @@ fn patterns(
             &[],
             &["distance"],
         ),
+        Signal::Course => (
+            &[
+                "course",
+                "course_rad",
+                "bearing",
+                "cog",
+                "course_over_ground",
+                "track_deg",
+            ],
+            &[],
+            &["course", "bearing"],
+        ),
     }
 }
 

@@ -28,8 +28,9 @@
 //! rows as JSON too, for a before/after comparison), `-- --fit-loss distance|asymmetric|trimmed|screened`
 //! (every case's fit loss instead of the default), `-- --inside-weight W` (the inside
 //! weight of the asymmetric or screened loss instead of the default; alone, the screened
-//! loss's), `-- --keep` (the simulated sessions' MCAP files are left in the temporary
-//! folder it names).
+//! loss's), `-- --no-course` (the simulated sessions read without their GPS course, as
+//! before it was logged), `-- --keep` (the simulated sessions' MCAP files are left in
+//! the temporary folder it names).
 
 use std::path::{Path, PathBuf};
 
@@ -207,8 +208,15 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
     } else {
         ChannelMap::canonical()
     };
-    let map = case.gps_only.then(|| {
+    let no_course = std::env::args().any(|a| a == "--no-course");
+    let map = (case.gps_only || no_course).then(|| {
         let mut m = base.clone();
+        if no_course {
+            m.signals.remove(&Signal::Course);
+        }
+        if !case.gps_only {
+            return (m, "no course".to_string());
+        }
         for s in [Signal::AccelLong, Signal::AccelLat, Signal::YawRate] {
             m.signals.remove(&s);
         }

@@ -2,7 +2,8 @@
 //! the RaceCapture/Pro log of `../shared/data/real` (its IMU axes found from the data
 //! against the GPS path, its laps against the logger's own times, the identified car and
 //! the study of its best lap), GPS-only sessions (accelerations derived from the speed and
-//! the path, and stated), and a throttle that reads past 100 % at wide open.
+//! the path, and stated; a GPS course as the curvature, and checked against the path),
+//! and a throttle that reads past 100 % at wide open.
 
 use crate::common;
 
@@ -225,6 +226,87 @@ fn a_gps_only_session_derives_its_accelerations_and_says_so() {
     println!("P1 full {p_full:.3} s, GPS-only {p_gps:.3} s");
     // Reached: 0.19 % faster.
     assert!((p_gps / p_full - 1.0).abs() < 0.0025, "{p_full} vs {p_gps}");
+}
+
+#[test]
+fn a_gps_course_gives_a_gps_only_lap_its_curvature() {
+    let dir = common::tmp("gps_course");
+    let path = gt_session(&dir, true);
+    let track = SimTrack::load(&common::repo().join("fixtures/tracks/lapmcap-gp.toml")).unwrap();
+    let gps = |course_scale: Option<f64>| {
+        let mut m = vec![
+            ("speed", "speed_mps", 1.0),
+            ("throttle", "throttle", 1.0),
+            ("x", "x_m", 1.0),
+            ("y", "y_m", 1.0),
+            ("lap", "lap", 1.0),
+        ];
+        if let Some(k) = course_scale {
+            m.push(("course", "course_rad", k));
+        }
+        map_of(&m)
+    };
+    // γ against the track's own, as a share of its RMS curvature.
+    let err = |s: &Study| {
+        let t = &s.table;
+        let e: f64 = t
+            .s_m
+            .iter()
+            .zip(&t.gamma_1pm)
+            .map(|(s, g)| (g - track.gamma_at(*s)).powi(2))
+            .sum::<f64>()
+            / t.s_m.len() as f64;
+        e.sqrt() / track.rms_curvature()
+    };
+    use lapmcap::lap::CurvatureSource;
+    let auto = study(&path, gps(Some(1.0))).expect("a GPS lap with its course goes through");
+    let without = study(&path, gps(None)).unwrap();
+    let opts = StudyOptions {
+        map: Some((gps(Some(1.0)), "map.toml".into())),
+        vehicle: Vehicle::simple_gt(),
+        table: lapmcap::lap::TableOptions {
+            curvature: lapmcap::lap::CurvatureOptions {
+                source: CurvatureSource::Course,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        ..StudyOptions::default()
+    };
+    let asked = Study::run(&Input::open(&path).unwrap(), &opts, &NoProgress).unwrap();
+    // The course closes by construction: auto compares the others and keeps the path's.
+    let c = &auto.table.curvature;
+    assert_eq!(c.source, without.table.curvature.source, "{}", c.choice);
+    let closure = c
+        .closures
+        .iter()
+        .find(|h| h.source == CurvatureSource::Course)
+        .expect("the course's closure reported");
+    assert!(closure.closure_error.abs() < 0.002, "{closure:?}");
+    assert_eq!(asked.table.curvature.source, CurvatureSource::Course);
+    let (e_course, e_auto) = (err(&asked), err(&auto));
+    println!(
+        "γ RMS error: course {:.2} %, auto {:.2} % ({})",
+        100.0 * e_course,
+        100.0 * e_auto,
+        c.source
+    );
+    // Reached: course 3.10 %, auto (a_lat derived from the path) 2.38 %, at a real
+    // receiver's course noise.
+    assert!(e_course < 0.032, "course γ error {e_course}");
+    assert!((err(&without) - e_auto).abs() < 1e-12);
+    // A course that turns the wrong way, or degrees read as radians: the map fix named.
+    for (k, fix) in [
+        (-1.0, "scale = 1 in [course]"),
+        (180.0 / std::f64::consts::PI, "deg"),
+    ] {
+        let e = study(&path, gps(Some(k))).err().map(|e| e.to_string());
+        assert!(
+            e.as_deref()
+                .is_some_and(|e| e.contains("[course]") && e.contains(fix)),
+            "course scale {k}: {e:?}"
+        );
+    }
 }
 
 #[test]

@@ -1,13 +1,14 @@
-//! Path curvature γ(s) of a lap from one of three sources — a_lat/v², yaw_rate/v, and the
-//! x/y path ([`source`]) — smoothed over distance with a periodic Gaussian kernel (the lap
+//! Path curvature γ(s) of a lap from one of four sources — a_lat/v², yaw_rate/v, the
+//! x/y path and the GPS course ([`source`]) — smoothed over distance with a periodic Gaussian kernel (the lap
 //! is closed) and guarded at low speed, where a_lat/v² and yaw_rate/v are not trusted.
 //!
 //! A closed lap turns by a whole number of turns (±2π on an ordinary circuit): for every
 //! source the lap carries, the report gives the heading change ∫γ ds and how far it is
 //! from the nearest whole turn (the closure error). `auto` (the default) uses the source
 //! that closes best, a near tie going to the yaw rate (the quietest source), then the
-//! x/y path, then a_lat. `fused` combines the x/y path with the yaw rate (else a_lat)
-//! ([`fuse`]: the inertial source's scale and offset found against the path, its short
+//! x/y path, then a_lat; the GPS course closes by construction and is auto's choice only
+//! when it is the lap's one source (`--curvature-source course` asks for it). `fused`
+//! combines the x/y path with the yaw rate (else a_lat) ([`fuse`]: the inertial source's scale and offset found against the path, its short
 //! wavelengths with the path's long ones); it is not the default because on the fidelity
 //! benchmark's simulated laps (an unbiased gyro) and the real RaceCapture lap it was
 //! less accurate than the best-closing source.
@@ -41,6 +42,8 @@ pub enum CurvatureSource {
     YawRate,
     /// γ from the x/y path.
     Xy,
+    /// γ = −dχ/ds, χ the GPS course over ground (clockwise from north).
+    Course,
     /// The x/y path's long wavelengths with the yaw rate's (else a_lat's) short ones.
     Fused,
 }
@@ -52,6 +55,7 @@ impl fmt::Display for CurvatureSource {
             CurvatureSource::ALat => "a-lat",
             CurvatureSource::YawRate => "yaw-rate",
             CurvatureSource::Xy => "xy",
+            CurvatureSource::Course => "course",
             CurvatureSource::Fused => "fused",
         })
     }
@@ -65,9 +69,10 @@ impl std::str::FromStr for CurvatureSource {
             "a-lat" => Ok(CurvatureSource::ALat),
             "yaw-rate" => Ok(CurvatureSource::YawRate),
             "xy" => Ok(CurvatureSource::Xy),
+            "course" => Ok(CurvatureSource::Course),
             "fused" => Ok(CurvatureSource::Fused),
             _ => Err(format!(
-                "unknown curvature source '{s}' (expected auto, a-lat, yaw-rate, xy or fused)"
+                "unknown curvature source '{s}' (expected auto, a-lat, yaw-rate, xy, course or fused)"
             )),
         }
     }
@@ -75,15 +80,19 @@ impl std::str::FromStr for CurvatureSource {
 
 impl CurvatureSource {
     /// The names on the command line and in reports.
-    pub const NAMES: [&'static str; 5] = ["auto", "a-lat", "yaw-rate", "xy", "fused"];
+    pub const NAMES: [&'static str; 6] = ["auto", "a-lat", "yaw-rate", "xy", "course", "fused"];
 
     /// The measured sources, in the order `auto` prefers them on a tie: the yaw rate is
     /// the quietest (a gyro integrates to the heading; the path's curvature is a second
-    /// derivative of positions), a_lat carries the roll and the bank of the road.
-    pub const MEASURED: [CurvatureSource; 3] = [
+    /// derivative of positions), a_lat carries the roll and the bank of the road. The GPS
+    /// course, last, is one derivative from γ, but auto takes it only when it is the lap's
+    /// one source: it closes the lap by construction, and on the fidelity benchmark's
+    /// GPS-only laps (course noise of a real receiver) it was less accurate than the path.
+    pub const MEASURED: [CurvatureSource; 4] = [
         CurvatureSource::YawRate,
         CurvatureSource::Xy,
         CurvatureSource::ALat,
+        CurvatureSource::Course,
     ];
 
     /// Default smoothing σ [m]: positions need more than accelerations.
@@ -283,7 +292,7 @@ pub fn lap_curvature(
         return Err(Error::input(
             path,
             "accel_lat",
-            "no curvature source: the lap has neither accel_lat, yaw_rate nor x/y",
+            "no curvature source: the lap has neither accel_lat, yaw_rate, x/y nor a course",
         ));
     }
     let mut closures: Vec<HeadingClosure> = candidates
@@ -394,7 +403,20 @@ pub fn lap_curvature(
         }
     }
     let (pick, choice) = if opts.source == CurvatureSource::Auto {
-        let best = (0..closures.len())
+        // The course closes the lap by construction (its γ integrates to the course's own
+        // change over the lap), so its closure says nothing of its noise: auto compares
+        // the others, and takes the course only when it is the lap's one source.
+        let eligible: Vec<usize> = (0..closures.len())
+            .filter(|&i| closures[i].source != CurvatureSource::Course)
+            .collect();
+        let eligible = if eligible.is_empty() {
+            (0..closures.len()).collect()
+        } else {
+            eligible
+        };
+        let best = eligible
+            .iter()
+            .copied()
             .min_by(|&a, &b| {
                 closures[a]
                     .closure_error
@@ -404,7 +426,9 @@ pub fn lap_curvature(
             .unwrap_or(0);
         // A near tie goes to the first in preference order (yaw rate, x/y, a_lat).
         let e = closures[best].closure_error.abs();
-        let pick = (0..closures.len())
+        let pick = eligible
+            .iter()
+            .copied()
             .find(|&i| closures[i].closure_error.abs() <= e + CLOSURE_TIE)
             .unwrap_or(best);
         let others: Vec<String> = closures

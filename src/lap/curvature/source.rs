@@ -1,6 +1,6 @@
-//! γ on the grid from one measured source: a_lat/v² or yaw_rate/v (samples below the
-//! speed floor left out) smoothed over distance, or the curvature of the smoothed x/y
-//! path with its small start/finish gap closed.
+//! γ on the grid from one measured source: a_lat/v², yaw_rate/v or −dχ/ds of the GPS
+//! course χ (samples below the speed floor left out) smoothed over distance, or the
+//! curvature of the smoothed x/y path with its small start/finish gap closed.
 
 use super::xy::xy_curve;
 use super::{CurvatureSource, XY_LENGTH_SIGMA_M};
@@ -28,6 +28,7 @@ fn needs(source: CurvatureSource) -> &'static [Signal] {
         CurvatureSource::ALat => &[Signal::AccelLat],
         CurvatureSource::YawRate => &[Signal::YawRate],
         CurvatureSource::Xy => &[Signal::X, Signal::Y],
+        CurvatureSource::Course => &[Signal::Course],
         CurvatureSource::Auto | CurvatureSource::Fused => &[],
     }
 }
@@ -53,6 +54,98 @@ fn raw_gamma(num: &[f64], v: &[f64], pow: i32, min_speed_mps: f64) -> Vec<f64> {
         .collect()
 }
 
+/// The raw γ of the course per sample, −dχ/ds (χ clockwise, unwrapped) by central
+/// differences over the samples' distances; NaN below the speed floor and where the
+/// samples do not advance.
+fn course_gamma(s: &[f64], chi: &[f64], v: &[f64], min_speed_mps: f64) -> Vec<f64> {
+    let n = s.len().min(chi.len()).min(v.len());
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let d = s[b] - s[a];
+            if v[i] >= min_speed_mps && d > 1e-6 {
+                -(chi[b] - chi[a]) / d
+            } else {
+                f64::NAN
+            }
+        })
+        .collect()
+}
+
+/// γ = −dχ/ds at `grid_s` from the course χ (clockwise, unwrapped) at the lap's samples
+/// `s` (the last one the closing sample, the next lap's start): the course less the lap's
+/// turn spread evenly over its length is periodic; it is smoothed (σ = `h` [m], samples
+/// below the speed floor left out) and differentiated, and the even turn added back. The
+/// heading is smoothed rather than its differences, so the lap turns by exactly what the
+/// course says between its ends, whatever the samples' spacing: a logger that repeats
+/// the last fix on the rows between fixes (RaceChrono's CSV) gives a staircase whose
+/// differences are zero between steps and large at them.
+fn course_curvature(
+    s: &[f64],
+    chi: &[f64],
+    v: &[f64],
+    period: f64,
+    grid_s: &[f64],
+    h: f64,
+    min_speed_mps: f64,
+) -> Vec<f64> {
+    let n = s.len().min(chi.len()).min(v.len());
+    if n < 3 || period <= 0.0 {
+        return vec![f64::NAN; grid_s.len()];
+    }
+    let last = n - 1;
+    let turn = chi[last] - chi[0];
+    let per_m = turn / (s[last] - s[0]).max(1e-9);
+    let detrended: Vec<f64> = (0..last)
+        .map(|i| {
+            if v[i] >= min_speed_mps {
+                chi[i] - chi[0] - per_m * (s[i] - s[0])
+            } else {
+                f64::NAN
+            }
+        })
+        .collect();
+    let d = 0.25 * h;
+    let ahead: Vec<f64> = grid_s.iter().map(|q| q + d).collect();
+    let behind: Vec<f64> = grid_s.iter().map(|q| q - d).collect();
+    let fa = smooth::periodic(&s[..last], &detrended, period, &ahead, h);
+    let fb = smooth::periodic(&s[..last], &detrended, period, &behind, h);
+    fa.iter()
+        .zip(&fb)
+        .map(|(a, b)| -((a - b) / (2.0 * d) + per_m))
+        .collect()
+}
+
+/// The raw per-sample γ of a source smoothed over distance (a_lat, yaw rate, course)
+/// over the lap's first `n` samples; `None` without its signal.
+fn raw_of(
+    lap: &LapSamples,
+    source: CurvatureSource,
+    n: usize,
+    min_speed_mps: f64,
+) -> Option<Vec<f64>> {
+    let v = lap.col(Signal::Speed)?;
+    let n = n.min(v.len());
+    match source {
+        CurvatureSource::ALat => {
+            let a = lap.col(Signal::AccelLat)?;
+            Some(raw_gamma(&a[..n.min(a.len())], &v[..n], 2, min_speed_mps))
+        }
+        CurvatureSource::YawRate => {
+            let w = lap.col(Signal::YawRate)?;
+            Some(raw_gamma(&w[..n.min(w.len())], &v[..n], 1, min_speed_mps))
+        }
+        CurvatureSource::Course => {
+            // The closing sample (when there) gives the last sample its central difference.
+            let chi = lap.col(Signal::Course)?;
+            let mut g = course_gamma(&lap.s, chi, v, min_speed_mps);
+            g.truncate(n);
+            Some(g)
+        }
+        _ => None,
+    }
+}
+
 /// Kernel widths [m] the cross-validated smoothing chooses from.
 pub(super) const CV_SIGMAS_M: [f64; 7] = [1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0];
 
@@ -62,9 +155,9 @@ const CV_MAX_BLOCK: usize = 10;
 /// Samples the cross-validation score is evaluated on, at most.
 const CV_SAMPLES: usize = 4000;
 
-/// The σ of an inertial source (a_lat/v², yaw_rate/v) chosen by leave-one-out
-/// cross-validation over [`CV_SIGMAS_M`], those at least half the median distance between
-/// samples; and its note (the per-sample noise of the raw γ that the score reads).
+/// The σ of a source smoothed as a rate (a_lat/v², yaw_rate/v, the course's −dχ/ds)
+/// chosen by leave-one-out cross-validation over [`CV_SIGMAS_M`], those at least half the
+/// median distance between samples; and its note (the per-sample noise of the raw γ that the score reads).
 /// For a signal derived from the GPS path, the narrowest σ of [`CV_SIGMAS_M`]: it is
 /// smooth already, its fits over the window of least error for the path's noise
 /// (`ingest::derive::accel_lat`), and a wider kernel only blurs it again. None for the
@@ -75,9 +168,10 @@ pub(super) fn cv_sigma(
     source: CurvatureSource,
     min_speed_mps: f64,
 ) -> Option<(f64, String)> {
-    let (sig, pow) = match source {
-        CurvatureSource::ALat => (Signal::AccelLat, 2),
-        CurvatureSource::YawRate => (Signal::YawRate, 1),
+    let sig = match source {
+        CurvatureSource::ALat => Signal::AccelLat,
+        CurvatureSource::YawRate => Signal::YawRate,
+        CurvatureSource::Course => Signal::Course,
         _ => return None,
     };
     if lap.derived.contains(&sig) {
@@ -90,7 +184,7 @@ pub(super) fn cv_sigma(
     let num = lap.col(sig)?;
     let v = lap.col(Signal::Speed)?;
     let n = lap.s.len().saturating_sub(1).min(v.len()).min(num.len());
-    let raw = raw_gamma(&num[..n], &v[..n], pow, min_speed_mps);
+    let raw = raw_of(lap, source, n, min_speed_mps)?;
     let s = &lap.s[..n];
     let mut gaps: Vec<f64> = s
         .windows(2)
@@ -105,7 +199,12 @@ pub(super) fn cv_sigma(
     let stride = n.div_ceil(CV_SAMPLES).max(1);
     // Samples whose differences still correlate share their noise: an interpolated
     // channel's values stay correlated for twice the differences' lag.
-    let block = 2 * smooth::decorrelation_lag(&raw, CV_MAX_BLOCK) - 1;
+    let mut block = 2 * smooth::decorrelation_lag(&raw, CV_MAX_BLOCK) - 1;
+    if source == CurvatureSource::Course {
+        // A central difference shares each course sample with the differences two
+        // samples either side, with the opposite sign: those neighbours are left out too.
+        block = block.max(5);
+    }
     let scored: Vec<(f64, f64)> = CV_SIGMAS_M
         .iter()
         .filter(|h| **h >= 0.5 * spacing)
@@ -185,12 +284,20 @@ pub(super) fn gamma(
     let mut excluded = 0;
     let mut xy_length_m = None;
     let gamma = match source {
+        CurvatureSource::Course => {
+            let chi = need(Signal::Course)?;
+            excluded = v[..n]
+                .iter()
+                .filter(|v| v.is_nan() || **v < min_speed_mps)
+                .count();
+            course_curvature(&lap.s, chi, v, period, grid_s, h, min_speed_mps)
+        }
         CurvatureSource::ALat | CurvatureSource::YawRate => {
-            let (num, pow) = match source {
-                CurvatureSource::ALat => (need(Signal::AccelLat)?, 2),
-                _ => (need(Signal::YawRate)?, 1),
-            };
-            let raw = raw_gamma(&num[..n], &v[..n], pow, min_speed_mps);
+            need(match source {
+                CurvatureSource::ALat => Signal::AccelLat,
+                _ => Signal::YawRate,
+            })?;
+            let raw = raw_of(lap, source, n, min_speed_mps).unwrap_or_default();
             excluded = v[..n]
                 .iter()
                 .filter(|v| v.is_nan() || **v < min_speed_mps)
