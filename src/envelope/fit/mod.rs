@@ -327,18 +327,25 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
 pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
     validate(points, opts)?;
     let Some(kind) = opts.speed_model else {
-        let quadratic = fit(
-            points,
-            &FitOptions {
-                speed_model: Some(SpeedKind::Quadratic),
-                ..opts.clone()
-            },
-        )?;
-        if quadratic.speed_model != SpeedKind::Quadratic.name() {
-            // A speed span too short for any speed dependence: constant already.
-            return Ok(quadratic);
-        }
-        let choice = choose_speed_model(points, opts, &quadratic.envelope);
+        let quadratic = |o: &FitOptions| {
+            fit(
+                points,
+                &FitOptions {
+                    speed_model: Some(SpeedKind::Quadratic),
+                    ..o.clone()
+                },
+            )
+        };
+        // The held-out fits start from a pilot: the quadratic fitted to at most
+        // HELD_OUT_MAX_POINTS of the points with the held-out fits' loss and tolerances.
+        // Only the chosen model is then fitted to every point.
+        let pilot = pilot_quadratic(points, opts);
+        let choice = match &pilot {
+            Some(p) if p.speed_model == SpeedKind::Quadratic.name() => {
+                choose_speed_model(points, opts, &p.envelope)
+            }
+            _ => None,
+        };
         let mut r = match choice.as_ref().map(|c| c.chosen) {
             Some(k) if k != SpeedKind::Quadratic => fit(
                 points,
@@ -347,7 +354,7 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
                     ..opts.clone()
                 },
             )?,
-            _ => quadratic,
+            _ => quadratic(opts)?,
         };
         r.speed_choice = choice;
         return Ok(r);
@@ -618,7 +625,8 @@ fn fit_trimmed(
 
 /// The speed dependence of a_lat,max the data supports: the points (in lap order) are cut
 /// into [`HELD_OUT_FOLDS`] contiguous stretches; each model of [`SpeedKind::HELD_OUT`]
-/// (constant, quadratic) is fitted to all but one stretch, from `start` (the quadratic fit of every point) and
+/// (constant, quadratic) is fitted to all but one stretch, from `start` (the pilot
+/// quadratic of [`fit`]: fitted to a sample of at most [`HELD_OUT_MAX_POINTS`]) and
 /// with the loss that the fit's own loss weighs its points by (the distance for the
 /// distance and trimmed losses, the asymmetric loss for the asymmetric and screened ones),
 /// and scored by that loss per point on the stretch left out. A stretch holds other
@@ -639,12 +647,7 @@ pub fn choose_speed_model(
     if n < 2 * k * MIN_POINTS_PER_HALF {
         return None;
     }
-    let loss = match opts.loss {
-        Loss::Distance | Loss::Trimmed { .. } => Loss::Distance,
-        Loss::Asymmetric { inside_weight } | Loss::Screened { inside_weight, .. } => {
-            Loss::Asymmetric { inside_weight }
-        }
-    };
+    let loss = held_out_loss(opts.loss);
     let fold = |f: usize| (f * n / k, (f + 1) * n / k);
     // Every (model, stretch) fit side by side on rayon's threads; each is deterministic
     // and they are collected in order, so the choice is the same on any number of threads.
@@ -723,6 +726,36 @@ pub fn choose_speed_model(
         loss,
         scores: out,
     })
+}
+
+/// The start of the held-out fits ([`choose_speed_model`]): the quadratic fitted to every
+/// k-th point (at most [`HELD_OUT_MAX_POINTS`]) with the held-out fits' loss and
+/// tolerances; `None` when it cannot be fitted (the full fit then reports why).
+fn pilot_quadratic(points: &[GlPoint], opts: &FitOptions) -> Option<FitReport> {
+    let stride = points.len().div_ceil(HELD_OUT_MAX_POINTS).max(1);
+    let sample: Vec<GlPoint> = points.iter().step_by(stride).copied().collect();
+    fit(
+        &sample,
+        &FitOptions {
+            loss: held_out_loss(opts.loss),
+            speed_model: Some(SpeedKind::Quadratic),
+            sd_tolerance: HELD_OUT_SD_TOLERANCE,
+            max_starts: HELD_OUT_MAX_STARTS,
+            ..opts.clone()
+        },
+    )
+    .ok()
+}
+
+/// The loss of the held-out fits: the fit's own without its screen (the asymmetric loss
+/// for screened and asymmetric, the distance for distance and trimmed).
+fn held_out_loss(loss: Loss) -> Loss {
+    match loss {
+        Loss::Distance | Loss::Trimmed { .. } => Loss::Distance,
+        Loss::Asymmetric { inside_weight } | Loss::Screened { inside_weight, .. } => {
+            Loss::Asymmetric { inside_weight }
+        }
+    }
 }
 
 /// One restarted Nelder–Mead search from one start.
