@@ -389,14 +389,16 @@ pub struct GridArg {
 #[derive(Debug, Args)]
 pub struct LapArgs {
     /// How to reconstruct the path curvature; auto: the source whose heading closes best
-    /// over the lap (a tie goes to the yaw rate); fused: the x/y path's long wavelengths
-    /// with the yaw rate's short ones, its scale and offset found against the path.
+    /// over the lap (a tie goes to the yaw rate; the GPS course only when it is the lap's
+    /// one source); course: −dχ/ds of the GPS course over ground; fused: the x/y path's
+    /// long wavelengths with the yaw rate's short ones, its scale and offset found against
+    /// the path.
     #[arg(long, default_value_t = CurvatureOptions::default().source,
           value_parser = choice::<CurvatureSource>(&CurvatureSource::NAMES))]
     pub curvature_source: CurvatureSource,
     /// σ of the distance-domain (Gaussian) curvature smoothing [m]; default: chosen by
-    /// cross-validation (1-8 m) for a measured a-lat or yaw rate, 1 for one derived from the
-    /// GPS path (smooth already), 8 (xy).
+    /// cross-validation (1-8 m) for a measured a-lat, yaw rate or course, 1 for one
+    /// derived from the GPS path (smooth already), 8 (xy).
     #[arg(long, value_name = "M")]
     pub curvature_smoothing: Option<f64>,
     /// Samples below this speed do not contribute to the curvature [m/s].
