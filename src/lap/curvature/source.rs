@@ -94,12 +94,40 @@ fn course_curvature(
         return vec![f64::NAN; grid_s.len()];
     }
     let last = n - 1;
-    let turn = chi[last] - chi[0];
-    let per_m = turn / (s[last] - s[0]).max(1e-9);
+    // The course at the lap's two ends, each from a straight line fitted over 3σ of it
+    // (a single sample carries its noise, or a held fix's lag, into the seam).
+    let w = (3.0 * h).max(5.0);
+    let end_value = |lo: f64, hi: f64, at: f64| -> f64 {
+        let (mut m, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for k in moving_within(&s[..n], lo, hi, v, min_speed_mps) {
+            let x = s[k] - at;
+            m += 1.0;
+            sx += x;
+            sy += chi[k];
+            sxx += x * x;
+            sxy += x * chi[k];
+        }
+        let det = m * sxx - sx * sx;
+        if m >= 3.0 && det > 0.0 {
+            (sy * sxx - sx * sxy) / det
+        } else {
+            f64::NAN
+        }
+    };
+    let (c0, c1) = (
+        end_value(s[0], s[0] + w, s[0]),
+        end_value(s[last] - w, s[last], s[last]),
+    );
+    let (c0, c1) = if c0.is_finite() && c1.is_finite() {
+        (c0, c1)
+    } else {
+        (chi[0], chi[last])
+    };
+    let per_m = (c1 - c0) / (s[last] - s[0]).max(1e-9);
     let detrended: Vec<f64> = (0..last)
         .map(|i| {
             if v[i] >= min_speed_mps {
-                chi[i] - chi[0] - per_m * (s[i] - s[0])
+                chi[i] - c0 - per_m * (s[i] - s[0])
             } else {
                 f64::NAN
             }
@@ -113,6 +141,13 @@ fn course_curvature(
     fa.iter()
         .zip(&fb)
         .map(|(a, b)| -((a - b) / (2.0 * d) + per_m))
+        .collect()
+}
+
+/// The samples with `lo` ≤ s ≤ `hi` at or above the speed floor.
+fn moving_within(s: &[f64], lo: f64, hi: f64, v: &[f64], min_speed_mps: f64) -> Vec<usize> {
+    (0..s.len().min(v.len()))
+        .filter(|&i| s[i] >= lo && s[i] <= hi && v[i] >= min_speed_mps)
         .collect()
 }
 
@@ -346,4 +381,48 @@ pub(super) fn gamma(
         excluded,
         xy_length_m,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A left-hand circle of 100 m at 30 m/s on 100 Hz rows, its course a 25 Hz fix held
+    /// on four rows (as RaceChrono's CSV repeats it): γ = 1/R, and the lap turns by the
+    /// course's own change between its ends.
+    #[test]
+    fn a_held_course_gives_the_circles_curvature_and_its_whole_turn() {
+        let (r, v) = (100.0, 30.0);
+        let period = std::f64::consts::TAU * r;
+        let rows = (period / (v * 0.01)).round() as usize;
+        let ds_row = period / rows as f64;
+        // Rows 0..=rows: the last is the closing sample, the next lap's start.
+        let s: Vec<f64> = (0..=rows).map(|i| i as f64 * ds_row).collect();
+        let chi: Vec<f64> = s
+            .iter()
+            .enumerate()
+            .map(|(i, _)| 1.0 - s[i - i % 4] / r)
+            .collect();
+        let speed = vec![v; s.len()];
+        let grid: Vec<f64> = (0..(period / 5.0) as usize)
+            .map(|k| k as f64 * 5.0)
+            .collect();
+        let g = course_curvature(&s, &chi, &speed, period, &grid, 4.0, 10.0);
+        let worst = g.iter().map(|x| (x * r - 1.0).abs()).fold(0.0, f64::max);
+        // Reached: within 0.45 % of 1/R at every node, the worst next to the line, where
+        // the held rows' sawtooth (0.9 m long) meets itself out of phase; 6 % there when
+        // the lap's turn came from its two end samples alone.
+        assert!(worst < 0.005, "worst relative error {worst}");
+        // The lap's turn: ∫γ ds over the grid against the course's change.
+        let ds = period / grid.len() as f64;
+        let turn: f64 = g.iter().sum::<f64>() * ds;
+        let want = -(chi[rows] - chi[0]);
+        assert!((turn / want - 1.0).abs() < 1e-3, "{turn} vs {want}");
+        // Per-sample differences of the same staircase are zero between fixes and four
+        // times γ at them: their smoothing needs the even spacing this lap has, which a
+        // logger's rows do not.
+        let raw = course_gamma(&s, &chi, &speed, 10.0);
+        let steps = raw.iter().filter(|x| **x == 0.0).count();
+        assert!(steps > raw.len() / 2, "{steps} of {}", raw.len());
+    }
 }
