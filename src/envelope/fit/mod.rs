@@ -327,35 +327,21 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
 pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
     validate(points, opts)?;
     let Some(kind) = opts.speed_model else {
-        let quadratic = |o: &FitOptions| {
-            fit(
-                points,
-                &FitOptions {
-                    speed_model: Some(SpeedKind::Quadratic),
-                    ..o.clone()
-                },
-            )
-        };
         // The held-out fits start from a pilot: the quadratic fitted to at most
         // HELD_OUT_MAX_POINTS of the points with the held-out fits' loss and tolerances.
-        // Only the chosen model is then fitted to every point.
-        let pilot = pilot_quadratic(points, opts);
-        let choice = match &pilot {
-            Some(p) if p.speed_model == SpeedKind::Quadratic.name() => {
-                choose_speed_model(points, opts, &p.envelope)
-            }
-            _ => None,
-        };
-        let mut r = match choice.as_ref().map(|c| c.chosen) {
-            Some(k) if k != SpeedKind::Quadratic => fit(
-                points,
-                &FitOptions {
-                    speed_model: Some(k),
-                    ..opts.clone()
-                },
-            )?,
-            _ => quadratic(opts)?,
-        };
+        // Only the chosen model (the quadratic when no choice can be made) is then
+        // fitted to every point.
+        let choice = pilot_quadratic(points, opts)
+            .filter(|p| p.speed_model == SpeedKind::Quadratic.name())
+            .and_then(|p| choose_speed_model(points, opts, &p.envelope));
+        let kind = choice.as_ref().map_or(SpeedKind::Quadratic, |c| c.chosen);
+        let mut r = fit(
+            points,
+            &FitOptions {
+                speed_model: Some(kind),
+                ..opts.clone()
+            },
+        )?;
         r.speed_choice = choice;
         return Ok(r);
     };
@@ -653,21 +639,10 @@ pub fn choose_speed_model(
     // and they are collected in order, so the choice is the same on any number of threads.
     let held_out = |kind: SpeedKind, f: usize| -> Option<f64> {
         let (lo, hi) = fold(f);
-        let rest = n - (hi - lo);
-        let stride = rest.div_ceil(HELD_OUT_MAX_POINTS).max(1);
-        let train: Vec<GlPoint> = points[..lo]
-            .iter()
-            .chain(&points[hi..])
-            .step_by(stride)
-            .copied()
-            .collect();
+        let train = thinned(points[..lo].iter().chain(&points[hi..]), n - (hi - lo));
         let o = FitOptions {
-            loss,
-            speed_model: Some(kind),
             initial: Some(*start),
-            sd_tolerance: HELD_OUT_SD_TOLERANCE,
-            max_starts: HELD_OUT_MAX_STARTS,
-            ..opts.clone()
+            ..held_out_options(opts, kind)
         };
         // The start can break a bound of the stretch's own floors: then the held-out
         // fit starts from its data-driven guess.
@@ -732,19 +707,26 @@ pub fn choose_speed_model(
 /// k-th point (at most [`HELD_OUT_MAX_POINTS`]) with the held-out fits' loss and
 /// tolerances; `None` when it cannot be fitted (the full fit then reports why).
 fn pilot_quadratic(points: &[GlPoint], opts: &FitOptions) -> Option<FitReport> {
-    let stride = points.len().div_ceil(HELD_OUT_MAX_POINTS).max(1);
-    let sample: Vec<GlPoint> = points.iter().step_by(stride).copied().collect();
-    fit(
-        &sample,
-        &FitOptions {
-            loss: held_out_loss(opts.loss),
-            speed_model: Some(SpeedKind::Quadratic),
-            sd_tolerance: HELD_OUT_SD_TOLERANCE,
-            max_starts: HELD_OUT_MAX_STARTS,
-            ..opts.clone()
-        },
-    )
-    .ok()
+    let sample = thinned(points.iter(), points.len());
+    fit(&sample, &held_out_options(opts, SpeedKind::Quadratic)).ok()
+}
+
+/// Every k-th of `len` points, k the least that leaves at most [`HELD_OUT_MAX_POINTS`].
+fn thinned<'a>(points: impl Iterator<Item = &'a GlPoint>, len: usize) -> Vec<GlPoint> {
+    let stride = len.div_ceil(HELD_OUT_MAX_POINTS).max(1);
+    points.step_by(stride).copied().collect()
+}
+
+/// The options of a held-out (or pilot) fit of `kind`: the fit's own, with the held-out
+/// loss ([`held_out_loss`]) and the held-out convergence.
+fn held_out_options(opts: &FitOptions, kind: SpeedKind) -> FitOptions {
+    FitOptions {
+        loss: held_out_loss(opts.loss),
+        speed_model: Some(kind),
+        sd_tolerance: HELD_OUT_SD_TOLERANCE,
+        max_starts: HELD_OUT_MAX_STARTS,
+        ..opts.clone()
+    }
 }
 
 /// The loss of the held-out fits: the fit's own without its screen (the asymmetric loss
@@ -1003,14 +985,7 @@ mod tests {
         };
         let pts = sample_points(&falling, &SynthOptions::default());
         let free = fit(&pts, &FitOptions::paper()).unwrap();
-        let bounded = fit(
-            &pts,
-            &FitOptions {
-                speed_model: Some(SpeedKind::Quadratic),
-                ..FitOptions::default()
-            },
-        )
-        .unwrap();
+        let bounded = fit_given(&pts, SpeedKind::Quadratic);
         let e = bounded.envelope;
         let (lo, hi) = (bounded.v_min, bounded.v_max);
         assert!(free.envelope.a_lat_max(hi) < 0.8 * free.envelope.a_lat_max(lo));
@@ -1084,16 +1059,21 @@ mod tests {
         let paper = fit(&pts, &FitOptions::paper()).unwrap();
         assert!(paper.speed_choice.is_none());
         assert_eq!(paper.speed_model, "quadratic");
-        let linear = fit(
-            &pts,
+        let linear = fit_given(&pts, SpeedKind::Linear);
+        assert!(linear.speed_choice.is_none() && linear.envelope.c1 == 0.0);
+        assert_eq!(linear.speed_model, "linear");
+    }
+
+    /// The default fit with the speed model given.
+    fn fit_given(pts: &[GlPoint], kind: SpeedKind) -> FitReport {
+        fit(
+            pts,
             &FitOptions {
-                speed_model: Some(SpeedKind::Linear),
+                speed_model: Some(kind),
                 ..FitOptions::default()
             },
         )
-        .unwrap();
-        assert!(linear.speed_choice.is_none() && linear.envelope.c1 == 0.0);
-        assert_eq!(linear.speed_model, "linear");
+        .unwrap()
     }
 
     /// Worst |A/A_true − 1| over 20–85 m/s and the r± errors of a fit.

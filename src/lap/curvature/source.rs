@@ -316,15 +316,19 @@ pub(super) fn gamma(
             )
         })
     };
+    // Samples below the speed floor (the rate sources leave them out).
+    let slow = || {
+        v[..n.min(v.len())]
+            .iter()
+            .filter(|v| v.is_nan() || **v < min_speed_mps)
+            .count()
+    };
     let mut excluded = 0;
     let mut xy_length_m = None;
     let gamma = match source {
         CurvatureSource::Course => {
             let chi = need(Signal::Course)?;
-            excluded = v[..n]
-                .iter()
-                .filter(|v| v.is_nan() || **v < min_speed_mps)
-                .count();
+            excluded = slow();
             course_curvature(&lap.s, chi, v, period, grid_s, h, min_speed_mps)
         }
         CurvatureSource::ALat | CurvatureSource::YawRate => {
@@ -333,10 +337,7 @@ pub(super) fn gamma(
                 _ => Signal::YawRate,
             })?;
             let raw = raw_of(lap, source, n, min_speed_mps).unwrap_or_default();
-            excluded = v[..n]
-                .iter()
-                .filter(|v| v.is_nan() || **v < min_speed_mps)
-                .count();
+            excluded = slow();
             smooth::periodic(&lap.s[..n], &raw, period, grid_s, h)
         }
         CurvatureSource::Xy => {
