@@ -29,8 +29,10 @@
 //! (every case's fit loss instead of the default), `-- --inside-weight W` (the inside
 //! weight of the asymmetric or screened loss instead of the default; alone, the screened
 //! loss's), `-- --no-course` (the simulated sessions read without their GPS course, as
-//! before it was logged), `-- --keep` (the simulated sessions' MCAP files are left in
-//! the temporary folder it names).
+//! before it was logged), `-- --no-noise` (the simulated sessions without sensor noise:
+//! what is left is the estimators' own bias), `-- --dump DIR` (each simulated case's γ
+//! and the track's on the lap's grid, with the speed, as `DIR/<case>.csv`), `-- --keep`
+//! (the simulated sessions' MCAP files are left in the temporary folder it names).
 
 use std::path::{Path, PathBuf};
 
@@ -178,6 +180,7 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
         seed: 21,
         driver: case.driver,
         rate_hz: if case.logger_rates { 50.0 } else { 100.0 },
+        noise: !std::env::args().any(|a| a == "--no-noise"),
         ..SimOptions::default()
     };
     let session = match sim::simulate(&case.track, &case.car, &opts) {
@@ -275,6 +278,23 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
         .zip(&t.gamma_1pm)
         .map(|(s, g)| g - track.gamma_at(*s)))
         / track.rms_curvature();
+    if let Some(dir) = arg_value("--dump") {
+        // s, the lap's γ, the track's and the speed on the lap's grid, one file per case.
+        let mut out = String::from("s_m,gamma_1pm,truth_gamma_1pm,v_mps\n");
+        for i in 0..t.s_m.len() {
+            out += &format!(
+                "{},{},{},{}\n",
+                t.s_m[i],
+                t.gamma_1pm[i],
+                track.gamma_at(t.s_m[i]),
+                t.v_mps[i]
+            );
+        }
+        let file = Path::new(&dir).join(case.name.replace('/', "_") + ".csv");
+        if let Err(e) = std::fs::create_dir_all(&dir).and_then(|()| std::fs::write(&file, out)) {
+            eprintln!("--dump: {}: {e}", file.display());
+        }
+    }
     if std::env::args().any(|a| a == "--verbose") {
         eprintln!("  {}: {}", case.name, t.curvature.smoothing);
         let len = t.s_m.len() as f64 * t.ds;
