@@ -179,6 +179,8 @@ fn candidates(s: Signal) -> (&'static [&'static str], Quantity) {
                 "Throttle Position",
                 "PPS",
                 "Accelerator Pedal",
+                // A VBOX's CAN pedal channel.
+                "Throttle Pedal",
                 "throttle_pos",
                 "accelerator_pos",
                 // TrackAddict's OBD throttle.

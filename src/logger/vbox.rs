@@ -66,6 +66,75 @@ fn unit_in_name(name: &str) -> Option<String> {
     Some(u.into())
 }
 
+/// Whether `unit` (as [`unit_text`] gives it) can be the unit of the standard VBOX GPS
+/// column `short`: `None` for a column that is not one of them.
+fn standard_unit_fits(short: &str, unit: &str) -> Option<bool> {
+    let ok: &[&str] = match short.to_ascii_lowercase().as_str() {
+        "sats" => &[],
+        "time" => &["s"],
+        "lat" | "long" => &["minutes", "deg"],
+        "velocity" => &["km/h", "mph", "knots", "m/s"],
+        "heading" => &["deg", "degrees"],
+        "height" => &["m", "ft"],
+        "vert-vel" => &["m/s", "km/h"],
+        _ => return None,
+    };
+    Some(unit.is_empty() || ok.iter().any(|u| u.eq_ignore_ascii_case(unit)))
+}
+
+/// The first column the `[channel units]` list belongs to, or `None` when it cannot be
+/// matched to the columns. A list as long as the columns is theirs in order. A shorter
+/// one is written by VBOX units for the first columns (a few firmwares) or, with
+/// `(null)` for the channels without one, for the last columns, after the standard GPS
+/// block that has no units (a VBOX Video HD2): it is matched at the start when that puts
+/// a fitting unit on every standard column it reaches, else at the end when it holds
+/// placeholders and leaves the standard columns alone. A compact list of only the units
+/// there are (no placeholders) cannot be matched by position, and is not used: a unit on
+/// the wrong channel is worse than none. What was done is said in `notes`.
+fn units_alignment(names: &[String], units: &[String], notes: &mut Vec<String>) -> Option<usize> {
+    if units.is_empty() || units.len() >= names.len() {
+        return (!units.is_empty()).then_some(0);
+    }
+    let fits_from = |first: usize| -> (usize, usize) {
+        let (mut good, mut bad) = (0, 0);
+        for (k, u) in units.iter().enumerate() {
+            match names
+                .get(first + k)
+                .and_then(|n| standard_unit_fits(n, &unit_text(u)))
+            {
+                Some(true) if !unit_text(u).is_empty() => good += 1,
+                Some(false) => bad += 1,
+                _ => {}
+            }
+        }
+        (good, bad)
+    };
+    let placeholders = units
+        .iter()
+        .any(|u| !u.trim().is_empty() && unit_text(u).is_empty());
+    let end = names.len() - units.len();
+    let (start_good, start_bad) = fits_from(0);
+    let (_, end_bad) = fits_from(end);
+    if start_bad == 0 && start_good > 0 {
+        return Some(0);
+    }
+    if placeholders && end_bad == 0 {
+        notes.push(format!(
+            "[channel units] lists {} units for {} columns: matched to the last {} columns (the standard GPS columns before them have none)",
+            units.len(),
+            names.len(),
+            units.len()
+        ));
+        return Some(end);
+    }
+    notes.push(format!(
+        "[channel units] lists {} units for {} columns and fits neither the first nor the last columns: not used (units from the [header] names and the VBOX defaults)",
+        units.len(),
+        names.len()
+    ));
+    None
+}
+
 /// The usual unit of a standard VBOX GPS column.
 fn default_unit(short: &str) -> &'static str {
     match short.to_ascii_lowercase().as_str() {
@@ -303,6 +372,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         .map(|h| h.iter().map(|l| l.1.clone()).collect())
         .unwrap_or_default();
     let mut notes = Vec::new();
+    let units_from = units_alignment(&names, &units_list, &mut notes);
     let aligned = long_names.len() == names.len();
     if !long_names.is_empty() && !aligned {
         notes.push(format!(
@@ -324,7 +394,11 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
                 k += 1;
             }
             taken.push(name.clone());
-            let listed = units_list.get(c).map(|u| unit_text(u)).unwrap_or_default();
+            let listed = units_from
+                .and_then(|first| c.checked_sub(first))
+                .and_then(|k| units_list.get(k))
+                .map(|u| unit_text(u))
+                .unwrap_or_default();
             let (unit, note) = if Some(c) == lat_col {
                 (
                     "deg".to_string(),
@@ -547,5 +621,39 @@ mod tests {
             b"File created on 15/04/2004 @ 08:21\r\n\r\n[header]\r\nsatellites\r\n"
         ));
         assert!(!sniff(b"time,speed\n"));
+    }
+
+    #[test]
+    fn a_short_units_list_is_matched_where_it_fits_or_not_at_all() {
+        let names = |s: &str| -> Vec<String> { s.split_whitespace().map(String::from).collect() };
+        let units = |s: &str| -> Vec<String> { s.split(',').map(String::from).collect() };
+        let cols = names(
+            "sats time lat long velocity heading Tsample avisynctime ComboAcc Brake Throttle",
+        );
+        let mut notes = Vec::new();
+        // Every column: in order.
+        let all = units("(null),s,minutes,minutes,kmh,deg,s,s,G,bar,%");
+        assert_eq!(units_alignment(&cols, &all, &mut notes), Some(0));
+        // The first columns (units that fit the standard GPS columns).
+        let first = units("(null),s,minutes,minutes,kmh");
+        assert_eq!(units_alignment(&cols, &first, &mut notes), Some(0));
+        assert!(notes.is_empty(), "{notes:?}");
+        // The last columns, with placeholders (a VBOX Video HD2): at the start 's' would
+        // land on sats and 'G' on time.
+        let last = units("s,G,bar,%");
+        assert_eq!(
+            units_alignment(&cols, &last, &mut notes),
+            None,
+            "no placeholders"
+        );
+        notes.clear();
+        let last = units("s,s,G,(null),%");
+        assert_eq!(units_alignment(&cols, &last, &mut notes), Some(6));
+        assert!(notes[0].contains("last 5 columns"), "{notes:?}");
+        // A compact list (only the units there are) fits neither end: not used.
+        notes.clear();
+        let compact = units("volts,volts,g,km/h");
+        assert_eq!(units_alignment(&cols, &compact, &mut notes), None);
+        assert!(notes[0].contains("not used"), "{notes:?}");
     }
 }
