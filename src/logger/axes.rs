@@ -319,6 +319,18 @@ pub struct Found {
     pub delay_s: f64,
 }
 
+/// Whether a channel's values straddle zero: below it in at least [`SIGN_SHARE`] of the
+/// samples and above it in as many.
+fn reads_both_signs(c: &Series) -> bool {
+    let n = c.len().max(1) as f64;
+    let neg = c.iter().filter(|(_, x)| *x < 0.0).count() as f64 / n;
+    let pos = c.iter().filter(|(_, x)| *x > 0.0).count() as f64 / n;
+    neg >= SIGN_SHARE && pos >= SIGN_SHARE
+}
+
+/// The share of its samples a longitudinal axis reads on each side of zero at least.
+pub const SIGN_SHARE: f64 = 0.02;
+
 /// Finds the lateral and longitudinal axes (distinct channels) and the yaw gyro.
 pub fn find(refs: &References, accels: &[Series], gyros: &[Series]) -> Found {
     let prepared: Vec<Vec<f64>> = accels.iter().map(|c| prepare(refs, c)).collect();
@@ -326,9 +338,17 @@ pub fn find(refs: &References, accels: &[Series], gyros: &[Series]) -> Found {
         .iter()
         .map(|c| fit(refs, Reference::Lateral, c))
         .collect();
+    // A longitudinal axis reads both signs over a session (every lap accelerates and
+    // brakes); a channel that never reads negative is a magnitude (a combined-G channel,
+    // |a|), whatever its correlation with dv/dt.
     let long: Vec<Option<Fit>> = prepared
         .iter()
-        .map(|c| fit(refs, Reference::Longitudinal, c))
+        .zip(accels)
+        .map(|(c, raw)| {
+            reads_both_signs(raw)
+                .then(|| fit(refs, Reference::Longitudinal, c))
+                .flatten()
+        })
         .collect();
     // The pair (lateral, longitudinal) of distinct channels with the largest summed
     // correlation; either may be absent (`None`) when no channel qualifies for it.
@@ -517,6 +537,23 @@ mod tests {
         let f = find(&refs, &accels, &gyros);
         assert!((f.lag_s - 0.1).abs() < 1e-9, "{f:?}");
         assert_eq!(f.delay_s, 0.0);
+    }
+
+    #[test]
+    fn a_combined_g_magnitude_is_not_the_longitudinal_axis() {
+        let (sp, x, y, alat, along, yaw) = drive();
+        let refs = references(&sp, &x, &y).expect("references");
+        // |a| of the two axes (a VBOX's ComboAcc) follows dv/dt where braking and
+        // accelerating dominate, but never reads negative.
+        let combo: Vec<f64> = alat.iter().zip(&along).map(|(a, b)| a.hypot(*b)).collect();
+        let gyros = vec![series(&sp, &yaw, |r, _| r)];
+        let accels = vec![series(&sp, &combo, |a, _| a)];
+        let f = find(&refs, &accels, &gyros);
+        assert!(f.longitudinal.is_none(), "{f:?}");
+        // The real axis beside it is found.
+        let accels = vec![series(&sp, &combo, |a, _| a), series(&sp, &along, |a, _| a)];
+        let f = find(&refs, &accels, &gyros);
+        assert_eq!(f.longitudinal.map(|a| a.candidate), Some(1));
     }
 
     #[test]
