@@ -10,6 +10,7 @@ pub mod decode;
 pub mod derive;
 pub mod map;
 pub mod reader;
+pub mod reconcile;
 pub mod records;
 pub mod units;
 
@@ -59,6 +60,9 @@ pub struct Telemetry {
     /// Signals the file does not log, derived from others ([`derive`]: a GPS-only
     /// session's accelerations), each with how.
     pub derived: Vec<derive::Derived>,
+    /// What was repaired from the data on reading, each said in full ([`reconcile`]: a
+    /// speed scaled to the logged distance and the GPS path).
+    pub repairs: Vec<String>,
 }
 
 /// Gaps shorter than this are not reported [s].
@@ -288,6 +292,25 @@ pub fn read_telemetry_bytes(
         };
         cols.insert(*sig, col);
     }
+    // The speed against the logged distance (and the GPS path, which tells which of the
+    // two is off), before anything is derived from the speed.
+    let mut repairs = Vec::new();
+    let found = reconcile::speed_against_distance(&t, &cols)
+        .or_else(|| reconcile::speed_against_path(&t, &cols));
+    match found {
+        Some(reconcile::Reconciled::ScaleSpeed(k, why)) => {
+            if let Some(v) = cols.get_mut(&Signal::Speed) {
+                v.iter_mut().for_each(|x| *x *= k);
+            }
+            repairs.push(why);
+        }
+        Some(reconcile::Reconciled::DropDistance(why)) => {
+            cols.remove(&Signal::Distance);
+            repairs.push(why);
+        }
+        Some(reconcile::Reconciled::Note(why)) => repairs.push(why),
+        None => {}
+    }
     // Accelerations the file does not log, from the speed and the GPS path.
     let mut derived = Vec::new();
     for sig in [Signal::AccelLong, Signal::AccelLat] {
@@ -389,5 +412,6 @@ pub fn read_telemetry_bytes(
         clock,
         gaps,
         derived,
+        repairs,
     })
 }

@@ -548,6 +548,7 @@ mod tests {
             clock: Vec::new(),
             gaps: Vec::new(),
             derived: Vec::new(),
+            repairs: Vec::new(),
         };
         let timing = LapTiming {
             source: TimingSource::Counter,

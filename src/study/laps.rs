@@ -65,6 +65,7 @@ impl SessionRead {
         refuse_unless_accepted(&input.path, &warnings, opts.accept_warnings)?;
         warnings.extend(session.timing.note.iter().cloned());
         warnings.extend(session.notes.iter().cloned());
+        warnings.extend(session.telemetry.repairs.iter().cloned());
         warnings.extend(session.telemetry.derived.iter().map(|d| d.how.clone()));
         // Repairs the logger conversion made (a logger clock rescaled to GPS time).
         if let Some(c) = &input.converted {
