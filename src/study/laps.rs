@@ -229,7 +229,12 @@ impl SessionRead {
             ] {
                 warnings.extend(plausibility::slower_optimum(name, sol, &table, &vehicle));
             }
-            warnings.extend(plausibility::faster_p3(&o.p3, &table, &vehicle));
+            warnings.extend(plausibility::faster_p3(
+                &o.p3,
+                &table,
+                &vehicle,
+                self.identified.is_some(),
+            ));
             Some(o)
         } else {
             None

@@ -31,8 +31,12 @@ pub const MIN_GRIP_RATIO: f64 = 0.8;
 /// Plausible r⁺ and r⁻.
 pub const R_POS: (f64, f64) = (0.05, 2.0);
 pub const R_NEG: (f64, f64) = (0.3, 3.0);
-/// An optimal lap this much slower than the measured one is reported [fraction].
-pub const SLOWER_WARN: f64 = 0.01;
+/// An optimal lap more than this much slower than the measured one is reported
+/// [fraction]: none at all. An optimum is the fastest lap the model allows, so one slower
+/// than the car was driven says the model (the car, or the envelope) does not hold the
+/// lap. It was 1 %, which let P1 0.4 % slower than a real VBOX lap of an IndyCar pass
+/// without a word.
+pub const SLOWER_WARN: f64 = 0.0;
 /// Problem 3 this much faster than the measured lap is reported [fraction]: it keeps the
 /// measured speed on every grip-limited node, so with the right car it lands near the
 /// measured lap (within 0.4 % on the real MoTeC laps with the identified car).
@@ -201,7 +205,12 @@ fn peak_wheel_power(table: &LapTable, m: f64) -> f64 {
 /// measured speed wherever the lap was grip-limited, so the time it gains is gained where
 /// the car was power-limited: the vehicle file gives the car more power (or less drag or
 /// mass) than it has, or the driver lifted on the straights.
-pub fn faster_p3(sol: &Solution, table: &LapTable, vehicle: &Vehicle) -> Option<String> {
+pub fn faster_p3(
+    sol: &Solution,
+    table: &LapTable,
+    vehicle: &Vehicle,
+    identified: bool,
+) -> Option<String> {
     let measured = table.euler_time_s;
     let gain = measured - sol.lap_time_s;
     if gain <= P3_FASTER_WARN * measured {
@@ -209,15 +218,26 @@ pub fn faster_p3(sol: &Solution, table: &LapTable, vehicle: &Vehicle) -> Option<
     }
     let m = vehicle.chassis.mass_kg;
     let power = peak_wheel_power(table, m);
+    let who = if identified {
+        "the car identified from the log".to_string()
+    } else {
+        format!("the vehicle file '{}'", vehicle.name)
+    };
+    let advice = if identified {
+        "the car was identified from this log, so its full-throttle rows show more power \
+         than the car put down on this lap (a power that falls with speed or gear, or rows \
+         read as full throttle that were not); give this car's vehicle file"
+    } else {
+        "use --identify-vehicle or this car's vehicle file"
+    };
     Some(format!(
         "the optimal lap of Problem 3 ({:.2} s) is {gain:.2} s ({:.1} %) faster than the \
          measured lap ({measured:.2} s) although it keeps the measured speed wherever the lap \
-         was grip-limited: the vehicle file '{}' ({:.0} kW) likely does not fit the car (the \
+         was grip-limited: {who} ({:.0} kW) likely does not fit the car (the \
          measured lap needed at most {:.0} kW at the wheels at {m:.0} kg), or the driver lifted \
-         on the straights; use --identify-vehicle or this car's vehicle file",
+         on the straights; {advice}",
         sol.lap_time_s,
         100.0 * gain / measured,
-        vehicle.name,
         vehicle.peak_power_w() * 1e-3,
         power * 1e-3
     ))
