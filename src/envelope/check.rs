@@ -74,6 +74,32 @@ pub fn band_stats(points: &[GlPoint], band_mps: f64, min_points: usize) -> Vec<B
         .collect()
 }
 
+/// (median speed, 95th percentile of a_p) of the speed bands (`band_mps` wide, at least
+/// `min_points` nodes) of a lap's nodes at speeds `v` with propulsive accelerations
+/// `a_p`, every node counted (full throttle too): the traction the car achieved
+/// ([`crate::envelope::FitBounds::achieved_traction`]). Bands whose percentile is not
+/// positive (a band the car only brakes in) are left out.
+pub fn traction_bands(v: &[f64], a_p: &[f64], band_mps: f64, min_points: usize) -> Vec<(f64, f64)> {
+    let mut bands: std::collections::BTreeMap<usize, Vec<(f64, f64)>> = Default::default();
+    for (&vi, &ai) in v.iter().zip(a_p) {
+        if vi.is_finite() && ai.is_finite() && vi > 0.0 && band_mps > 0.0 {
+            bands
+                .entry((vi / band_mps) as usize)
+                .or_default()
+                .push((vi, ai));
+        }
+    }
+    bands
+        .values()
+        .filter(|b| b.len() >= min_points.max(1))
+        .filter_map(|b| {
+            let q = quantile(b.iter().map(|p| p.1), 0.95)?;
+            let vm = median(b.iter().map(|p| p.0))?;
+            (q > 0.0).then_some((vm, q))
+        })
+        .collect()
+}
+
 /// Tolerances of the check.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CheckOptions {

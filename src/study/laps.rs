@@ -206,7 +206,18 @@ impl SessionRead {
             &mut warnings,
         )?;
         clock.lap("lap table");
-        let envelope = choose_envelope(&table.gl_samples, &opts.envelope).map_err(|e| {
+        // What the car achieved bounds its traction limit from below (the fit's
+        // physical bounds): every node of the lap, full throttle too.
+        let mut request = opts.envelope.clone();
+        if request.fit.bounds.percentile_margin.is_some() {
+            request.fit.bounds.achieved_traction = crate::envelope::check::traction_bands(
+                &table.v_mps,
+                &table.a_p_mps2,
+                request.fit.bounds.band_mps,
+                request.fit.bounds.min_band_points,
+            );
+        }
+        let envelope = choose_envelope(&table.gl_samples, &request).map_err(|e| {
             plausibility::explain_fit_error(e, path, telemetry, &table, &opts.table)
         })?;
         if envelope.fit.is_some() {

@@ -192,6 +192,15 @@ pub struct FitBounds {
     /// [`crate::envelope::EXACTNESS`]), so the SOCP solves it exactly.
     #[serde(default = "yes")]
     pub exact: bool,
+    /// (median speed [m/s], 95th percentile of a_p [m/s²]) of the lap's speed bands,
+    /// every node counted, full throttle too ([`crate::envelope::check::traction_bands`]):
+    /// what the car achieved lies inside its envelope, so with `percentile_margin` the
+    /// traction limit r⁺·a_lat,max at a band's speed within the data's range is at least
+    /// (1 − margin) of it. The grip-limited samples alone say nothing of the traction a
+    /// car puts down at full throttle, and an r⁺ fitted to part-throttle exits can cap
+    /// the optimum below the accelerations the driver made. Empty: no such floors.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub achieved_traction: Vec<(f64, f64)>,
 }
 
 fn yes() -> bool {
@@ -206,6 +215,7 @@ impl Default for FitBounds {
             band_mps: 10.0,
             min_band_points: 50,
             exact: true,
+            achieved_traction: Vec::new(),
         }
     }
 }
@@ -1062,6 +1072,56 @@ mod tests {
         let linear = fit_given(&pts, SpeedKind::Linear);
         assert!(linear.speed_choice.is_none() && linear.envelope.c1 == 0.0);
         assert_eq!(linear.speed_model, "linear");
+    }
+
+    #[test]
+    fn the_traction_the_lap_achieved_floors_r_pos() {
+        // The grip-limited points at the limit, but their traction half shrunk to 40 %:
+        // part-throttle exits, while full throttle (not in the set) put down the car's
+        // real traction. The fit alone finds r⁺ near 0.4·0.55; the lap's achieved
+        // traction per band holds r⁺·a_lat,max at 90 % of it.
+        let pts: Vec<GlPoint> = sample_points(&REFERENCE_ENVELOPE, &SynthOptions::default())
+            .into_iter()
+            .map(|p| GlPoint {
+                a_p: if p.a_p > 0.0 { 0.4 * p.a_p } else { p.a_p },
+                ..p
+            })
+            .collect();
+        let alone = fit_given(&pts, SpeedKind::Quadratic).envelope;
+        assert!(alone.r_pos < 0.3, "{alone:?}");
+        let achieved: Vec<(f64, f64)> = [30.0, 50.0, 70.0]
+            .iter()
+            .map(|&v| {
+                (
+                    v,
+                    REFERENCE_ENVELOPE.r_pos * REFERENCE_ENVELOPE.a_lat_max(v),
+                )
+            })
+            .collect();
+        let mut opts = FitOptions {
+            speed_model: Some(SpeedKind::Quadratic),
+            ..FitOptions::default()
+        };
+        opts.bounds.achieved_traction = achieved.clone();
+        let r = fit(&pts, &opts).unwrap();
+        for &(v, t) in &achieved {
+            let pull = r.envelope.r_pos * r.envelope.a_lat_max(v);
+            assert!(pull >= 0.9 * t * (1.0 - 1e-6), "{v}: {pull} < 0.9·{t}");
+        }
+        assert!(
+            r.active_bounds
+                .iter()
+                .any(|b| b.starts_with("traction floor")),
+            "{:?}",
+            r.active_bounds
+        );
+        // Without the physical bounds (the paper's Problem 2) the floors do nothing.
+        let mut paper = FitOptions::paper();
+        paper.bounds.achieved_traction = achieved;
+        assert_eq!(
+            fit(&pts, &paper).unwrap().envelope,
+            fit(&pts, &FitOptions::paper()).unwrap().envelope
+        );
     }
 
     /// The default fit with the speed model given.

@@ -37,6 +37,9 @@ pub(super) struct SpeedModel {
     exact: bool,
     /// (speed, a_lat,max floor, braking floor) per band of the bounds.
     floors: Vec<(f64, f64, f64)>,
+    /// (speed, traction floor) per band of the lap's achieved traction within the data's
+    /// speed range ([`FitBounds::achieved_traction`]).
+    traction: Vec<(f64, f64)>,
 }
 
 impl SpeedModel {
@@ -56,6 +59,15 @@ impl SpeedModel {
                 .collect(),
             None => Vec::new(),
         };
+        let traction = match bounds.percentile_margin {
+            Some(m) => bounds
+                .achieved_traction
+                .iter()
+                .filter(|(v, t)| *v >= v_min && *v <= v_max && *t > 0.0)
+                .map(|&(v, t)| (v, (1.0 - m) * t))
+                .collect(),
+            None => Vec::new(),
+        };
         let kind = if v_max - v_min < MIN_SPEED_SPAN {
             SpeedKind::Constant
         } else {
@@ -70,6 +82,7 @@ impl SpeedModel {
             non_decreasing: bounds.non_decreasing,
             exact: bounds.exact,
             floors,
+            traction,
         }
     }
 
@@ -269,6 +282,16 @@ impl SpeedModel {
                 }
             }
         }
+        if !self.traction.is_empty() && a > 0.0 {
+            let env = self.envelope(th);
+            let rp = th[th.len() - 2];
+            for &(speed, t_floor) in &self.traction {
+                let pull = rp * env.a_lat_max(speed);
+                if pull < t_floor {
+                    v += (t_floor - pull) / t_floor;
+                }
+            }
+        }
         v
     }
 
@@ -308,7 +331,24 @@ impl SpeedModel {
                 out.push(format!("braking floor {b_floor:.2} m/s² at {speed:.1} m/s"));
             }
         }
+        let rp = th[th.len() - 2];
+        for &(speed, t_floor) in &self.traction {
+            if rp * env.a_lat_max(speed) <= t_floor * 1.001 {
+                out.push(format!(
+                    "traction floor {t_floor:.2} m/s² at {speed:.1} m/s (the lap's own)"
+                ));
+            }
+        }
         out
+    }
+
+    /// r⁺ raised to the traction floors at the envelope of `th`.
+    fn traction_r_pos(&self, th: &[f64]) -> f64 {
+        let env = self.envelope(th);
+        self.traction
+            .iter()
+            .map(|f| f.1 / env.a_lat_max(f.0).max(f64::MIN_POSITIVE) * (1.0 + 1e-9))
+            .fold(th[th.len() - 2], f64::max)
     }
 
     pub fn admissible(&self, th: &[f64]) -> bool {
@@ -346,6 +386,7 @@ impl SpeedModel {
             .map(|f| f.2 / env.a_lat_max(f.0).max(f64::MIN_POSITIVE))
             .fold(out[4], f64::max);
         out[4] = rn * (1.0 + 1e-9);
+        out[3] = self.traction_r_pos(&out);
         out
     }
 
@@ -367,6 +408,7 @@ impl SpeedModel {
         let mut out = vec![a; n - 2];
         out.push(th[n - 2]);
         out.push(rn * (1.0 + 1e-9));
+        out[n - 2] = self.traction_r_pos(&out);
         out
     }
 }
