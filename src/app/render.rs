@@ -327,6 +327,9 @@ pub fn inspect_text(r: &InspectReport) -> String {
             for d in &t.derived {
                 let _ = writeln!(o, "  {:<11} {}", d.signal.key(), d.how);
             }
+            for r in &t.repairs {
+                let _ = writeln!(o, "repair   {r}");
+            }
             render_timing(&mut o, &t.timing);
             render_laps(&mut o, &t.laps);
             for n in &t.notes {

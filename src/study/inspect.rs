@@ -49,6 +49,9 @@ pub struct InspectTelemetry {
     pub findings: Vec<Finding>,
     /// Signals the file does not log, derived from the speed and the GPS path.
     pub derived: Vec<crate::ingest::derive::Derived>,
+    /// What was repaired from the data on reading (a speed scaled to the distance and the
+    /// GPS path, a distance channel left out).
+    pub repairs: Vec<String>,
     /// What the segmentation found (merged crossings, a lap that does not close, a
     /// track length the laps disagree with).
     pub notes: Vec<String>,
@@ -98,6 +101,7 @@ pub fn inspect(path: &Path, given: Option<&(ChannelMap, String)>) -> Result<Insp
                     consistency,
                     findings,
                     derived: s.telemetry.derived.clone(),
+                    repairs: s.telemetry.repairs.clone(),
                     notes: s.notes.clone(),
                 }),
                 None,
