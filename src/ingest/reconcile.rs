@@ -61,7 +61,7 @@ pub enum Reconciled {
 pub fn speed_against_distance(t: &[f64], cols: &BTreeMap<Signal, Vec<f64>>) -> Option<Reconciled> {
     let v = cols.get(&Signal::Speed)?;
     let d = cols.get(&Signal::Distance)?;
-    let windows = windows(t, v, Some(d), path_of(cols));
+    let windows = windows(t, v, Some(d.as_slice()), path_of(cols));
     if windows.len() < MIN_WINDOWS {
         return None;
     }
@@ -172,13 +172,20 @@ fn median(windows: &[[f64; 3]], f: impl Fn(&[f64; 3]) -> f64) -> Option<f64> {
     crate::numeric::stats::median(r)
 }
 
+/// Whether a logged distance's step `dd` over a step of ∫v dt `trap` is an advance, not a
+/// reset or a jump: what the lap segmentation takes from a distance channel
+/// ([`crate::lap::segment::cumulative_distance`]) and what the windows here count.
+pub fn plausible_advance(dd: f64, trap: f64) -> bool {
+    dd >= 0.0 && dd <= 2.0 * trap + 1.0
+}
+
 /// Windows of [`WINDOW_S`] in which every step moves (and the distance `d`, when given,
 /// advances plausibly: no reset, no stall), each as [the distance's advance (NaN
 /// without one), ∫v dt, the path's length (NaN without one)].
 fn windows(
     t: &[f64],
     v: &[f64],
-    d: Option<&Vec<f64>>,
+    d: Option<&[f64]>,
     path: Option<(&[f64], &[f64])>,
 ) -> Vec<[f64; 3]> {
     let n = t.len().min(v.len()).min(d.map_or(usize::MAX, |d| d.len()));
@@ -194,7 +201,7 @@ fn windows(
             ok &= v[j] > MOVING_MPS && v[j - 1] > MOVING_MPS;
             if let Some(d) = d {
                 let dd = d[j] - d[j - 1];
-                ok &= dd >= 0.0 && dd <= 2.0 * trap + 1.0;
+                ok &= plausible_advance(dd, trap);
                 by_d += dd;
             }
             by_v += trap;

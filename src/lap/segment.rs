@@ -130,7 +130,7 @@ pub fn cumulative_distance(tel: &Telemetry) -> Vec<f64> {
         let inc = match d {
             Some(d) => {
                 let dd = d[i] - d[i - 1];
-                if dd >= 0.0 && dd <= 2.0 * trap + 1.0 {
+                if crate::ingest::reconcile::plausible_advance(dd, trap) {
                     dd
                 } else {
                     trap
