@@ -136,6 +136,29 @@ pub(super) fn sparse_cells(
     names: &[String],
     time_col: usize,
 ) -> Result<(f64, Vec<Option<f64>>)> {
+    let vals = sparse_values(rec, path, line, names)?;
+    let Some(t) = vals[time_col] else {
+        return Err(Error::input(
+            path,
+            format!(
+                "row {line}, column {} ('{}')",
+                time_col + 1,
+                names[time_col]
+            ),
+            "the time cell is empty",
+        ));
+    };
+    Ok((t, vals))
+}
+
+/// The cells of one sparse row: `None` where blank; a cell that is not a finite number
+/// is an error naming the row, the column and its channel.
+pub(super) fn sparse_values(
+    rec: &csv::StringRecord,
+    path: &Path,
+    line: u64,
+    names: &[String],
+) -> Result<Vec<Option<f64>>> {
     let place = |col: usize| format!("row {line}, column {} ('{}')", col + 1, names[col]);
     let mut vals = Vec::with_capacity(names.len());
     for (col, cell) in rec.iter().enumerate() {
@@ -153,14 +176,7 @@ pub(super) fn sparse_cells(
             )
         });
     }
-    let Some(t) = vals[time_col] else {
-        return Err(Error::input(
-            path,
-            place(time_col),
-            "the time cell is empty",
-        ));
-    };
-    Ok((t, vals))
+    Ok(vals)
 }
 
 /// A row's time `t` [s] after the previous row's `last`, or the error naming the time

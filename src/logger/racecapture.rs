@@ -10,6 +10,12 @@
 //! its laps came out 0.4 s short of the logger's own lap times. When the log carries GPS
 //! time (`Utc` or `Time`), a pre-pass fits GPS time against `Interval` and a rate off by
 //! more than [`CLOCK_TOL`] is repaired (times rescaled) and stated.
+//!
+//! Early RaceCapture/Pro firmware wrote a `#` before the header and `"Name"|"units"|rate`
+//! cells, with no `Interval` or `Utc` column: its only clock is the GPS time of the day
+//! in `Time` (hhmmss.sss) on the GPS rows. Each row is then placed in time by a local
+//! line of that GPS time against the row number ([`gps_row_times`]), which the log
+//! proves (rows at the fastest declared rate, the fixes among them), and this is stated.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::fs::File;
@@ -43,21 +49,30 @@ pub(crate) fn parse_header(line: &str) -> Option<Vec<Column>> {
     rec.iter().map(parse_cell).collect()
 }
 
+/// One header cell: `"Name"|"units"|min|max|rate`, or an early firmware's
+/// `"Name"|"units"|rate` (no declared range: `min`, `max` NaN), the first one after a `#`.
 fn parse_cell(cell: &str) -> Option<Column> {
     let parts: Vec<&str> = cell
+        .trim()
+        .trim_start_matches('#')
         .split('|')
         .map(|p| p.trim().trim_matches('"').trim())
         .collect();
-    if parts.len() != 5 || parts[0].is_empty() {
+    if parts[0].is_empty() {
         return None;
     }
     let num = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
+    let (min, max, rate) = match parts.len() {
+        5 => (num(parts[2])?, num(parts[3])?, parts[4]),
+        3 => (f64::NAN, f64::NAN, parts[2]),
+        _ => return None,
+    };
     Some(Column {
         name: parts[0].to_string(),
         unit: parts[1].to_string(),
-        min: num(parts[2])?,
-        max: num(parts[3])?,
-        rate_hz: num(parts[4])?,
+        min,
+        max,
+        rate_hz: num(rate)?,
     })
 }
 
@@ -141,6 +156,142 @@ fn clock_rate(path: &Path, time_col: usize, gps_col: usize, utc_ms: bool) -> Opt
     })
 }
 
+/// Half-width of the GPS time a row's time is fitted over [s]: the fixes' own jitter
+/// (a fix written a row late or early, a stale time repeated) averages out over some
+/// forty fixes, while a logger that stalls or drifts is followed within seconds.
+const ROW_CLOCK_HALF_S: f64 = 2.0;
+
+/// Rows placed in time by the GPS time of the day.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct RowClock {
+    /// Time of each data row since the first one [s].
+    pub times: Vec<f64>,
+    /// Fixes whose GPS time advanced.
+    pub fixes: usize,
+    /// GPS time from the first fix to the last [s].
+    pub span_s: f64,
+    /// Rows per second between the first fix and the last.
+    pub row_hz: f64,
+}
+
+/// The time of each row [s since the first row] from `(row, GPS time [s])` of the fixes
+/// whose time advanced, `rows` rows in all: each fix's time is taken from the least-squares
+/// line of GPS time against row number over the fixes within [`ROW_CLOCK_HALF_S`], and
+/// the rows between fixes are interpolated (before the first and after the last,
+/// extrapolated along the line at that end). `None` with fewer than two fixes.
+pub(crate) fn gps_row_times(fixes: &[(usize, f64)], rows: usize) -> Option<RowClock> {
+    let n = fixes.len();
+    if n < 2 || fixes[n - 1].0 == fixes[0].0 {
+        return None;
+    }
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let mut sums = [0.0f64; 5]; // count, Σr, Σt, Σr², Σrt
+    let add = |s: &mut [f64; 5], (r, t): (usize, f64), sign: f64| {
+        let r = r as f64;
+        s[0] += sign;
+        s[1] += sign * r;
+        s[2] += sign * t;
+        s[3] += sign * r * r;
+        s[4] += sign * r * t;
+    };
+    let mut line: Vec<(f64, f64)> = Vec::with_capacity(n); // (smoothed time, slope [s/row])
+    for k in 0..n {
+        let tk = fixes[k].1;
+        while hi < n && fixes[hi].1 <= tk + ROW_CLOCK_HALF_S {
+            add(&mut sums, fixes[hi], 1.0);
+            hi += 1;
+        }
+        while fixes[lo].1 < tk - ROW_CLOCK_HALF_S {
+            add(&mut sums, fixes[lo], -1.0);
+            lo += 1;
+        }
+        // Centred on this fix's row, so the sums stay well conditioned.
+        let rk = fixes[k].0 as f64;
+        let [c, sr, st, srr, srt] = sums;
+        let mr = sr / c;
+        let mt = st / c;
+        let var = srr / c - mr * mr;
+        let cov = srt / c - mr * mt;
+        let fit = if hi - lo >= 3 && var > 1e-9 {
+            let b = cov / var;
+            (b > 0.0).then_some((mt + b * (rk - mr), b))
+        } else {
+            None
+        };
+        line.push(fit.unwrap_or((tk, f64::NAN)));
+    }
+    // A fix without its own line takes the slope of its neighbours in time.
+    let mean_slope = (fixes[n - 1].1 - fixes[0].1) / (fixes[n - 1].0 - fixes[0].0) as f64;
+    let slope_at = |k: usize| {
+        Some(line[k].1)
+            .filter(|b| b.is_finite())
+            .unwrap_or(mean_slope)
+    };
+    let mut times = Vec::with_capacity(rows);
+    let mut k = 0usize;
+    let mut last = f64::NEG_INFINITY;
+    for r in 0..rows {
+        while k + 1 < n && fixes[k + 1].0 <= r {
+            k += 1;
+        }
+        let t = if r < fixes[0].0 {
+            line[0].0 - (fixes[0].0 - r) as f64 * slope_at(0)
+        } else if k + 1 >= n {
+            line[n - 1].0 + (r - fixes[n - 1].0) as f64 * slope_at(n - 1)
+        } else {
+            let (r0, r1) = (fixes[k].0 as f64, fixes[k + 1].0 as f64);
+            let w = (r as f64 - r0) / (r1 - r0);
+            line[k].0 + w * (line[k + 1].0 - line[k].0)
+        };
+        last = t.max(last);
+        times.push(last);
+    }
+    let t0 = *times.first()?;
+    for t in &mut times {
+        *t -= t0;
+    }
+    let span_s = fixes[n - 1].1 - fixes[0].1;
+    Some(RowClock {
+        times,
+        fixes: n,
+        span_s,
+        row_hz: (fixes[n - 1].0 - fixes[0].0) as f64 / (line[n - 1].0 - line[0].0).max(1e-9),
+    })
+}
+
+/// The GPS times of the day in column `gps_col` (hhmmss.sss) of every data row, for
+/// [`gps_row_times`]: `(fixes whose time advanced, rows)`, rows counted as the reader
+/// counts them (blank rows skipped).
+fn gps_time_fixes(
+    path: &Path,
+    gps_col: usize,
+    names: &[String],
+) -> Result<(Vec<(usize, f64)>, usize)> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut r = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true)
+        .from_reader(BufReader::with_capacity(1 << 16, file));
+    let mut rec = csv::StringRecord::new();
+    let mut fixes = Vec::new();
+    let mut rows = 0usize;
+    let mut last = f64::NEG_INFINITY;
+    let mut midnight = Midnight::new();
+    while super::csvlog::next_record(&mut r, &mut rec, path, names.len())?.is_some() {
+        let gps = rec
+            .get(gps_col)
+            .and_then(|c| c.trim().parse::<f64>().ok())
+            .and_then(time_of_day)
+            .map(|s| midnight.continuous(s));
+        if let Some(g) = gps.filter(|g| *g > last) {
+            fixes.push((rows, g));
+            last = g;
+        }
+        rows += 1;
+    }
+    Ok((fixes, rows))
+}
+
 struct RcSamples {
     reader: csv::Reader<BufReader<File>>,
     /// GPS seconds per logger second (1 unless the clock was repaired).
@@ -148,7 +299,13 @@ struct RcSamples {
     rec: csv::StringRecord,
     path: PathBuf,
     names: Vec<String>,
+    /// The column that times the rows (`Interval` or `Utc`; the GPS `Time` of an early
+    /// firmware's log, whose rows are timed by `row_times`).
     time_col: usize,
+    /// Each row's time [s] when the log has no logger clock ([`gps_row_times`]).
+    row_times: Option<Vec<f64>>,
+    /// Rows read so far.
+    row_idx: usize,
     /// Rows into rate-group samples.
     split: SparseGroups,
     t0_ms: Option<f64>,
@@ -168,20 +325,34 @@ impl RcSamples {
         else {
             return Ok(None);
         };
-        let (tms, vals) =
-            super::csvlog::sparse_cells(&self.rec, &self.path, line, &self.names, self.time_col)?;
-        let t0 = *self.t0_ms.get_or_insert(tms);
         let place = format!(
             "row {line}, column {} ('{}')",
             self.time_col + 1,
             self.names[self.time_col]
         );
-        let t = super::csvlog::forward_in_time(
-            &self.path,
-            place,
-            (tms - t0) * 1e-3 * self.clock,
-            self.last_t,
-        )?;
+        let (t, vals) = if let Some(times) = &self.row_times {
+            let vals = super::csvlog::sparse_values(&self.rec, &self.path, line, &self.names)?;
+            let t = times.get(self.row_idx).copied().ok_or_else(|| {
+                Error::input(
+                    &self.path,
+                    format!("row {line}"),
+                    "a row the first pass did not see: the file changed while it was read",
+                )
+            })?;
+            (t, vals)
+        } else {
+            let (tms, vals) = super::csvlog::sparse_cells(
+                &self.rec,
+                &self.path,
+                line,
+                &self.names,
+                self.time_col,
+            )?;
+            let t0 = *self.t0_ms.get_or_insert(tms);
+            ((tms - t0) * 1e-3 * self.clock, vals)
+        };
+        self.row_idx += 1;
+        let t = super::csvlog::forward_in_time(&self.path, place, t, self.last_t)?;
         self.last_t = t;
         Ok(Some((t, vals)))
     }
@@ -237,23 +408,59 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
     };
     let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
     let find = |n: &str| names.iter().position(|x| x.eq_ignore_ascii_case(n));
-    let time_col = find("Interval").or_else(|| find("Utc")).ok_or_else(|| {
-        Error::input(
-            path,
-            "row 1",
-            "no Interval or Utc column to give the time of each row",
-        )
-    })?;
-    let utc_col = find("Utc");
-    let cols: Vec<usize> = (0..columns.len()).filter(|&c| c != time_col).collect();
     let mut notes = Vec::new();
+    // Without a logger clock (early firmware), the rows are timed by the GPS time.
+    let mut row_times = None;
+    let time_col = match find("Interval").or_else(|| find("Utc")) {
+        Some(c) => c,
+        None => {
+            let gps = find("Time").ok_or_else(|| {
+                Error::input(
+                    path,
+                    "row 1",
+                    "no Interval, Utc or Time column to give the time of each row",
+                )
+            })?;
+            let (fixes, rows) = gps_time_fixes(path, gps, &names)?;
+            let clock = gps_row_times(&fixes, rows).ok_or_else(|| {
+                Error::input(
+                    path,
+                    format!("column {} ('{}')", gps + 1, names[gps]),
+                    format!(
+                        "no Interval or Utc column, and {} GPS time(s) of the day (hhmmss.sss) that advance: at least two are needed to time the rows",
+                        fixes.len()
+                    ),
+                )
+            })?;
+            let fastest = columns.iter().map(|c| c.rate_hz).fold(0.0, f64::max);
+            notes.push(format!(
+                "rows timed by the GPS time of the day in '{}' (the log has no Interval or Utc clock, as early RaceCapture/Pro firmware wrote it): {} fixes over {:.1} s, a line per ±{:.0} s of them; rows at {:.2} Hz against the fastest declared rate of {} Hz",
+                names[gps],
+                clock.fixes,
+                clock.span_s,
+                ROW_CLOCK_HALF_S,
+                clock.row_hz,
+                fastest
+            ));
+            row_times = Some(clock.times);
+            gps
+        }
+    };
+    let utc_col = find("Utc");
+    let timed_by_gps = row_times.is_some();
+    let cols: Vec<usize> = (0..columns.len())
+        .filter(|&c| timed_by_gps || c != time_col)
+        .collect();
     // The logger clock against GPS time.
     let gps_time = utc_col
         .filter(|&u| u != time_col)
         .map(|u| (u, true))
         .or_else(|| find("Time").filter(|&c| c != time_col).map(|c| (c, false)));
     let mut clock = 1.0;
-    if let Some(rate) = gps_time.and_then(|(c, utc)| clock_rate(path, time_col, c, utc)) {
+    if let Some(rate) = gps_time
+        .filter(|_| !timed_by_gps)
+        .and_then(|(c, utc)| clock_rate(path, time_col, c, utc))
+    {
         if (rate.rate - 1.0).abs() > CLOCK_TOL && rate.rms_s < 0.1 {
             clock = rate.rate;
             notes.push(format!(
@@ -292,10 +499,14 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
             name: columns[c].name.clone(),
             unit: columns[c].unit.clone(),
             rate_hz: r,
-            note: format!(
-                "RaceCapture declared range {} to {}",
-                columns[c].min, columns[c].max
-            ),
+            note: if columns[c].min.is_finite() {
+                format!(
+                    "RaceCapture declared range {} to {}",
+                    columns[c].min, columns[c].max
+                )
+            } else {
+                "RaceCapture (no declared range)".into()
+            },
         })
         .collect();
     let mut samples = RcSamples {
@@ -305,6 +516,8 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         path: path.to_path_buf(),
         names,
         time_col,
+        row_times,
+        row_idx: 0,
         split: SparseGroups::new(groups.clone(), cols),
         t0_ms: None,
         last_t: f64::NEG_INFINITY,
@@ -337,7 +550,14 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         ("time_axis", samples.names[time_col].clone()),
         ("columns", columns.len().to_string()),
     ]);
-    head.insert("time_zone".into(), "UTC (from the Utc column)".into());
+    head.insert(
+        "time_zone".into(),
+        if timed_by_gps {
+            "UTC (GPS time of the day; the log gives no date)".into()
+        } else {
+            "UTC (from the Utc column)".into()
+        },
+    );
     let header = LogHeader {
         format: LogFormat::RaceCapture,
         channels,
@@ -368,5 +588,60 @@ mod tests {
         assert_eq!(cols[1].unit, "mph");
         assert_eq!(cols[1].rate_hz, 10.0);
         assert!(parse_header("Time,Speed").is_none());
+    }
+
+    #[test]
+    fn parses_an_early_firmware_header() {
+        let cols =
+            parse_header("#\"Battery\"|\"Volts\"|1,\"AccelX\"|\"G\"|30,\"Time\"|\"Time\"|10")
+                .unwrap();
+        assert_eq!(cols.len(), 3);
+        assert_eq!(cols[0].name, "Battery");
+        assert_eq!((cols[1].unit.as_str(), cols[1].rate_hz), ("G", 30.0));
+        assert!(cols[2].min.is_nan() && cols[2].max.is_nan());
+        assert!(parse_header("#\"Battery\"|\"Volts\"").is_none());
+    }
+
+    #[test]
+    fn rows_are_timed_by_a_local_line_of_the_gps_time() {
+        // Rows at 30 Hz whose clock runs 0.4 % slow for the first half and on time after,
+        // a fix every third row written up to 4 ms late, and every 50th fix repeating
+        // the time before it (stale): the rows come out within 6 ms of their truth.
+        let truth = |r: usize| {
+            let r = r as f64;
+            if r < 3000.0 {
+                r / 30.0 * 1.004
+            } else {
+                3000.0 / 30.0 * 1.004 + (r - 3000.0) / 30.0
+            }
+        };
+        let rows = 6000;
+        let mut fixes = Vec::new();
+        let mut last = f64::NEG_INFINITY;
+        for (k, r) in (2..rows).step_by(3).enumerate() {
+            let jitter = 0.004 * ((k * 7919) % 11) as f64 / 10.0;
+            let t = if k % 50 == 49 {
+                last
+            } else {
+                1000.0 + truth(r) - jitter
+            };
+            if t > last {
+                fixes.push((r, t));
+                last = t;
+            }
+        }
+        let c = gps_row_times(&fixes, rows).unwrap();
+        assert_eq!(c.times.len(), rows);
+        assert_eq!(c.fixes, fixes.len());
+        let t0 = truth(0);
+        let worst = (0..rows)
+            .filter(|&r| (r as f64 - 3000.0).abs() > 90.0)
+            .map(|r| (c.times[r] - (truth(r) - t0)).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.006, "worst row-time error {worst} s");
+        assert!(c.times.windows(2).all(|w| w[1] >= w[0]));
+        assert!((c.row_hz - 30.0 / 1.002).abs() < 0.01, "{}", c.row_hz);
+        // Fewer than two fixes time nothing.
+        assert!(gps_row_times(&fixes[..1], rows).is_none());
     }
 }

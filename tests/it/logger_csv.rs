@@ -199,6 +199,51 @@ fn racecapture_sparse_rows_group_by_declared_rate() {
 }
 
 #[test]
+fn an_early_racecapture_log_is_timed_by_its_gps_time_of_day() {
+    let dir = common::tmp("logger-rc-early");
+    let (rows, truth) = logger_util::drive(-200.0, 100.0, 30.0);
+    let p = dir.join("early.log");
+    // The row timer runs 0.3 % slow: 29.91 rows per GPS second, as on a real log.
+    let clock = 1.003;
+    std::fs::write(&p, logger_util::racecapture_early_csv(&rows, &truth, clock)).unwrap();
+    assert_eq!(logger::detect(&p), Some(LogFormat::RaceCapture));
+    let (bytes, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.starts_with("rows timed by the GPS time of the day in 'Time'")),
+        "{:?}",
+        r.notes
+    );
+    let n = rows.len() as u64;
+    let count = |name: &str| r.channels.iter().find(|c| c.name == name).unwrap().samples;
+    assert_eq!(count("AccelX"), n);
+    assert_eq!(count("Speed"), n.div_ceil(3));
+    // Every row within 2 ms of its true time: the fixes' lateness and the stale ones
+    // are averaged out by the local line, and the rows follow the GPS clock, not the
+    // declared rate.
+    let v = series(&bytes, "/racecapture/30hz", "AccelX");
+    assert_eq!(v.len(), rows.len());
+    let worst = v
+        .iter()
+        .zip(&rows)
+        .map(|((t_ns, _), row)| ((t_ns - v[0].0) as f64 * 1e-9 - clock * (row.t - rows[0].t)).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.002, "worst row-time error {worst} s");
+    // The crossings to the lap counter's 10 Hz.
+    assert_eq!(r.crossings.len(), truth.len());
+    for (c, t) in r.crossings.iter().zip(&truth) {
+        let t = clock * (t - rows[0].t);
+        assert!(
+            c.t_s >= t - 0.002 && c.t_s - t <= 0.1 + 0.002,
+            "{} vs {t}",
+            c.t_s
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn malformed_exports_name_the_row_and_column() {
     let dir = common::tmp("logger-malformed");
     let (rows, truth) = logger_util::drive(-100.0, 20.0, 20.0);

@@ -341,6 +341,44 @@ pub fn racecapture_csv(rows: &[Row], crossings: &[f64]) -> String {
     out
 }
 
+/// An early RaceCapture/Pro firmware log of the drive (rows at 30 Hz): a `#` before a
+/// header of `"Name"|"units"|rate` cells and no `Interval` or `Utc` clock, so the only
+/// time is the GPS time of the day (hhmmss.sss, from 05:07:26.301) on every third row,
+/// written up to 3 ms late and repeating the time before it on every 40th fix (stale).
+/// The logger's rows come `clock` GPS seconds per second of the drive apart (a row timer
+/// off its declared 30 Hz).
+pub fn racecapture_early_csv(rows: &[Row], crossings: &[f64], clock: f64) -> String {
+    let mut out = String::from(concat!(
+        "#\"AccelX\"|\"G\"|30,\"Latitude\"|\"Deg\"|10,\"Longitude\"|\"Deg\"|10,",
+        "\"Speed\"|\"MPH\"|10,\"Time\"|\"Time\"|10,\"LapCount\"|\"\"|10\n"
+    ));
+    let mut last = String::new();
+    for (k, r) in rows.iter().enumerate() {
+        let mut cells = vec![format!("{:.3}", r.a_long_g)];
+        if k % 3 == 0 {
+            let fix = k / 3;
+            let sod = 5.0 * 3600.0 + 7.0 * 60.0 + 26.301 + clock * r.t - 0.001 * (fix % 4) as f64;
+            let (h, m) = ((sod / 3600.0).floor(), ((sod % 3600.0) / 60.0).floor());
+            let hms = format!(
+                "{:.3}",
+                h * 10_000.0 + m * 100.0 + (sod - h * 3600.0 - m * 60.0)
+            );
+            let time = if fix % 40 == 39 { last.clone() } else { hms };
+            last = time.clone();
+            cells.push(format!("{:.6}", r.lat));
+            cells.push(format!("{:.6}", r.lon));
+            cells.push(format!("{:.2}", r.v / 0.44704));
+            cells.push(time);
+            cells.push(crossings.iter().filter(|&&c| c <= r.t).count().to_string());
+        } else {
+            cells.extend(std::iter::repeat_n(String::new(), 5));
+        }
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    out
+}
+
 /// (latitude, longitude) [deg] of a local (east, north) position [m] of the drive.
 pub fn geo(x: f64, y: f64) -> (f64, f64) {
     let (m_lat, m_lon) = radii();
