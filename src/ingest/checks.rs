@@ -335,11 +335,19 @@ pub fn findings(c: &Consistency, map: &ChannelMap) -> Vec<Finding> {
             format!("the yaw rate turns against the x/y path in {:.0} % of the cornering samples ({iso})", 100.0 * (1.0 - w)),
             rescale(Signal::YawRate, -1.0),
         ),
-        (true, _, _) => add(
+        (true, a, w) => add(
             Signal::AccelLat,
             format!(
-                "a_lat and v·yaw_rate disagree in sign in {:.0} % of the cornering samples ({iso}); with no x/y path to tell which is flipped",
-                100.0 * (1.0 - c.alat_yaw_sign_agreement.unwrap_or(0.0))
+                "a_lat and v·yaw_rate disagree in sign in {:.0} % of the cornering samples ({iso}); {}",
+                100.0 * (1.0 - c.alat_yaw_sign_agreement.unwrap_or(0.0)),
+                match (a, w) {
+                    (None, None) => "with no x/y path to tell which is flipped".to_string(),
+                    (a, w) => format!(
+                        "the x/y path does not tell which is flipped (its turns agree in sign with a_lat in {}, with the yaw rate in {} of the cornering samples)",
+                        a.map_or("none".into(), |a| format!("{:.0} %", 100.0 * a)),
+                        w.map_or("none".into(), |w| format!("{:.0} %", 100.0 * w)),
+                    ),
+                }
             ),
             format!(
                 "{} (or, if a_lat is left-positive, negate the scale of [yaw_rate])",
