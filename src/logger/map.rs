@@ -110,6 +110,9 @@ struct Logged {
     field: String,
     title: String,
     unit: String,
+    /// Whether its topic has messages (a channel whose every cell is blank, as in a
+    /// RaceChrono export of a phone without the sensor, has none).
+    used: bool,
 }
 
 /// Channel names per signal, most preferred first, and the quantity they measure.
@@ -392,6 +395,7 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                 field: field.clone(),
                 title: text("title"),
                 unit: text("unit"),
+                used,
             });
         }
     }
@@ -492,8 +496,16 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         }
         let mut chosen = None;
         let mut rejected = Vec::new();
+        let mut rejected_empty = Vec::new();
         'outer: for n in names {
             for l in logged.iter().filter(|l| same_name(&l.title, n)) {
+                if !l.used {
+                    let name = format!("'{}'", l.title);
+                    if !rejected_empty.contains(&name) {
+                        rejected_empty.push(name);
+                    }
+                    continue;
+                }
                 let unit = match s {
                     Signal::Throttle if l.unit.trim().is_empty() => "%",
                     // Loggers and GPS receivers give the course in degrees.
@@ -518,6 +530,12 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             let mut why = format!("looked for {}", names.join(", "));
             if !rejected.is_empty() {
                 why.push_str(&format!(" (unit not usable: {})", rejected.join(", ")));
+            }
+            if !rejected_empty.is_empty() {
+                why.push_str(&format!(
+                    " ({} in the file without a sample)",
+                    rejected_empty.join(", ")
+                ));
             }
             if format == Some(LogFormat::Vbox) && matches!(s, Signal::AccelLong | Signal::AccelLat)
             {

@@ -154,6 +154,49 @@ fn generated_export_groups_channels_by_their_own_rates() {
 }
 
 #[test]
+fn a_channel_without_a_sample_is_not_mapped() {
+    // A phone without the sensor leaves lateral_acc blank on every row: the built-in map
+    // must not feed accel_lat from it (ingest then derives a_lat from the GPS path).
+    let dir = common::tmp("logger-racechrono-blank");
+    let (rows, truth) = logger_util::drive(-100.0, 70.0, 20.0);
+    let good = logger_util::racechrono_csv(&rows, &truth);
+    let blank: Vec<String> = good
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i < 12 {
+                return l.to_string();
+            }
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells[7] = "";
+            cells.join(",")
+        })
+        .collect();
+    let p = dir.join("blank.csv");
+    std::fs::write(&p, blank.join("\n") + "\n").unwrap();
+    let (bytes, _) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+    assert!(bm.fed_by.iter().all(|f| f.signal != Signal::AccelLat));
+    let why = &bm
+        .missing
+        .iter()
+        .find(|m| m.0 == Signal::AccelLat)
+        .unwrap()
+        .1;
+    assert!(
+        why.ends_with("('lateral_acc' in the file without a sample)"),
+        "{why}"
+    );
+    // The same export with the column filled maps it.
+    let p = dir.join("good.csv");
+    std::fs::write(&p, &good).unwrap();
+    let (bytes, _) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+    assert!(bm.fed_by.iter().any(|f| f.signal == Signal::AccelLat));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn malformed_export_names_the_row_and_column() {
     let dir = common::tmp("logger-racechrono-bad");
     let (rows, truth) = logger_util::drive(-50.0, 10.0, 20.0);
