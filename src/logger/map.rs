@@ -407,6 +407,40 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
     }))
 }
 
+/// The signals whose channel is not used when it reads one value on every sample: a
+/// dead or disconnected sensor, or a column a converter fills without one (a real
+/// SpeedAngle log brought into VBOX has `latacc` at 0 throughout). Left out, the signal
+/// is derived as for a file that does not log it (the accelerations from the speed and
+/// the GPS path, the throttle from the power), or goes without (the yaw rate, the brake).
+const DEAD_CHECKED: [Signal; 5] = [
+    Signal::AccelLong,
+    Signal::AccelLat,
+    Signal::YawRate,
+    Signal::Throttle,
+    Signal::Brake,
+];
+
+/// Fewest samples for a constant channel to count as dead.
+const DEAD_MIN_SAMPLES: usize = 50;
+
+/// `(the value, samples)` when a field reads one value on every one of at least
+/// [`DEAD_MIN_SAMPLES`] samples; `None` otherwise.
+fn field_constant(
+    path: &Path,
+    data: &[u8],
+    topic: &str,
+    field: &str,
+) -> Result<Option<(f64, usize)>> {
+    let wanted = [(topic.to_string(), field.to_string())];
+    let series = read_fields(path, data, &wanted)?;
+    let s = &series[0];
+    let Some(first) = s.first().map(|p| p.1) else {
+        return Ok(None);
+    };
+    let same = s.iter().all(|p| p.1 == first);
+    Ok((same && s.len() >= DEAD_MIN_SAMPLES).then_some((first, s.len())))
+}
+
 /// The largest value of a field on a topic (for normalising brake pressure).
 fn field_max(path: &Path, data: &[u8], topic: &str, field: &str) -> Result<Option<f64>> {
     let wanted = [(topic.to_string(), field.to_string())];
@@ -497,6 +531,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         let mut chosen = None;
         let mut rejected = Vec::new();
         let mut rejected_empty = Vec::new();
+        let mut rejected_dead = Vec::new();
         'outer: for n in names {
             for l in logged.iter().filter(|l| same_name(&l.title, n)) {
                 if !l.used {
@@ -518,6 +553,17 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                         .flatten()
                 });
                 match conv {
+                    Some(_)
+                        if DEAD_CHECKED.contains(&s) && {
+                            let dead = field_constant(path, data, &l.topic, &l.field)?;
+                            if let Some((value, n)) = dead {
+                                rejected_dead.push(format!(
+                                    "'{}' reads {value} on all {n} samples",
+                                    l.title
+                                ));
+                            }
+                            dead.is_some()
+                        } => {}
                     Some(u) => {
                         chosen = Some((l, u, unit.to_string()));
                         break 'outer;
@@ -531,13 +577,21 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             if !rejected.is_empty() {
                 why.push_str(&format!(" (unit not usable: {})", rejected.join(", ")));
             }
+            if !rejected_dead.is_empty() {
+                why.push_str(&format!(
+                    " ({}: a dead or disconnected sensor, or a column written without one)",
+                    rejected_dead.join(", ")
+                ));
+            }
             if !rejected_empty.is_empty() {
                 why.push_str(&format!(
                     " ({} in the file without a sample)",
                     rejected_empty.join(", ")
                 ));
             }
-            if format == Some(LogFormat::Vbox) && matches!(s, Signal::AccelLong | Signal::AccelLat)
+            if format == Some(LogFormat::Vbox)
+                && matches!(s, Signal::AccelLong | Signal::AccelLat)
+                && rejected_dead.is_empty()
             {
                 why.push_str(" (this VBOX log has no accelerometer channel: GPS only)");
             }

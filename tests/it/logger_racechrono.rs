@@ -187,6 +187,44 @@ fn a_channel_without_a_sample_is_not_mapped() {
         why.ends_with("('lateral_acc' in the file without a sample)"),
         "{why}"
     );
+    // Nor one that reads one value throughout (a dead sensor, or a converter that fills a
+    // column it has no sensor for, as a real SpeedAngle log brought into VBOX did).
+    let zero: Vec<String> = good
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            if i >= 12 && !cells[4].is_empty() {
+                cells[7] = "0.0000";
+            }
+            cells.join(",")
+        })
+        .collect();
+    let p = dir.join("zero.csv");
+    std::fs::write(&p, zero.join("\n") + "\n").unwrap();
+    let (bytes, _) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+    assert!(bm.fed_by.iter().all(|f| f.signal != Signal::AccelLat));
+    let why = &bm
+        .missing
+        .iter()
+        .find(|m| m.0 == Signal::AccelLat)
+        .unwrap()
+        .1;
+    assert!(
+        why.contains("('lateral_acc' reads 0 on all ")
+            && why.ends_with(
+                " samples: a dead or disconnected sensor, or a column written without one)"
+            ),
+        "{why}"
+    );
+    let tel =
+        lapmcap::ingest::read_telemetry_bytes(&p, &bytes, bm.require(&p).unwrap(), &|_, _| {})
+            .unwrap();
+    assert!(
+        tel.derived.iter().any(|d| d.signal == Signal::AccelLat),
+        "a_lat derived from the GPS path"
+    );
     // The same export with the column filled maps it.
     let p = dir.join("good.csv");
     std::fs::write(&p, &good).unwrap();
