@@ -135,6 +135,11 @@ pub struct Source {
     /// positive value to meet the others; negative values advance it.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub delay_s: f64,
+    /// Its gain was found against the speed channel (a built-in map's accelerometer axis
+    /// calibrated against dv/dt or v·ψ̇, see [`crate::logger::axes`]): when ingest
+    /// repairs the speed by a factor, this signal is scaled with it. Not in map files.
+    #[serde(skip)]
+    pub speed_referenced: bool,
 }
 
 /// The largest delay a map may give a signal [s].
@@ -158,6 +163,7 @@ impl Source {
             offset,
             unit: None,
             time_field: None,
+            speed_referenced: false,
             delay_s: 0.0,
         }
     }

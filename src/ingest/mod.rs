@@ -298,9 +298,25 @@ pub fn read_telemetry_bytes(
     let found = reconcile::speed_against_distance(&t, &cols)
         .or_else(|| reconcile::speed_against_path(&t, &cols));
     match found {
-        Some(reconcile::Reconciled::ScaleSpeed(k, why)) => {
+        Some(reconcile::Reconciled::ScaleSpeed(k, mut why)) => {
             if let Some(v) = cols.get_mut(&Signal::Speed) {
                 v.iter_mut().for_each(|x| *x *= k);
+            }
+            // An accelerometer whose gain was found against the speed as logged (the
+            // built-in map's axes) read that speed's error: it is scaled with it.
+            let mut with = Vec::new();
+            for sig in [Signal::AccelLong, Signal::AccelLat] {
+                let referenced = map.signals.get(&sig).is_some_and(|s| s.speed_referenced);
+                if let Some(c) = cols.get_mut(&sig).filter(|_| referenced) {
+                    c.iter_mut().for_each(|x| *x *= k);
+                    with.push(sig.key());
+                }
+            }
+            if !with.is_empty() {
+                why.push_str(&format!(
+                    "; {}, whose gain was found against the speed as logged, scaled with it",
+                    with.join(" and ")
+                ));
             }
             repairs.push(why);
         }

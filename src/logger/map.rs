@@ -902,6 +902,9 @@ fn check_axes(
             sig,
             Source {
                 delay_s,
+                // Against dv/dt or v·ψ̇ of the speed as logged: a speed ingest repairs
+                // by a factor takes this gain with it.
+                speed_referenced: sig != Signal::YawRate && axis.gain_applied.abs() != 1.0,
                 ..Source::new(&l.topic, &l.field, scale, offset)
             },
         );

@@ -199,6 +199,74 @@ fn racecapture_sparse_rows_group_by_declared_rate() {
 }
 
 #[test]
+fn an_accelerometer_calibrated_against_a_mislabelled_speed_is_repaired_with_it() {
+    // The speed column is labelled mph but holds km/h (1.609 × too fast as read): the
+    // built-in map finds AccelX's gain against dv/dt of that speed (0.62, "divided out"),
+    // and ingest then scales the speed to the GPS path. The accelerometer, right in g,
+    // must come out right in m/s², not 1.609 × too large.
+    let dir = common::tmp("logger-rc-kmh-as-mph");
+    // Long enough for ten 20 s windows of the speed against the path.
+    let (rows, truth) = logger_util::drive(-200.0, 260.0, 50.0);
+    let text = logger_util::racecapture_csv(&rows, &truth);
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let mut cells: Vec<String> = line.split(',').map(String::from).collect();
+        // Column 5 is Speed: rewrite its mph values as km/h, the label kept.
+        if i > 0 && !cells[4].is_empty() {
+            let mph: f64 = cells[4].parse().unwrap();
+            cells[4] = format!("{:.2}", mph * 0.44704 * 3.6);
+        }
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    let p = dir.join("kmh-as-mph.log");
+    std::fs::write(&p, out).unwrap();
+    let (bytes, _) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+    let along = bm
+        .map
+        .signals
+        .get(&Signal::AccelLong)
+        .expect("AccelX as accel_long");
+    assert!(along.speed_referenced, "{:?}", bm.fed_by);
+    let tel =
+        lapmcap::ingest::read_telemetry_bytes(&p, &bytes, bm.require(&p).unwrap(), &|_, _| {})
+            .unwrap();
+    let repair = tel
+        .repairs
+        .iter()
+        .find(|r| r.starts_with("speed repaired"))
+        .unwrap_or_else(|| panic!("{:?}", tel.repairs));
+    assert!(
+        repair.ends_with(
+            "accel_long, whose gain was found against the speed as logged, scaled with it"
+        ),
+        "{repair}"
+    );
+    // The speed and the acceleration against the drive's truth, at the same times.
+    let (v, a) = (tel.req(Signal::Speed), tel.req(Signal::AccelLong));
+    let (mut sv, mut sa, mut n) = (0.0, 0.0, 0);
+    for (i, &t) in tel.t.iter().enumerate() {
+        let Some(r) = rows
+            .iter()
+            .find(|r| (r.t - 1.0 - t).abs() < 1e-6 || (r.t - t).abs() < 1e-6)
+        else {
+            continue;
+        };
+        if r.v > 15.0 && r.a_long_g.abs() > 0.05 {
+            sv += v[i] / r.v;
+            sa += a[i] / (r.a_long_g * 9.80665);
+            n += 1;
+        }
+    }
+    assert!(n > 100, "{n}");
+    let (kv, ka) = (sv / n as f64, sa / n as f64);
+    assert!((kv - 1.0).abs() < 0.01, "speed {kv}");
+    assert!((ka - 1.0).abs() < 0.05, "accel_long {ka} of its truth");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn an_early_racecapture_log_is_timed_by_its_gps_time_of_day() {
     let dir = common::tmp("logger-rc-early");
     let (rows, truth) = logger_util::drive(-200.0, 100.0, 30.0);
