@@ -27,7 +27,8 @@ use crate::numeric::smooth::gaussian_uniform as smooth;
 const MOVING_MPS: f64 = 10.0;
 /// The grid step [s].
 const STEP_S: f64 = 0.1;
-/// σ of the common Gaussian smoothing [s].
+/// σ of the common Gaussian smoothing [s], at least: a GPS slower than 2 Hz (a phone's
+/// 1 Hz fixes) is smoothed over its fix interval, and gaps up to 2.5 intervals bridged.
 const SIGMA_S: f64 = 0.5;
 /// The largest GPS lag searched [s].
 const MAX_LAG_S: f64 = 2.0;
@@ -99,11 +100,20 @@ pub struct References {
     pub yaw: Vec<f64>,
     /// Grid samples moving and inside the GPS coverage.
     pub valid: Vec<bool>,
+    /// σ of the smoothing every series gets [grid steps].
+    sigma_steps: f64,
+    /// Longest gap between samples interpolated on the grid [ns].
+    gap_ns: u64,
+    /// Whether a gain may be read off these references: a GPS slower than 2 Hz
+    /// flattens the path's turning and the speed's changes (on a simulated drive at one
+    /// fix per 1.08 s a correct lateral axis read 1.25 × v·ψ̇), so its axes keep their
+    /// gain and only the axis, sign, offset and lag are found.
+    pub gains_trusted: bool,
 }
 
-/// A series on the grid: linear between samples, NaN in gaps longer than 1 s and outside.
-fn on_grid(s: &[(u64, f64)], t: &[u64]) -> Vec<f64> {
-    let gap = 1_000_000_000u64;
+/// A series on the grid: linear between samples, NaN in gaps longer than `gap` [ns] and
+/// outside.
+fn on_grid(s: &[(u64, f64)], t: &[u64], gap: u64) -> Vec<f64> {
     t.iter()
         .map(|&x| {
             let i = s.partition_point(|p| p.0 <= x);
@@ -153,10 +163,19 @@ pub fn references(speed: &[(u64, f64)], x: &[(u64, f64)], y: &[(u64, f64)]) -> O
         return None;
     }
     let t_ns: Vec<u64> = (0..n).map(|k| t_start + k as u64 * step).collect();
-    let sig = SIGMA_S / STEP_S;
-    let v = smooth(&on_grid(speed, &t_ns), sig);
-    let gx = smooth(&on_grid(x, &t_ns), sig);
-    let gy = smooth(&on_grid(y, &t_ns), sig);
+    // The GPS's fix interval sets the smoothing and the gaps bridged.
+    let mut dt: Vec<f64> = x
+        .windows(2)
+        .map(|w| (w[1].0 - w[0].0) as f64 * 1e-9)
+        .collect();
+    dt.retain(|d| *d > 0.0);
+    let fix_s = crate::numeric::stats::median(dt).unwrap_or(STEP_S);
+    let sigma_s = SIGMA_S.max(fix_s);
+    let sig = sigma_s / STEP_S;
+    let gap_ns = ((1.0f64).max(2.5 * fix_s) * 1e9) as u64;
+    let v = smooth(&on_grid(speed, &t_ns, gap_ns), sig);
+    let gx = smooth(&on_grid(x, &t_ns, gap_ns), sig);
+    let gy = smooth(&on_grid(y, &t_ns, gap_ns), sig);
     let (vx, vy) = (derivative(&gx, STEP_S), derivative(&gy, STEP_S));
     let mut psi: Vec<f64> = vx.iter().zip(&vy).map(|(a, b)| b.atan2(*a)).collect();
     unwrap_angles(&mut psi);
@@ -182,6 +201,9 @@ pub fn references(speed: &[(u64, f64)], x: &[(u64, f64)], y: &[(u64, f64)]) -> O
         longitudinal,
         yaw,
         valid,
+        sigma_steps: sig,
+        gap_ns,
+        gains_trusted: fix_s <= SIGMA_S,
     })
 }
 
@@ -209,7 +231,7 @@ fn moments(a: &[f64], b: &[f64]) -> (f64, f64, f64, f64, f64) {
 /// A channel on the references' grid, smoothed as they are (once per channel, whichever
 /// references it is compared with).
 fn prepare(refs: &References, channel: &[(u64, f64)]) -> Vec<f64> {
-    smooth(&on_grid(channel, &refs.t_ns), SIGMA_S / STEP_S)
+    smooth(&on_grid(channel, &refs.t_ns, refs.gap_ns), refs.sigma_steps)
 }
 
 /// A channel (as [`prepare`]d) against one reference with the reference lagging by
@@ -251,6 +273,22 @@ fn fit_at(refs: &References, which: Reference, c: &[f64], lag: isize) -> Option<
     })
 }
 
+/// A channel (SI, as logged) against one reference at a lag [s]: what another signal's
+/// axis at the common lag would make of the same channel.
+pub fn fit_at_lag(
+    refs: &References,
+    which: Reference,
+    channel: &Series,
+    lag_s: f64,
+) -> Option<Fit> {
+    fit_at(
+        refs,
+        which,
+        &prepare(refs, channel),
+        (lag_s / STEP_S).round() as isize,
+    )
+}
+
 fn max_lag() -> isize {
     (MAX_LAG_S / STEP_S).round() as isize
 }
@@ -276,12 +314,14 @@ pub struct Axis {
 }
 
 impl Axis {
-    fn new(candidate: usize, reference: Reference, fit: Fit) -> Axis {
+    /// `gains`: whether the references' amplitude can be trusted for a gain (not from a
+    /// GPS slower than 2 Hz, whose path's turning and speed changes its fixes flatten).
+    fn new(candidate: usize, reference: Reference, fit: Fit, gains: bool) -> Axis {
         let tol = match reference {
             Reference::Yaw => OFFSET_TOL_GYRO,
             _ => OFFSET_TOL_ACC,
         };
-        let mag = if (fit.gain.abs() - 1.0).abs() > GAIN_TOL {
+        let mag = if gains && (fit.gain.abs() - 1.0).abs() > GAIN_TOL {
             fit.gain.abs()
         } else {
             1.0
@@ -406,14 +446,16 @@ pub fn find(refs: &References, accels: &[Series], gyros: &[Series]) -> Found {
     let lag_s = lag as f64 * STEP_S;
     Found {
         lateral: lat_i.and_then(|i| {
-            at(Reference::Lateral, &prepared[i]).map(|f| Axis::new(i, Reference::Lateral, f))
+            at(Reference::Lateral, &prepared[i])
+                .map(|f| Axis::new(i, Reference::Lateral, f, refs.gains_trusted))
         }),
         longitudinal: long_j.and_then(|j| {
             at(Reference::Longitudinal, &prepared[j])
-                .map(|f| Axis::new(j, Reference::Longitudinal, f))
+                .map(|f| Axis::new(j, Reference::Longitudinal, f, refs.gains_trusted))
         }),
         yaw: yaw_k.and_then(|k| {
-            at(Reference::Yaw, &gyro_prepared[k]).map(|f| Axis::new(k, Reference::Yaw, f))
+            at(Reference::Yaw, &gyro_prepared[k])
+                .map(|f| Axis::new(k, Reference::Yaw, f, refs.gains_trusted))
         }),
         lag_s,
         delay_s: if chosen.is_empty() || lag_s.abs() < LAG_TOL_S - 1e-9 {
@@ -495,6 +537,25 @@ mod tests {
         assert!(((-2.0 + 0.8) * s + o - 2.0).abs() < 0.1);
         let (s, o) = yw.correction();
         assert!(((-0.7 * 0.1 + 0.02) * s + o - 0.1).abs() < 0.005);
+    }
+
+    #[test]
+    fn a_gps_of_one_fix_a_second_still_tells_the_axes() {
+        // A phone's GPS: a fix every 1.08 s (speed and path), the IMU at 25 Hz, mounted a
+        // quarter turn round (its X lateral, its Y longitudinal).
+        let (sp, x, y, alat, along, yaw) = drive();
+        let every = |s: &Series| s.iter().step_by(27).copied().collect::<Series>();
+        let refs = references(&every(&sp), &every(&x), &every(&y)).expect("references");
+        let accels = vec![series(&sp, &alat, |a, _| a), series(&sp, &along, |a, _| a)];
+        let f = find(&refs, &accels, &[series(&sp, &yaw, |r, _| r)]);
+        let lat = f.lateral.expect("lateral");
+        let long = f.longitudinal.expect("longitudinal");
+        assert_eq!((lat.candidate, long.candidate), (0, 1));
+        assert!(
+            lat.fit.corr > 0.9 && long.fit.corr > 0.9,
+            "{lat:?} {long:?}"
+        );
+        assert_eq!((lat.gain_applied, long.gain_applied), (1.0, 1.0));
     }
 
     #[test]

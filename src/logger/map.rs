@@ -821,6 +821,7 @@ fn check_axes(
     let found = axes::find(&refs, &acc_si, &gyro_si);
     let delay_s = found.delay_s;
     let mut notes = Vec::new();
+    let (lat_found, long_found) = (found.lateral.is_some(), found.longitudinal.is_some());
     for (sig, axis, pool) in [
         (Signal::AccelLat, found.lateral, &accels),
         (Signal::AccelLong, found.longitudinal, &accels),
@@ -830,6 +831,72 @@ fn check_axes(
             continue;
         };
         let (l, u) = pool[axis.candidate];
+        // One channel is one axis: a candidate that the names give to the other
+        // accelerometer signal, for which the data found no axis of its own to take its
+        // place, is left to it (a phone on 1 Hz GPS: its lateral 'Accel Y' correlated
+        // +0.50 with dv/dt, and fed both signals).
+        let other = match sig {
+            Signal::AccelLat => Some((Signal::AccelLong, long_found)),
+            Signal::AccelLong => Some((Signal::AccelLat, lat_found)),
+            _ => None,
+        };
+        if let Some((o, false)) = other {
+            let named_other = fed_by
+                .iter()
+                .any(|f| f.signal == o && f.topic == l.topic && f.field == l.field);
+            // As the other axis, at the same lag: the data decides only where it tells
+            // the two apart.
+            let other_ref = if o == Signal::AccelLat {
+                axes::Reference::Lateral
+            } else {
+                axes::Reference::Longitudinal
+            };
+            // `None`: the data cannot weigh it as the other axis, so cannot tell them apart.
+            let as_other =
+                axes::fit_at_lag(&refs, other_ref, &acc_si[axis.candidate], axis.fit.lag_s)
+                    .map(|f| f.corr.abs());
+            if named_other && as_other.is_none_or(|c| c >= axis.fit.corr.abs()) {
+                let as_other = as_other.map_or("not weighed".to_string(), |c| format!("{c:.2}"));
+                let said = format!(
+                    "the data's best {} candidate, '{}' (correlation {:+.2} with {}, {as_other:.2} as {}), is {} by its name, and no {} axis was found to take its place: left as named",
+                    sig.key(),
+                    l.title,
+                    axis.fit.corr,
+                    axis.reference.describe(),
+                    o.key(),
+                    o.key(),
+                    o.key()
+                );
+                match fed_by.iter_mut().find(|f| f.signal == sig) {
+                    Some(f) if f.note.is_empty() => f.note = said,
+                    Some(f) => f.note = format!("{}; {said}", f.note),
+                    None => {
+                        if let Some(m) = missing.iter_mut().find(|m| m.0 == sig) {
+                            m.1 = format!("{} ({said})", m.1);
+                        }
+                    }
+                }
+                continue;
+            }
+            if let (true, Some(as_other)) = (named_other, as_other) {
+                // The data tells this channel is `sig`, not `o`: `o` loses it.
+                signals.remove(&o);
+                fed_by.retain(|f| f.signal != o);
+                missing.push((
+                    o,
+                    format!(
+                        "'{}', {} by its name, is {} by the data (correlation {:+.2} with {}, {as_other:.2} as {}), and no other channel is {}",
+                        l.title,
+                        o.key(),
+                        sig.key(),
+                        axis.fit.corr,
+                        axis.reference.describe(),
+                        o.key(),
+                        o.key()
+                    ),
+                ));
+            }
+        }
         let by_name = fed_by
             .iter()
             .find(|f| f.signal == sig)

@@ -221,3 +221,54 @@ fn trackaddict_malformed_names_line_and_column() {
     assert_eq!(field, format!("row {}", k + 1));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_phone_turned_a_quarter_on_one_hz_gps_has_its_axes_found_and_each_used_once() {
+    // Accel X holds the lateral acceleration and Accel Y the longitudinal one (the phone
+    // mounted a quarter turn round), a GPS fix every 1.08 s: each axis is found from the data,
+    // and no channel feeds both (a real TrackAddict log of a phone on 1 Hz GPS had its
+    // Accel Y as both accel_long and accel_lat).
+    let dir = common::tmp("logger-trackaddict-turned");
+    let (rows, truth) = logger_util::drive(-100.0, 130.0, 25.0);
+    let text = logger_util::trackaddict_csv(&rows, &truth, 27, false);
+    let mut out = String::new();
+    for line in text.lines() {
+        let mut cells: Vec<String> = line.split(',').map(String::from).collect();
+        if !line.starts_with('#') && !line.starts_with('"') && cells.len() > 16 {
+            // (X, Y) = (−a_long, a_lat) in the layout: written as (a_lat, a_long).
+            let (x, y): (f64, f64) = (cells[14].parse().unwrap(), cells[15].parse().unwrap());
+            cells[14] = format!("{y:.2}");
+            cells[15] = format!("{:.2}", -x);
+        }
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    let p = dir.join("turned.csv");
+    std::fs::write(&p, out).unwrap();
+    let (bytes, _) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+    let fed = |s: Signal| {
+        bm.fed_by
+            .iter()
+            .find(|f| f.signal == s)
+            .map(|f| f.channel.clone())
+    };
+    assert_eq!(
+        fed(Signal::AccelLat).as_deref(),
+        Some("Accel X"),
+        "{:?}",
+        bm.fed_by
+    );
+    assert_eq!(
+        fed(Signal::AccelLong).as_deref(),
+        Some("Accel Y"),
+        "{:?}",
+        bm.fed_by
+    );
+    let long = &bm.map.signals[&Signal::AccelLong];
+    assert!(
+        long.scale > 0.0,
+        "Accel Y is forward positive as written: {long:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
