@@ -298,6 +298,9 @@ pub fn inspect_text(r: &InspectReport) -> String {
                 ch.field
             );
         }
+        for n in &c.notes {
+            let _ = writeln!(o, "  note   {n}");
+        }
         render_crossings(&mut o, &c.crossings);
     }
     let _ = writeln!(o, "map      {}", r.map);

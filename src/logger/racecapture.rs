@@ -434,7 +434,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
             })?;
             let fastest = columns.iter().map(|c| c.rate_hz).fold(0.0, f64::max);
             notes.push(format!(
-                "rows timed by the GPS time of the day in '{}' (the log has no Interval or Utc clock, as early RaceCapture/Pro firmware wrote it): {} fixes over {:.1} s, a line per ±{:.0} s of them; rows at {:.2} Hz against the fastest declared rate of {} Hz",
+                "repaired: rows timed by the GPS time of the day in '{}' (the log has no Interval or Utc clock, as early RaceCapture/Pro firmware wrote it): {} fixes over {:.1} s, a line per ±{:.0} s of them; rows at {:.2} Hz against the fastest declared rate of {} Hz",
                 names[gps],
                 clock.fixes,
                 clock.span_s,

@@ -279,7 +279,7 @@ fn an_early_racecapture_log_is_timed_by_its_gps_time_of_day() {
     assert!(
         r.notes
             .iter()
-            .any(|n| n.starts_with("rows timed by the GPS time of the day in 'Time'")),
+            .any(|n| n.starts_with("repaired: rows timed by the GPS time of the day in 'Time'")),
         "{:?}",
         r.notes
     );
