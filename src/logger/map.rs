@@ -423,22 +423,41 @@ const DEAD_CHECKED: [Signal; 5] = [
 /// Fewest samples for a constant channel to count as dead.
 const DEAD_MIN_SAMPLES: usize = 50;
 
-/// `(the value, samples)` when a field reads one value on every one of at least
-/// [`DEAD_MIN_SAMPLES`] samples; `None` otherwise.
-fn field_constant(
+/// The channels among the names the [`DEAD_CHECKED`] signals look for that read one
+/// value on every one of at least [`DEAD_MIN_SAMPLES`] samples, read in one pass:
+/// (topic, field) → (the value, samples).
+fn dead_channels(
     path: &Path,
     data: &[u8],
-    topic: &str,
-    field: &str,
-) -> Result<Option<(f64, usize)>> {
-    let wanted = [(topic.to_string(), field.to_string())];
-    let series = read_fields(path, data, &wanted)?;
-    let s = &series[0];
-    let Some(first) = s.first().map(|p| p.1) else {
-        return Ok(None);
+    logged: &[Logged],
+    format: Option<LogFormat>,
+) -> Result<BTreeMap<(String, String), (f64, usize)>> {
+    let looked_for = |l: &Logged| {
+        DEAD_CHECKED.iter().any(|&s| {
+            let (names, _) = app_candidates(format, s).unwrap_or_else(|| candidates(s));
+            names.iter().any(|n| same_name(&l.title, n))
+        })
     };
-    let same = s.iter().all(|p| p.1 == first);
-    Ok((same && s.len() >= DEAD_MIN_SAMPLES).then_some((first, s.len())))
+    let mut wanted: Vec<(String, String)> = logged
+        .iter()
+        .filter(|l| l.used && looked_for(l))
+        .map(|l| (l.topic.clone(), l.field.clone()))
+        .collect();
+    wanted.sort();
+    wanted.dedup();
+    if wanted.is_empty() {
+        return Ok(BTreeMap::new());
+    }
+    let series = read_fields(path, data, &wanted)?;
+    Ok(wanted
+        .into_iter()
+        .zip(series)
+        .filter_map(|(key, s)| {
+            let first = s.first()?.1;
+            (s.len() >= DEAD_MIN_SAMPLES && s.iter().all(|p| p.1 == first))
+                .then_some((key, (first, s.len())))
+        })
+        .collect())
 }
 
 /// The largest value of a field on a topic (for normalising brake pressure).
@@ -463,6 +482,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
     let mut signals = BTreeMap::new();
     let mut fed_by = Vec::new();
     let mut missing = Vec::new();
+    let dead = dead_channels(path, data, &logged, format)?;
     for s in Signal::ALL {
         match s {
             Signal::X | Signal::Y if xy => {
@@ -552,18 +572,14 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                         .then(|| units::lookup_as(unit, Quantity::Ratio))
                         .flatten()
                 });
+                if conv.is_some() && DEAD_CHECKED.contains(&s) {
+                    if let Some((value, n)) = dead.get(&(l.topic.clone(), l.field.clone())) {
+                        rejected_dead
+                            .push(format!("'{}' reads {value} on all {n} samples", l.title));
+                        continue;
+                    }
+                }
                 match conv {
-                    Some(_)
-                        if DEAD_CHECKED.contains(&s) && {
-                            let dead = field_constant(path, data, &l.topic, &l.field)?;
-                            if let Some((value, n)) = dead {
-                                rejected_dead.push(format!(
-                                    "'{}' reads {value} on all {n} samples",
-                                    l.title
-                                ));
-                            }
-                            dead.is_some()
-                        } => {}
                     Some(u) => {
                         chosen = Some((l, u, unit.to_string()));
                         break 'outer;

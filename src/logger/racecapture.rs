@@ -97,17 +97,23 @@ fn line_fit(p: &[(f64, f64)]) -> Option<(f64, f64)> {
     crate::numeric::stats::least_squares(&rows, &y, None).map(|x| (x[0], x[1]))
 }
 
+/// The log's CSV rows, read with (`headers`: the first row is the header) or without
+/// the header; buffered, rows of any width.
+fn csv_rows(path: &Path, headers: bool) -> Result<csv::Reader<BufReader<File>>> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    Ok(csv::ReaderBuilder::new()
+        .has_headers(headers)
+        .flexible(true)
+        .from_reader(BufReader::with_capacity(1 << 16, file)))
+}
+
 /// The rate of the `Interval` clock against GPS time, from a pre-pass over the rows:
 /// `gps_col` holds `Utc` (ms since the epoch) or `Time` (hhmmss.sss, a midnight crossing
 /// unwrapped). Stale fixes (a GPS time that did not advance) are left out, and pairs more
 /// than 0.5 s off the first fit are dropped before the second. `None` without at least
 /// 30 pairs over 60 s.
 fn clock_rate(path: &Path, time_col: usize, gps_col: usize, utc_ms: bool) -> Option<ClockRate> {
-    let file = File::open(path).ok()?;
-    let mut r = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .flexible(true)
-        .from_reader(BufReader::with_capacity(1 << 16, file));
+    let mut r = csv_rows(path, true).ok()?;
     let mut rec = csv::StringRecord::new();
     let mut pairs: Vec<(f64, f64)> = Vec::new();
     let mut last_gps = f64::NEG_INFINITY;
@@ -267,11 +273,7 @@ fn gps_time_fixes(
     gps_col: usize,
     names: &[String],
 ) -> Result<(Vec<(usize, f64)>, usize)> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut r = csv::ReaderBuilder::new()
-        .has_headers(true)
-        .flexible(true)
-        .from_reader(BufReader::with_capacity(1 << 16, file));
+    let mut r = csv_rows(path, true)?;
     let mut rec = csv::StringRecord::new();
     let mut fixes = Vec::new();
     let mut rows = 0usize;
@@ -381,11 +383,7 @@ const DATE_LOOKAHEAD: usize = 4096;
 
 /// Opens a RaceCapture log.
 pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
-    let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut reader = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .from_reader(BufReader::with_capacity(1 << 16, file));
+    let mut reader = csv_rows(path, false)?;
     let mut rec = csv::StringRecord::new();
     let ok = reader
         .read_record(&mut rec)

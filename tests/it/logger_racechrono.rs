@@ -160,20 +160,24 @@ fn a_channel_without_a_sample_is_not_mapped() {
     let dir = common::tmp("logger-racechrono-blank");
     let (rows, truth) = logger_util::drive(-100.0, 70.0, 20.0);
     let good = logger_util::racechrono_csv(&rows, &truth);
-    let blank: Vec<String> = good
-        .lines()
-        .enumerate()
-        .map(|(i, l)| {
-            if i < 12 {
-                return l.to_string();
-            }
-            let mut cells: Vec<&str> = l.split(',').collect();
-            cells[7] = "";
-            cells.join(",")
-        })
-        .collect();
+    // The export with `lateral_acc` (column 8) rewritten on the data rows (after the 12
+    // lines of metadata and header) that `rows` picks.
+    let lateral = |cell: &str, rows: &dyn Fn(&[&str]) -> bool| -> String {
+        let lines: Vec<String> = good
+            .lines()
+            .enumerate()
+            .map(|(i, l)| {
+                let mut cells: Vec<&str> = l.split(',').collect();
+                if i >= 12 && rows(&cells) {
+                    cells[7] = cell;
+                }
+                cells.join(",")
+            })
+            .collect();
+        lines.join("\n") + "\n"
+    };
     let p = dir.join("blank.csv");
-    std::fs::write(&p, blank.join("\n") + "\n").unwrap();
+    std::fs::write(&p, lateral("", &|_| true)).unwrap();
     let (bytes, _) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
     let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
     assert!(bm.fed_by.iter().all(|f| f.signal != Signal::AccelLat));
@@ -189,19 +193,9 @@ fn a_channel_without_a_sample_is_not_mapped() {
     );
     // Nor one that reads one value throughout (a dead sensor, or a converter that fills a
     // column it has no sensor for, as a real SpeedAngle log brought into VBOX did).
-    let zero: Vec<String> = good
-        .lines()
-        .enumerate()
-        .map(|(i, l)| {
-            let mut cells: Vec<&str> = l.split(',').collect();
-            if i >= 12 && !cells[4].is_empty() {
-                cells[7] = "0.0000";
-            }
-            cells.join(",")
-        })
-        .collect();
+    // (The rows written at the crossings carry no channel sample, and stay so.)
     let p = dir.join("zero.csv");
-    std::fs::write(&p, zero.join("\n") + "\n").unwrap();
+    std::fs::write(&p, lateral("0.0000", &|cells| !cells[4].is_empty())).unwrap();
     let (bytes, _) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
     let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
     assert!(bm.fed_by.iter().all(|f| f.signal != Signal::AccelLat));
