@@ -140,6 +140,11 @@ pub struct Source {
     /// repairs the speed by a factor, this signal is scaled with it. Not in map files.
     #[serde(skip)]
     pub speed_referenced: bool,
+    /// The logger computes this signal from its GPS (RaceChrono's `calc`
+    /// accelerations): no sensor of its own, and no finer than the GPS's fixes. Set by a
+    /// built-in map; not in map files.
+    #[serde(skip)]
+    pub from_gps: bool,
 }
 
 /// The largest delay a map may give a signal [s].
@@ -164,6 +169,7 @@ impl Source {
             unit: None,
             time_field: None,
             speed_referenced: false,
+            from_gps: false,
             delay_s: 0.0,
         }
     }
@@ -237,6 +243,10 @@ pub struct ChannelMap {
     /// The circuit's length when known (top-level key `track_length_m`): the reference
     /// that lap segmentation checks every segment against.
     pub track_length_m: Option<f64>,
+    /// The GPS's own update rate [Hz] when the logger states it (a built-in map reads it
+    /// from the converted file's header); not in map files.
+    #[serde(skip)]
+    pub gps_update_hz: Option<f64>,
 }
 
 impl Default for ChannelMap {
@@ -262,6 +272,7 @@ impl ChannelMap {
             start_line: None,
             canonical: true,
             track_length_m: None,
+            gps_update_hz: None,
         }
     }
 
@@ -396,6 +407,7 @@ impl ChannelMap {
             start_line,
             canonical: false,
             track_length_m,
+            gps_update_hz: None,
         };
         for s in Signal::ALL.iter().filter(|s| s.required()) {
             if !map.signals.contains_key(s) && !super::derive::derivable(&map, *s) {

@@ -295,6 +295,8 @@ struct Scan {
     format: Option<LogFormat>,
     xy: bool,
     laps: bool,
+    /// The GPS's update rate the logger states ([`super::GPS_UPDATE_KEY`]) [Hz].
+    gps_update_hz: Option<f64>,
 }
 
 /// Channel id → (topic, (schema name, schema encoding, schema data)).
@@ -306,6 +308,7 @@ type Channels = BTreeMap<u16, (String, Option<(String, String, Vec<u8>)>)>;
 fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
     let mut chans: Channels = BTreeMap::new();
     let mut format = None;
+    let mut gps_update_hz = None;
     // Messages per channel; `None` when the summary has no statistics.
     let mut counts: Option<BTreeMap<u16, u64>> = Some(BTreeMap::new());
     match mcap::Summary::read(data) {
@@ -335,6 +338,11 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                         .metadata
                         .get("format")
                         .and_then(|f| LogFormat::from_tag(f));
+                    gps_update_hz = m
+                        .metadata
+                        .get(super::GPS_UPDATE_KEY)
+                        .and_then(|r| r.parse::<f64>().ok())
+                        .filter(|r| r.is_finite() && *r > 0.0);
                 }
             }
         }
@@ -404,6 +412,7 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
         format,
         xy,
         laps,
+        gps_update_hz,
     }))
 }
 
@@ -475,6 +484,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         format,
         xy,
         laps,
+        gps_update_hz,
     }) = scan(path, data)?
     else {
         return Ok(None);
@@ -615,6 +625,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             continue;
         };
         let (mut scale, mut offset, mut note) = (u.scale, u.offset, String::new());
+        let mut from_gps = false;
         if l.unit.trim().is_empty() && s == Signal::Throttle {
             note = "no unit in the file: taken as %".into();
         }
@@ -670,6 +681,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         if format == Some(LogFormat::RaceChrono)
             && (same_name(&l.title, "lateral_acc") || same_name(&l.title, "longitudinal_acc"))
         {
+            from_gps = true;
             let calc = "source 'calc': RaceChrono derives it from GPS (speed and heading), not an accelerometer: smoothed and late in fast transients";
             note = if note.is_empty() {
                 calc.to_string()
@@ -702,7 +714,13 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             offset = 0.0;
             note = "resets each lap; ingest bridges the resets with ∫v dt".into();
         }
-        signals.insert(s, Source::new(&l.topic, &l.field, scale, offset));
+        signals.insert(
+            s,
+            Source {
+                from_gps,
+                ..Source::new(&l.topic, &l.field, scale, offset)
+            },
+        );
         fed_by.push(FedBy {
             signal: s,
             topic: l.topic.clone(),
@@ -726,6 +744,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             start_line: None,
             canonical: false,
             track_length_m: None,
+            gps_update_hz,
         },
         fed_by,
         missing,
@@ -791,6 +810,12 @@ fn check_axes(
     missing: &mut Vec<(Signal, String)>,
 ) -> Result<Vec<AxisNote>> {
     use super::axes;
+    // Channels the logger computes from its GPS keep saying so on whichever axis they feed.
+    let from_gps: Vec<(String, String)> = signals
+        .values()
+        .filter(|s| s.from_gps)
+        .map(|s| (s.topic.clone(), s.field.clone()))
+        .collect();
     let accels: Vec<(&Logged, units::Unit)> = logged
         .iter()
         .filter_map(|l| units::lookup_as(&l.unit, Quantity::Acceleration).map(|u| (l, u)))
@@ -988,6 +1013,7 @@ fn check_axes(
                 // Against dv/dt or v·ψ̇ of the speed as logged: a speed ingest repairs
                 // by a factor takes this gain with it.
                 speed_referenced: sig != Signal::YawRate && axis.gain_applied.abs() != 1.0,
+                from_gps: from_gps.contains(&(l.topic.clone(), l.field.clone())),
                 ..Source::new(&l.topic, &l.field, scale, offset)
             },
         );

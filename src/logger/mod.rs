@@ -205,6 +205,9 @@ pub const LAPS_SCHEMA: &str = "lapmcap.logger.LapCrossing";
 pub const XY_SCHEMA: &str = "lapmcap.logger.LocalXY";
 /// The metadata record that holds the file header (and the `format` tag).
 pub const HEADER_RECORD: &str = "logger.header";
+/// The key of [`HEADER_RECORD`] that gives the GPS's own update rate [Hz], when the
+/// logger states it (RaceChrono's `device_update_rate` of its GPS source).
+pub const GPS_UPDATE_KEY: &str = "gps_update_rate_hz";
 
 /// A channel as a reader found it.
 #[derive(Debug, Clone)]

@@ -359,6 +359,25 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
             rate_text(rates.first().copied().unwrap_or(1.0))
         ));
     }
+    // The GPS's own update rate, as RaceChrono states it in the GPS source's
+    // `device_update_rate` column: the rows between its fixes are interpolated.
+    let gps_rate = names
+        .iter()
+        .enumerate()
+        .find(|(c, n)| *n == "device_update_rate" && source_label(&sources[*c]) == "gps")
+        .and_then(|(c, _)| {
+            crate::numeric::stats::median(samples.ahead.iter().filter_map(|r| r.1[c]))
+        })
+        .filter(|r| r.is_finite() && *r > 0.0);
+    if let Some(r) = gps_rate {
+        let rows = rates.iter().copied().fold(0.0, f64::max);
+        if r < 0.5 * rows {
+            notes.push(format!(
+                "the GPS updates at {} Hz (its device_update_rate): the positions, speed and bearing of the rows between its fixes are RaceChrono's",
+                rate_text(r)
+            ));
+        }
+    }
     let channels: Vec<Channel> = cols
         .iter()
         .zip(&chan_names)
@@ -393,6 +412,9 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         ),
     ]);
     head.extend(meta.into_iter().filter(|(_, v)| !v.is_empty()));
+    if let Some(r) = gps_rate {
+        head.insert(super::GPS_UPDATE_KEY.into(), r.to_string());
+    }
     if let Some(t) = head.get("track_name").cloned() {
         head.entry("venue".into()).or_insert(t);
     }
