@@ -63,6 +63,55 @@ pub struct Telemetry {
     /// What was repaired from the data on reading, each said in full ([`reconcile`]: a
     /// speed scaled to the logged distance and the GPS path).
     pub repairs: Vec<String>,
+    /// How fast the GPS path updates, when the session has one.
+    pub gps: Option<GpsRate>,
+    /// Signals the logger computes from its GPS (see [`map::Source::from_gps`]).
+    pub from_gps: Vec<Signal>,
+}
+
+/// A GPS slower than this [Hz] cannot resolve a corner's curvature: its fixes lie tens of
+/// metres apart (the IMU axis check in [`crate::logger::axes`] smooths over such a GPS's
+/// fix interval too).
+pub const SLOW_GPS_HZ: f64 = 2.0;
+
+/// The update rate of a session's GPS path.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GpsRate {
+    /// Fixes per second [Hz].
+    pub hz: f64,
+    /// The logger states it (e.g. RaceChrono's `device_update_rate`); otherwise it is the
+    /// median interval between changes of the path's position.
+    pub declared: bool,
+}
+
+impl GpsRate {
+    /// Slower than [`SLOW_GPS_HZ`].
+    pub fn slow(&self) -> bool {
+        self.hz < SLOW_GPS_HZ
+    }
+
+    /// The rate in words, with how it is known.
+    pub fn describe(&self) -> String {
+        let how = if self.declared {
+            "as the logger states it"
+        } else {
+            "the path's positions change that often"
+        };
+        format!("{:.2} Hz ({how})", self.hz)
+    }
+}
+
+/// The rate [Hz] at which a path's coordinate `x` (time [ns], value) changes: the median
+/// interval between its changes, over the samples that move; `None` with fewer than two
+/// changes. Positions a logger writes between its fixes (held, or joined in a line by an
+/// export) are no fixes of their own only when held.
+fn path_change_rate(x: &[(u64, f64)]) -> Option<f64> {
+    let changes: Vec<f64> = x
+        .windows(2)
+        .filter(|w| w[1].1 != w[0].1)
+        .map(|w| w[1].0 as f64 * 1e-9)
+        .collect();
+    derive::fix_rate(&changes).filter(|r| r.is_finite() && *r > 0.0)
 }
 
 /// Gaps shorter than this are not reported [s].
@@ -417,6 +466,21 @@ pub fn read_telemetry_bytes(
             .map(|&(ti, v)| ((ti as i128 - t0_ns as i128) as f64 * 1e-9, v))
             .collect()
     });
+    let gps = series
+        .get(&Signal::X)
+        .and_then(|x| match map.gps_update_hz {
+            Some(hz) => Some(GpsRate { hz, declared: true }),
+            None => path_change_rate(x).map(|hz| GpsRate {
+                hz,
+                declared: false,
+            }),
+        });
+    let from_gps = map
+        .signals
+        .iter()
+        .filter(|(sig, src)| src.from_gps && cols.contains_key(sig))
+        .map(|(sig, _)| *sig)
+        .collect();
     Ok(Telemetry {
         t0_ns,
         t,
@@ -429,5 +493,27 @@ pub fn read_telemetry_bytes(
         gaps,
         derived,
         repairs,
+        gps,
+        from_gps,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_path_held_between_fixes_changes_at_the_fix_rate() {
+        // Rows at 20 Hz, positions held for a second between fixes (a phone's 1 Hz GPS).
+        let x: Vec<(u64, f64)> = (0..400)
+            .map(|i| (i * 50_000_000, (i / 20) as f64 * 35.0))
+            .collect();
+        let r = path_change_rate(&x).unwrap();
+        assert!((r - 1.0).abs() < 1e-9, "{r}");
+        // A fix on every row.
+        let x: Vec<(u64, f64)> = (0..400).map(|i| (i * 50_000_000, i as f64)).collect();
+        assert!((path_change_rate(&x).unwrap() - 20.0).abs() < 1e-9);
+        // A path that never moves has no rate.
+        assert_eq!(path_change_rate(&[(0, 1.0), (50_000_000, 1.0)]), None);
+    }
 }

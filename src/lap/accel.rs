@@ -195,6 +195,8 @@ mod tests {
             t0_ns: 0,
             cols,
             derived: Vec::new(),
+            from_gps: Vec::new(),
+            gps: None,
         }
     }
 

@@ -477,6 +477,10 @@ pub struct LapSamples {
     /// Signals computed from others rather than logged (accelerations from the speed and
     /// the GPS path): not independent measurements.
     pub derived: Vec<Signal>,
+    /// Signals the logger computes from its GPS (not sensors of their own).
+    pub from_gps: Vec<Signal>,
+    /// How fast the session's GPS path updates.
+    pub gps: Option<crate::ingest::GpsRate>,
     pub length_m: f64,
     pub clock_time_s: f64,
 }
@@ -501,9 +505,25 @@ impl LapSamples {
                 .map(|(k, v)| (*k, v[r.clone()].to_vec()))
                 .collect(),
             derived: tel.derived.iter().map(|d| d.signal).collect(),
+            from_gps: tel.from_gps.clone(),
+            gps: tel.gps,
             length_m: lap.length_m,
             clock_time_s: lap.time_s,
         }
+    }
+
+    /// Whether `sig` comes from the GPS path: derived from it by lapmcap, or computed
+    /// from it by the logger.
+    pub fn gps_based(&self, sig: Signal) -> bool {
+        matches!(sig, Signal::X | Signal::Y | Signal::Course)
+            || self.derived.contains(&sig)
+            || self.from_gps.contains(&sig)
+    }
+
+    /// The GPS's rate when it is too slow to resolve the corners
+    /// ([`crate::ingest::SLOW_GPS_HZ`]).
+    pub fn slow_gps(&self) -> Option<crate::ingest::GpsRate> {
+        self.gps.filter(|g| g.slow())
     }
 
     /// A signal's column.
@@ -549,6 +569,8 @@ mod tests {
             gaps: Vec::new(),
             derived: Vec::new(),
             repairs: Vec::new(),
+            gps: None,
+            from_gps: Vec::new(),
         };
         let timing = LapTiming {
             source: TimingSource::Counter,

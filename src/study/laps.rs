@@ -15,7 +15,8 @@ use crate::envelope::choose_envelope;
 use crate::error::{Error, Result};
 use crate::ingest::checks::{self, Consistency};
 use crate::ingest::Signal;
-use crate::lap::LapTable;
+use crate::lap::{LapSamples, LapTable};
+use crate::numeric::stats::quantile_sorted;
 use crate::study::solve::solve_lap;
 use crate::vehicle::identify::Identified;
 
@@ -199,6 +200,11 @@ impl SessionRead {
             warnings.push(fix);
         }
         warnings.extend(table.curvature.notes.iter().cloned());
+        accept(
+            slow_gps_curvature(&samples, &table),
+            &format!("lap {}", lap.number),
+            &mut warnings,
+        )?;
         let telemetry = &self.session.telemetry;
         accept(
             plausibility::grip_share(&table, telemetry, &opts.table),
@@ -300,4 +306,47 @@ pub fn study_laps(
         .collect::<Vec<_>>()
         .into_iter()
         .collect()
+}
+
+/// The finding of a lap whose curvature comes from a GPS too slow to resolve its corners
+/// ([`crate::ingest::SLOW_GPS_HZ`]): its fixes lie tens of metres apart, so a corner is a
+/// few straight chords and every γ, a_lat and envelope made of them is a guess.
+fn slow_gps_curvature(samples: &LapSamples, table: &LapTable) -> Vec<String> {
+    use crate::lap::curvature::{from_gps, CurvatureSource};
+    let Some(gps) = samples.slow_gps() else {
+        return Vec::new();
+    };
+    let c = &table.curvature;
+    let what = match c.source {
+        CurvatureSource::Fused => match &c.fusion {
+            Some(f) if from_gps(samples, f.inertial) => {
+                "the GPS path fused with an a_lat computed from the same GPS"
+            }
+            _ => return Vec::new(),
+        },
+        CurvatureSource::Xy => "the GPS path",
+        CurvatureSource::Course => "the GPS course",
+        CurvatureSource::ALat if samples.derived.contains(&Signal::AccelLat) => {
+            "a_lat derived from the GPS path"
+        }
+        CurvatureSource::ALat if samples.from_gps.contains(&Signal::AccelLat) => {
+            "an a_lat the logger computes from its GPS"
+        }
+        _ => return Vec::new(),
+    };
+    let mut v: Vec<f64> = table
+        .v_mps
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .collect();
+    v.sort_by(f64::total_cmp);
+    let lo = quantile_sorted(&v, 0.1);
+    let hi = quantile_sorted(&v, 0.9);
+    vec![format!(
+        "the curvature comes from {what}, and the GPS updates at {}: at {lo:.0}–{hi:.0} m/s (the lap's 10th to 90th percentile of speed) its fixes lie {:.0}–{:.0} m apart, too far apart to rebuild the corners; the lap needs a GPS of 5 Hz or more, or a yaw-rate gyro or an accelerometer",
+        gps.describe(),
+        lo / gps.hz,
+        hi / gps.hz
+    )]
 }

@@ -253,3 +253,114 @@ fn malformed_export_names_the_row_and_column() {
     assert!(msg.contains("missing sources row"), "{msg}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An export of a filled table at 20 Hz whose GPS fixes come every `1 / gps_hz` s, as
+/// RaceChrono writes one: positions joined in a line between the fixes and speed held,
+/// `device_update_rate` stating the GPS's rate, the accelerations its `calc` ones.
+fn filled_export(rows: &[logger_util::Row], crossings: &[f64], gps_hz: f64) -> String {
+    use std::fmt::Write;
+    let mut out = String::from(concat!(
+        "This file is created using RaceChrono Pro v9.1.3 ( http://racechrono.com/ ).\n",
+        "Format,3\nSession title,\"Stadium\"\nSession type,Lap timing\nTrack name,\"Stadium\"\n",
+        "Driver name,\nCreated,15/11/2026,10:00\nNote,\n\n",
+        "timestamp,fragment_id,lap_number,elapsed_time,latitude,longitude,speed,device_update_rate,lateral_acc,longitudinal_acc,throttle_pos\n",
+        "unix time,,,s,deg,deg,m/s,Hz,G,G,%\n",
+        ",,,,100: gps,100: gps,100: gps,100: gps,calc,calc,200: obd\n",
+    ));
+    let t0 = 1_763_200_000.0;
+    let every = (20.0 / gps_hz).round() as usize;
+    for (k, r) in rows.iter().enumerate() {
+        let fix = k - k % every;
+        let next = (fix + every).min(rows.len() - 1);
+        let w = if next > fix {
+            (k - fix) as f64 / (next - fix) as f64
+        } else {
+            0.0
+        };
+        let (a, b) = (&rows[fix], &rows[next]);
+        let lap = crossings.iter().filter(|&&c| c <= r.t).count();
+        let _ = writeln!(
+            out,
+            "{:.3},0,{lap},{:.3},{:.7},{:.7},{:.3},{gps_hz:.1},{:.4},{:.4},{:.1}",
+            t0 + r.t,
+            r.t,
+            a.lat + w * (b.lat - a.lat),
+            a.lon + w * (b.lon - a.lon),
+            a.v,
+            r.a_lat_g,
+            r.a_long_g,
+            if r.a_long_g > 0.0 { 100.0 } else { 0.0 },
+        );
+    }
+    out
+}
+
+#[test]
+fn a_gps_of_one_fix_a_second_is_said_and_gives_no_curvature() {
+    // A phone's 1 Hz GPS in a filled export: the converter says so from the file's own
+    // device_update_rate, the calculated accelerations are known to come from that GPS,
+    // and ingest refuses a curvature rebuilt from fixes 30–45 m apart, with the rate.
+    let dir = common::tmp("logger-racechrono-1hz");
+    let (rows, truth) = logger_util::drive(-100.0, 140.0, 20.0);
+    let p = dir.join("phone.csv");
+    std::fs::write(&p, filled_export(&rows, &truth, 1.0)).unwrap();
+    let (bytes, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.starts_with("the GPS updates at 1 Hz (its device_update_rate)")),
+        "{:?}",
+        r.notes
+    );
+    let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+    let map = bm.require(&p).unwrap();
+    assert_eq!(map.gps_update_hz, Some(1.0));
+    assert!(map.signals[&Signal::AccelLat].from_gps);
+    assert!(map.signals[&Signal::AccelLong].from_gps);
+    let out = dir.join("out");
+    let o = Command::new(common::bin())
+        .args([
+            "ingest",
+            p.to_str().unwrap(),
+            "--no-solve",
+            "--quiet",
+            "--out-dir",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the GPS updates at 1.00 Hz (as the logger states it)")
+            && err.contains("too far apart to rebuild the corners"),
+        "{err}"
+    );
+    assert!(
+        !out.join("phone.lapmcap.mcap").exists(),
+        "no output of a refused lap"
+    );
+    // The same export at 20 Hz passes that check (its generated drive accelerates and
+    // brakes too gently for a plausible r±: accepted, every finding is then a warning).
+    let p = dir.join("gps20.csv");
+    std::fs::write(&p, filled_export(&rows, &truth, 20.0)).unwrap();
+    let (_, r) = logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+    assert!(
+        r.notes.iter().all(|n| !n.contains("the GPS updates at")),
+        "{:?}",
+        r.notes
+    );
+    let o = Command::new(common::bin())
+        .args(["ingest", p.to_str().unwrap(), "--no-solve", "--quiet"])
+        .args(["--accept-warnings", "--vehicle"])
+        .arg(common::repo().join("fixtures/vehicles/simple-gt.toml"))
+        .arg("--out-dir")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("the GPS updates at"), "{err}");
+    assert!(out.join("gps20.lapmcap.mcap").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

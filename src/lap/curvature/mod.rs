@@ -402,6 +402,7 @@ pub fn lap_curvature(
             None => {}
         }
     }
+    let mut slow_note = None;
     let (pick, choice) = if opts.source == CurvatureSource::Auto {
         // The course closes the lap by construction (its γ integrates to the course's own
         // change over the lap), so its closure says nothing of its noise: auto compares
@@ -409,10 +410,34 @@ pub fn lap_curvature(
         let eligible: Vec<usize> = (0..closures.len())
             .filter(|&i| closures[i].source != CurvatureSource::Course)
             .collect();
-        let eligible = if eligible.is_empty() {
+        let eligible: Vec<usize> = if eligible.is_empty() {
             (0..closures.len()).collect()
         } else {
             eligible
+        };
+        // A GPS too slow to resolve the corners: its sources are left out while a
+        // sensor of its own (a gyro, an accelerometer) remains.
+        let eligible = match lap.slow_gps() {
+            Some(g) => {
+                let (gps, sensors): (Vec<usize>, Vec<usize>) = eligible
+                    .iter()
+                    .partition(|&&i| from_gps(lap, closures[i].source));
+                if !gps.is_empty() && !sensors.is_empty() {
+                    let names: Vec<String> = gps
+                        .iter()
+                        .map(|&i| closures[i].source.to_string())
+                        .collect();
+                    slow_note = Some(format!(
+                        "curvature: {} left out: the GPS updates at {}, too slowly to resolve the corners",
+                        names.join(" and "),
+                        g.describe()
+                    ));
+                    sensors
+                } else {
+                    eligible
+                }
+            }
+            None => eligible,
         };
         let best = eligible
             .iter()
@@ -455,7 +480,21 @@ pub fn lap_curvature(
             .unwrap_or(0);
         (pick, format!("{} as asked", opts.source))
     };
-    finish(candidates, closures, pick, choice, fusion_notes, None, opts)
+    let (gamma, mut report) = finish(candidates, closures, pick, choice, fusion_notes, None, opts)?;
+    report.notes.extend(slow_note);
+    Ok((gamma, report))
+}
+
+/// Whether curvature `source` comes from the lap's GPS: the path, the course, or an a_lat
+/// (or yaw rate) derived from the path or computed by the logger from its GPS. A fused γ
+/// is the path's, with the corners of its inertial source.
+pub fn from_gps(lap: &LapSamples, source: CurvatureSource) -> bool {
+    match source {
+        CurvatureSource::Xy | CurvatureSource::Course => true,
+        CurvatureSource::ALat => lap.gps_based(Signal::AccelLat),
+        CurvatureSource::YawRate => lap.gps_based(Signal::YawRate),
+        CurvatureSource::Fused | CurvatureSource::Auto => false,
+    }
 }
 
 /// The chosen source's γ (closed if asked) and the report.
@@ -588,5 +627,81 @@ mod tests {
             assert_eq!(s.to_string(), name);
         }
         assert!("yaw".parse::<CurvatureSource>().is_err());
+    }
+
+    /// A circle of 100 m driven at 30 m/s, sampled at 20 Hz: the x/y path closes it, the
+    /// accelerometer's a_lat reads 4 % high.
+    fn circle(gps: Option<crate::ingest::GpsRate>, a_lat_derived: bool) -> LapSamples {
+        let (r, v, rate) = (100.0, 30.0, 20.0);
+        let len = TAU * r;
+        let n = (len / v * rate) as usize + 1;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 / rate).collect();
+        let s: Vec<f64> = t.iter().map(|t| v * t).collect();
+        let mut cols = std::collections::BTreeMap::new();
+        cols.insert(Signal::Speed, vec![v; n]);
+        cols.insert(Signal::X, s.iter().map(|s| r * (s / r).sin()).collect());
+        cols.insert(
+            Signal::Y,
+            s.iter().map(|s| r * (1.0 - (s / r).cos())).collect(),
+        );
+        cols.insert(Signal::AccelLat, vec![1.04 * v * v / r; n]);
+        LapSamples {
+            length_m: len,
+            clock_time_s: len / v,
+            s,
+            t,
+            t0_ns: 0,
+            cols,
+            derived: if a_lat_derived {
+                vec![Signal::AccelLat]
+            } else {
+                Vec::new()
+            },
+            from_gps: Vec::new(),
+            gps,
+        }
+    }
+
+    #[test]
+    fn a_slow_gps_is_left_out_of_the_choice_while_a_sensor_remains() {
+        let slow = Some(crate::ingest::GpsRate {
+            hz: 1.0,
+            declared: true,
+        });
+        let choose = |lap: &LapSamples| {
+            let ds = 2.0;
+            let grid: Vec<f64> = (0..(lap.length_m / ds) as usize)
+                .map(|i| i as f64 * ds)
+                .collect();
+            lap_curvature(
+                lap,
+                &grid,
+                ds,
+                &CurvatureOptions::default(),
+                std::path::Path::new("circle"),
+            )
+            .unwrap()
+            .1
+        };
+        // A GPS fast enough: the path closes best.
+        let r = choose(&circle(None, false));
+        assert_eq!(r.source, CurvatureSource::Xy, "{}", r.choice);
+        // At one fix a second the accelerometer is used, and the report says why.
+        let r = choose(&circle(slow, false));
+        assert_eq!(r.source, CurvatureSource::ALat, "{}", r.choice);
+        assert!(
+            r.notes.iter().any(|n| n
+                == "curvature: xy left out: the GPS updates at 1.00 Hz (as the logger states it), too slowly to resolve the corners"),
+            "{:?}",
+            r.notes
+        );
+        // An a_lat derived from that same path is no sensor: the choice is as before.
+        let r = choose(&circle(slow, true));
+        assert_eq!(r.source, CurvatureSource::Xy, "{}", r.choice);
+        assert!(
+            r.notes.iter().all(|n| !n.contains("left out")),
+            "{:?}",
+            r.notes
+        );
     }
 }
