@@ -191,14 +191,55 @@ pub fn slower_optimum(
     ))
 }
 
-/// The largest power at the wheels the measured lap needed, m·a_p·v [W].
+/// The span of time over which the measured lap's wheel power is averaged [s]: a car's
+/// power is what it holds, not one node's noise (an accelerometer's at speed, or the
+/// derivative of a speed), which had set "the measured lap needed at most" above the
+/// power the lap ever held.
+const POWER_WINDOW_S: f64 = 1.0;
+
+/// The largest power at the wheels the measured lap held, m·a_p·v averaged over
+/// [`POWER_WINDOW_S`] [W].
 fn peak_wheel_power(table: &LapTable, m: f64) -> f64 {
-    table
+    let p: Vec<f64> = table
         .a_p_mps2
         .iter()
         .zip(&table.v_mps)
         .map(|(a, v)| m * a * v)
-        .fold(0.0, f64::max)
+        .collect();
+    sustained_peak(&table.t_s, &p, POWER_WINDOW_S)
+}
+
+/// The largest time-weighted mean of `p` over a window of `window` s centred on a node
+/// (times `t`, increasing); 0 for no nodes, the largest node when the nodes span less
+/// than the window.
+fn sustained_peak(t: &[f64], p: &[f64], window: f64) -> f64 {
+    let n = t.len().min(p.len());
+    if n < 2 || t[n - 1] - t[0] < window {
+        return p[..n].iter().copied().fold(0.0, f64::max);
+    }
+    // Each node stands for the time half-way to its neighbours.
+    let dt: Vec<f64> = (0..n)
+        .map(|i| 0.5 * (t[(i + 1).min(n - 1)] - t[i.saturating_sub(1)]))
+        .collect();
+    let (mut lo, mut hi) = (0, 0);
+    let (mut sum_pt, mut sum_t) = (0.0, 0.0);
+    let mut best = 0.0f64;
+    for i in 0..n {
+        while hi < n && t[hi] <= t[i] + 0.5 * window {
+            sum_pt += p[hi] * dt[hi];
+            sum_t += dt[hi];
+            hi += 1;
+        }
+        while t[lo] < t[i] - 0.5 * window {
+            sum_pt -= p[lo] * dt[lo];
+            sum_t -= dt[lo];
+            lo += 1;
+        }
+        if sum_t > 0.0 {
+            best = best.max(sum_pt / sum_t);
+        }
+    }
+    best
 }
 
 /// The warning on a Problem 3 lap much faster than the measured one. Problem 3 keeps the
@@ -275,4 +316,35 @@ pub fn explain_fit_error(
             source(tel, Signal::AccelLong)
         ),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_power_a_lap_held_is_not_one_node_s_spike() {
+        // 10 nodes a second at 300 kW, one node at 900 kW, then 2 s held at 400 kW.
+        let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.1).collect();
+        let p: Vec<f64> = (0..200)
+            .map(|i| match i {
+                50 => 900e3,
+                120..=140 => 400e3,
+                _ => 300e3,
+            })
+            .collect();
+        let peak = sustained_peak(&t, &p, 1.0);
+        assert!((peak - 400e3).abs() < 1.0, "{peak}");
+        // The spike alone, spread over the 10 or 11 nodes of its second.
+        let mut p_spike: Vec<f64> = p.iter().map(|x| x.min(300e3)).collect();
+        p_spike[50] = 900e3;
+        let peak = sustained_peak(&t, &p_spike, 1.0);
+        assert!(
+            (300e3 + 600e3 / 11.0 - 1.0..=300e3 + 600e3 / 10.0 + 1.0).contains(&peak),
+            "{peak}"
+        );
+        // Nodes spanning less than the window: the largest node.
+        assert_eq!(sustained_peak(&t[..5], &p_spike[..5], 1.0), 300e3);
+        assert_eq!(sustained_peak(&[], &[], 1.0), 0.0);
+    }
 }
