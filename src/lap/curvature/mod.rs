@@ -462,8 +462,13 @@ pub fn lap_curvature(
             .map(|c| format!("{} {:+.1} %", c.source, 100.0 * c.closure_error))
             .collect();
         let why = format!(
-            "auto: {} closes best ({:+.1} % of {} turn(s){})",
+            "auto: {} closes best{} ({:+.1} % of {} turn(s){})",
             closures[pick].source,
+            if slow_note.is_some() {
+                " of the sources the slow GPS leaves"
+            } else {
+                ""
+            },
             100.0 * closures[pick].closure_error,
             closures[pick].turns,
             if others.is_empty() {
@@ -689,6 +694,12 @@ mod tests {
         // At one fix a second the accelerometer is used, and the report says why.
         let r = choose(&circle(slow, false));
         assert_eq!(r.source, CurvatureSource::ALat, "{}", r.choice);
+        assert!(
+            r.choice
+                .starts_with("auto: a-lat closes best of the sources the slow GPS leaves (+3.9 %"),
+            "{}",
+            r.choice
+        );
         assert!(
             r.notes.iter().any(|n| n
                 == "curvature: xy left out: the GPS updates at 1.00 Hz (as the logger states it), too slowly to resolve the corners"),
