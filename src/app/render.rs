@@ -330,6 +330,18 @@ pub fn inspect_text(r: &InspectReport) -> String {
             for d in &t.derived {
                 let _ = writeln!(o, "  {:<11} {}", d.signal.key(), d.how);
             }
+            if let Some(g) = &t.gps {
+                let _ = writeln!(
+                    o,
+                    "gps      {}{}",
+                    g.describe(),
+                    if g.slow() {
+                        ": too slow to resolve the corners, no curvature is taken from it while a gyro or an accelerometer gives one"
+                    } else {
+                        ""
+                    }
+                );
+            }
             for r in &t.repairs {
                 let _ = writeln!(o, "repair   {r}");
             }

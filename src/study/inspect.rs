@@ -55,6 +55,9 @@ pub struct InspectTelemetry {
     /// What the segmentation found (merged crossings, a lap that does not close, a
     /// track length the laps disagree with).
     pub notes: Vec<String>,
+    /// How fast the GPS path updates, when the file has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gps: Option<crate::ingest::GpsRate>,
 }
 
 /// Inspects `path` through the user's `map` (and its name), or the map the input calls
@@ -103,6 +106,7 @@ pub fn inspect(path: &Path, given: Option<&(ChannelMap, String)>) -> Result<Insp
                     derived: s.telemetry.derived.clone(),
                     repairs: s.telemetry.repairs.clone(),
                     notes: s.notes.clone(),
+                    gps: s.telemetry.gps,
                 }),
                 None,
             )

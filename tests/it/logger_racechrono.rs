@@ -317,6 +317,16 @@ fn a_gps_of_one_fix_a_second_is_said_and_gives_no_curvature() {
     assert_eq!(map.gps_update_hz, Some(1.0));
     assert!(map.signals[&Signal::AccelLat].from_gps);
     assert!(map.signals[&Signal::AccelLong].from_gps);
+    let o = Command::new(common::bin())
+        .args(["inspect", p.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.lines()
+            .any(|l| l.starts_with("gps      1.00 Hz (as the logger states it): too slow")),
+        "{text}"
+    );
     let out = dir.join("out");
     let o = Command::new(common::bin())
         .args([
