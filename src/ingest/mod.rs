@@ -101,17 +101,24 @@ impl GpsRate {
     }
 }
 
-/// The rate [Hz] at which a path's coordinate `x` (time [ns], value) changes: the median
-/// interval between its changes, over the samples that move; `None` with fewer than two
-/// changes. Positions a logger writes between its fixes (held, or joined in a line by an
-/// export) are no fixes of their own only when held.
-fn path_change_rate(x: &[(u64, f64)]) -> Option<f64> {
-    let changes: Vec<f64> = x
-        .windows(2)
-        .filter(|w| w[1].1 != w[0].1)
-        .map(|w| w[1].0 as f64 * 1e-9)
-        .collect();
-    derive::fix_rate(&changes).filter(|r| r.is_finite() && *r > 0.0)
+/// The rate [Hz] at which a path (its x and y, each time [ns] and value) changes: the
+/// median interval between the times either coordinate changes; `None` with fewer than
+/// two changes. A logger that holds the last fix on the rows between fixes shows its fix
+/// rate; positions an export joins in a line between fixes are not told from fixes (the
+/// logger's stated rate covers those, see [`crate::logger::stated_gps_rate`]).
+fn path_change_rate(x: &[(u64, f64)], y: &[(u64, f64)]) -> Option<f64> {
+    let changes = |c: &[(u64, f64)]| -> Vec<u64> {
+        c.windows(2)
+            .filter(|w| w[1].1 != w[0].1)
+            .map(|w| w[1].0)
+            .collect()
+    };
+    let mut at = changes(x);
+    at.extend(changes(y));
+    at.sort_unstable();
+    at.dedup();
+    let t: Vec<f64> = at.iter().map(|&t| t as f64 * 1e-9).collect();
+    derive::fix_rate(&t).filter(|r| r.is_finite() && *r > 0.0)
 }
 
 /// Gaps shorter than this are not reported [s].
@@ -466,15 +473,20 @@ pub fn read_telemetry_bytes(
             .map(|&(ti, v)| ((ti as i128 - t0_ns as i128) as f64 * 1e-9, v))
             .collect()
     });
-    let gps = series
-        .get(&Signal::X)
-        .and_then(|x| match map.gps_update_hz {
+    // The rate the logger states, whatever map reads the file; else the path's own.
+    let gps = match (series.get(&Signal::X), series.get(&Signal::Y)) {
+        (Some(x), Some(y)) => match map
+            .gps_update_hz
+            .or_else(|| crate::logger::stated_gps_rate(data))
+        {
             Some(hz) => Some(GpsRate { hz, declared: true }),
-            None => path_change_rate(x).map(|hz| GpsRate {
+            None => path_change_rate(x, y).map(|hz| GpsRate {
                 hz,
                 declared: false,
             }),
-        });
+        },
+        _ => None,
+    };
     let from_gps = map
         .signals
         .iter()
@@ -508,12 +520,15 @@ mod tests {
         let x: Vec<(u64, f64)> = (0..400)
             .map(|i| (i * 50_000_000, (i / 20) as f64 * 35.0))
             .collect();
-        let r = path_change_rate(&x).unwrap();
+        let still: Vec<(u64, f64)> = x.iter().map(|p| (p.0, 3.0)).collect();
+        let r = path_change_rate(&x, &still).unwrap();
         assert!((r - 1.0).abs() < 1e-9, "{r}");
-        // A fix on every row.
+        // A fix on every row; on a stretch due north only y changes.
         let x: Vec<(u64, f64)> = (0..400).map(|i| (i * 50_000_000, i as f64)).collect();
-        assert!((path_change_rate(&x).unwrap() - 20.0).abs() < 1e-9);
+        assert!((path_change_rate(&x, &still).unwrap() - 20.0).abs() < 1e-9);
+        assert!((path_change_rate(&still, &x).unwrap() - 20.0).abs() < 1e-9);
         // A path that never moves has no rate.
-        assert_eq!(path_change_rate(&[(0, 1.0), (50_000_000, 1.0)]), None);
+        let p = [(0, 1.0), (50_000_000, 1.0)];
+        assert_eq!(path_change_rate(&p, &p), None);
     }
 }

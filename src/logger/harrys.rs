@@ -185,6 +185,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         decode,
     );
     let (channels, groups, group_rates, mut notes) = samples.rate_groups(channels)?;
+    let mut calculated = false;
     if let Some(c) = channels.iter().position(|c| {
         c.name
             .to_ascii_uppercase()
@@ -192,6 +193,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
     }) {
         let src: Vec<f64> = samples.ahead().iter().filter_map(|r| r.1[c]).collect();
         if !src.is_empty() && src.iter().all(|&s| s == 0.0) {
+            calculated = true;
             notes.push("ACCELERATIONSOURCE is CALCULATED on the first rows: LATERALG and LINEALG are LapTimer's accelerations from GPS, not an accelerometer".into());
         }
     }
@@ -203,7 +205,7 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         .iter()
         .find(|c| c.name.eq_ignore_ascii_case("LAPINDEX"))
         .map(|c| c.name.clone());
-    let head = record(&[
+    let mut head = record(&[
         ("format", LogFormat::HarrysLapTimer.tag().into()),
         ("time_axis", "DATE and TIME (UTC)".into()),
         ("columns", names.len().to_string()),
@@ -213,6 +215,9 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
         ),
         ("created_by", notice),
     ]);
+    if calculated {
+        head.insert(super::ACCEL_FROM_GPS_KEY.into(), "true".into());
+    }
     let header = LogHeader {
         format: LogFormat::HarrysLapTimer,
         channels,

@@ -297,6 +297,9 @@ struct Scan {
     laps: bool,
     /// The GPS's update rate the logger states ([`super::GPS_UPDATE_KEY`]) [Hz].
     gps_update_hz: Option<f64>,
+    /// The logger's accelerations are its calculation from the GPS
+    /// ([`super::ACCEL_FROM_GPS_KEY`]).
+    accel_from_gps: bool,
 }
 
 /// Channel id → (topic, (schema name, schema encoding, schema data)).
@@ -309,6 +312,7 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
     let mut chans: Channels = BTreeMap::new();
     let mut format = None;
     let mut gps_update_hz = None;
+    let mut accel_from_gps = false;
     // Messages per channel; `None` when the summary has no statistics.
     let mut counts: Option<BTreeMap<u16, u64>> = Some(BTreeMap::new());
     match mcap::Summary::read(data) {
@@ -343,6 +347,10 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                         .get(super::GPS_UPDATE_KEY)
                         .and_then(|r| r.parse::<f64>().ok())
                         .filter(|r| r.is_finite() && *r > 0.0);
+                    accel_from_gps = m
+                        .metadata
+                        .get(super::ACCEL_FROM_GPS_KEY)
+                        .is_some_and(|v| v == "true");
                 }
             }
         }
@@ -413,6 +421,7 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
         xy,
         laps,
         gps_update_hz,
+        accel_from_gps,
     }))
 }
 
@@ -485,6 +494,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         xy,
         laps,
         gps_update_hz,
+        accel_from_gps,
     }) = scan(path, data)?
     else {
         return Ok(None);
@@ -678,8 +688,14 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                 _ => "sign taken as logged (left positive); checked against the GPS path when the file has one".into(),
             };
         }
+        // A repeated name carries its source in brackets (`lateral_acc (calc)`).
+        let (base, source) = match l.title.split_once(" (") {
+            Some((b, rest)) => (b, rest.trim_end_matches(')')),
+            None => (l.title.as_str(), "calc"),
+        };
         if format == Some(LogFormat::RaceChrono)
-            && (same_name(&l.title, "lateral_acc") || same_name(&l.title, "longitudinal_acc"))
+            && (same_name(base, "lateral_acc") || same_name(base, "longitudinal_acc"))
+            && source == "calc"
         {
             from_gps = true;
             let calc = "source 'calc': RaceChrono derives it from GPS (speed and heading), not an accelerometer: smoothed and late in fast transients";
@@ -703,6 +719,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         if format == Some(LogFormat::HarrysLapTimer)
             && matches!(s, Signal::AccelLong | Signal::AccelLat)
         {
+            from_gps = accel_from_gps;
             let what = "Harry's LapTimer acceleration, as logged (LapTimer's own, from the phone or calculated from GPS: see ACCELERATIONSOURCE); checked against the GPS path";
             note = if note.is_empty() {
                 what.into()

@@ -208,6 +208,28 @@ pub const HEADER_RECORD: &str = "logger.header";
 /// The key of [`HEADER_RECORD`] that gives the GPS's own update rate [Hz], when the
 /// logger states it (RaceChrono's `device_update_rate` of its GPS source).
 pub const GPS_UPDATE_KEY: &str = "gps_update_rate_hz";
+/// The key of [`HEADER_RECORD`] set (`true`) when the logger's accelerations are its own
+/// calculation from the GPS (Harry's LapTimer's `ACCELERATIONSOURCE` CALCULATED).
+pub const ACCEL_FROM_GPS_KEY: &str = "accelerations_from_gps";
+
+/// The GPS update rate [Hz] the `logger.header` record of a converted file states
+/// ([`GPS_UPDATE_KEY`]), whatever map reads the file; `None` without one.
+pub fn stated_gps_rate(data: &[u8]) -> Option<f64> {
+    let summary = mcap::Summary::read(data).ok()??;
+    summary
+        .metadata_indexes
+        .iter()
+        .filter(|m| m.name == HEADER_RECORD)
+        .find_map(|mi| {
+            mcap::read::metadata(data, mi)
+                .ok()?
+                .metadata
+                .get(GPS_UPDATE_KEY)?
+                .parse::<f64>()
+                .ok()
+        })
+        .filter(|r| r.is_finite() && *r > 0.0)
+}
 
 /// A channel as a reader found it.
 #[derive(Debug, Clone)]

@@ -359,12 +359,16 @@ pub(crate) fn open(path: &Path) -> Result<(LogHeader, Box<dyn Samples>)> {
             rate_text(rates.first().copied().unwrap_or(1.0))
         ));
     }
-    // The GPS's own update rate, as RaceChrono states it in the GPS source's
-    // `device_update_rate` column: the rows between its fixes are interpolated.
+    // The GPS's own update rate, as RaceChrono states it in the `device_update_rate`
+    // column of the source of the positions: the rows between its fixes are interpolated.
+    let position_source = names
+        .iter()
+        .position(|n| n == "latitude")
+        .map_or_else(|| "gps".to_string(), |c| source_label(&sources[c]));
     let gps_rate = names
         .iter()
         .enumerate()
-        .find(|(c, n)| *n == "device_update_rate" && source_label(&sources[*c]) == "gps")
+        .find(|(c, n)| *n == "device_update_rate" && source_label(&sources[*c]) == position_source)
         .and_then(|(c, _)| {
             crate::numeric::stats::median(samples.ahead.iter().filter_map(|r| r.1[c]))
         })

@@ -315,6 +315,8 @@ fn a_gps_of_one_fix_a_second_is_said_and_gives_no_curvature() {
     let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
     let map = bm.require(&p).unwrap();
     assert_eq!(map.gps_update_hz, Some(1.0));
+    // The header keeps it for any map that reads the converted file.
+    assert_eq!(logger::stated_gps_rate(&bytes), Some(1.0));
     assert!(map.signals[&Signal::AccelLat].from_gps);
     assert!(map.signals[&Signal::AccelLong].from_gps);
     let o = Command::new(common::bin())
@@ -343,7 +345,8 @@ fn a_gps_of_one_fix_a_second_is_said_and_gives_no_curvature() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
         err.contains("the GPS updates at 1.00 Hz (as the logger states it)")
-            && err.contains("too far apart to rebuild the corners"),
+            && err.contains("too far apart to rebuild the corners")
+            && err.contains("the lap needs a GPS of 2 Hz or more"),
         "{err}"
     );
     assert!(

@@ -307,8 +307,9 @@ pub fn lap_curvature(
             [CurvatureSource::YawRate, CurvatureSource::ALat]
                 .into_iter()
                 .filter(|s| candidates.iter().any(|c| c.source == *s))
-                // a_lat derived from the path is the path again, not a second sensor.
-                .filter(|s| *s != CurvatureSource::ALat || !lap.derived.contains(&Signal::AccelLat))
+                // a_lat derived from the path (or computed by the logger from its GPS) is
+                // the path again, not a second sensor.
+                .filter(|s| !from_gps(lap, *s))
                 .map(|s| {
                     let pow = if s == CurvatureSource::YawRate { 1 } else { 2 };
                     (
