@@ -341,12 +341,31 @@ fn slow_gps_curvature(samples: &LapSamples, table: &LapTable) -> Vec<String> {
         .filter(|v| v.is_finite())
         .collect();
     v.sort_by(f64::total_cmp);
-    let lo = quantile_sorted(&v, 0.1);
-    let hi = quantile_sorted(&v, 0.9);
+    let spacing = if v.is_empty() {
+        String::new()
+    } else {
+        let (lo, hi) = (quantile_sorted(&v, 0.1), quantile_sorted(&v, 0.9));
+        format!(
+            ": at {lo:.0}–{hi:.0} m/s (the lap's 10th to 90th percentile of speed) its fixes lie {:.0}–{:.0} m apart",
+            lo / gps.hz,
+            hi / gps.hz
+        )
+    };
+    // A sensor of the lap's own that the choice could have taken (the source was asked for).
+    let sensor = c
+        .closures
+        .iter()
+        .map(|h| h.source)
+        .find(|s| !from_gps(samples, *s) && *s != CurvatureSource::Fused);
+    let fix = match sensor {
+        Some(s) => format!("--curvature-source auto (or {s}) takes the lap's own {s} instead"),
+        None => format!(
+            "the lap needs a GPS of {} Hz or more (10 Hz follows a corner), or a yaw-rate gyro or an accelerometer",
+            crate::ingest::SLOW_GPS_HZ
+        ),
+    };
     vec![format!(
-        "the curvature comes from {what}, and the GPS updates at {}: at {lo:.0}–{hi:.0} m/s (the lap's 10th to 90th percentile of speed) its fixes lie {:.0}–{:.0} m apart, too far apart to rebuild the corners; the lap needs a GPS of 5 Hz or more, or a yaw-rate gyro or an accelerometer",
+        "the curvature comes from {what}, and the GPS updates at {}{spacing}, too far apart to rebuild the corners; {fix}",
         gps.describe(),
-        lo / gps.hz,
-        hi / gps.hz
     )]
 }
