@@ -168,7 +168,7 @@ pub fn slower_optimum(
     let peak = vehicle.peak_power_w();
     if power > 1.05 * peak {
         causes.push(format!(
-            "the measured lap needs up to {:.0} kW at the wheels, the vehicle file '{}' gives \
+            "the measured lap held up to {:.0} kW at the wheels over a second, the vehicle file '{}' gives \
              {:.0} kW: the vehicle file does not fit the car (power, mass or drag)",
             power * 1e-3,
             vehicle.name,
@@ -217,9 +217,20 @@ fn sustained_peak(t: &[f64], p: &[f64], window: f64) -> f64 {
     if n < 2 || t[n - 1] - t[0] < window {
         return p[..n].iter().copied().fold(0.0, f64::max);
     }
-    // Each node stands for the time half-way to its neighbours.
+    // Each node stands for the time half-way to its neighbours; a node without a finite
+    // value stands for none.
     let dt: Vec<f64> = (0..n)
-        .map(|i| 0.5 * (t[(i + 1).min(n - 1)] - t[i.saturating_sub(1)]))
+        .map(|i| {
+            if p[i].is_finite() {
+                0.5 * (t[(i + 1).min(n - 1)] - t[i.saturating_sub(1)])
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let p: Vec<f64> = p[..n]
+        .iter()
+        .map(|x| if x.is_finite() { *x } else { 0.0 })
         .collect();
     let (mut lo, mut hi) = (0, 0);
     let (mut sum_pt, mut sum_t) = (0.0, 0.0);
@@ -235,7 +246,9 @@ fn sustained_peak(t: &[f64], p: &[f64], window: f64) -> f64 {
             sum_t -= dt[lo];
             lo += 1;
         }
-        if sum_t > 0.0 {
+        // Only windows the lap holds whole: a half window at an end weighs its nodes double.
+        let whole = t[i] - 0.5 * window >= t[0] && t[i] + 0.5 * window <= t[n - 1];
+        if whole && sum_t > 0.0 {
             best = best.max(sum_pt / sum_t);
         }
     }
@@ -275,7 +288,7 @@ pub fn faster_p3(
         "the optimal lap of Problem 3 ({:.2} s) is {gain:.2} s ({:.1} %) faster than the \
          measured lap ({measured:.2} s) although it keeps the measured speed wherever the lap \
          was grip-limited: {who} ({:.0} kW) likely does not fit the car (the \
-         measured lap needed at most {:.0} kW at the wheels at {m:.0} kg), or the driver lifted \
+         measured lap held at most {:.0} kW at the wheels over a second at {m:.0} kg), or the driver lifted \
          on the straights; {advice}",
         sol.lap_time_s,
         100.0 * gain / measured,
@@ -346,5 +359,15 @@ mod tests {
         // Nodes spanning less than the window: the largest node.
         assert_eq!(sustained_peak(&t[..5], &p_spike[..5], 1.0), 300e3);
         assert_eq!(sustained_peak(&[], &[], 1.0), 0.0);
+        // A node without a value stands for no time; the windows after it still count.
+        let mut p_nan = p.clone();
+        p_nan[10] = f64::NAN;
+        assert!((sustained_peak(&t, &p_nan, 1.0) - 400e3).abs() < 1.0);
+        // A spike at the lap's start counts only in whole windows.
+        let mut p_start = vec![300e3; 200];
+        p_start[0] = 900e3;
+        let peak = sustained_peak(&t, &p_start, 1.0);
+        // (whole: 300 + 600·0.05/1.05 kW; a half window at the start read 354.5 kW)
+        assert!((peak - (300e3 + 600e3 * 0.05 / 1.05)).abs() < 1.0, "{peak}");
     }
 }
