@@ -328,7 +328,12 @@ pub struct PathDerivation {
     /// RMS of the pilot acceleration's second time derivative [m/s⁴], less the share of
     /// the position noise.
     pub a_dd_rms: f64,
-    /// The half-width of least error of a quadratic fit [s] ([`mse_half_width`]).
+    /// The half-width of least error of a quadratic fit [s] ([`mse_half_width`]), before
+    /// the floors (infinite when the path shows no noise or no change of acceleration,
+    /// NaN when its noise could not be measured).
+    pub least_error_half_width_s: f64,
+    /// The quadratic's half-width used [s]: that one, at least [`MIN_FIXES_PER_WINDOW`]
+    /// fixes and ±[`MIN_HALF_WIDTH_S`].
     pub quadratic_half_width_s: f64,
     /// The half-width of the quartic fits used [s].
     pub half_width_s: f64,
@@ -409,6 +414,7 @@ pub fn accel_lat(
     } else {
         (f64::NAN, PILOT_HALF_WIDTH_S)
     };
+    let h_rule = if noise.is_finite() { h } else { f64::NAN };
     let h2 = h.max(min_h).max(MIN_HALF_WIDTH_S);
     let h = (h2 * quartic_widening()).min(MAX_HALF_WIDTH_S);
     let out = accel_lat_over(t, v, &ft, &fx, &fy, h);
@@ -418,6 +424,7 @@ pub fn accel_lat(
         noise_m: noise,
         noise_rate_hz: noise_rate,
         a_dd_rms,
+        least_error_half_width_s: h_rule,
         quadratic_half_width_s: h2,
         half_width_s: h,
     };
@@ -593,15 +600,44 @@ pub fn mse_half_width(sigma: f64, rate: f64, a_dd_rms: f64) -> f64 {
 /// The statement of a_lat derived from the path, with the fits' half-width and why.
 pub fn how_accel_lat(d: &PathDerivation) -> String {
     format!(
-        "accel_lat derived as v·ψ̇ of the GPS x/y path, ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²) from local quartic least-squares fits of x and y over ±{:.2} s at its {} fixes ({:.1} Hz): a local quadratic's half-width of least error for the path's white noise of {:.3} m in its {:.2} s means, ±{:.2} s, widened {:.2}× to the quartic's of the same noise; the file logs no lateral acceleration",
+        "accel_lat derived as v·ψ̇ of the GPS x/y path, ψ̇ = (ẋÿ − ẏẍ)/(ẋ² + ẏ²) from local quartic least-squares fits of x and y over ±{:.2} s at its {} fixes ({:.1} Hz): {}, widened {:.2}× to the quartic's of the same noise; the file logs no lateral acceleration",
         d.half_width_s,
         d.fixes,
         d.rate_hz,
-        d.noise_m,
-        1.0 / d.noise_rate_hz,
-        d.quadratic_half_width_s,
+        quadratic_window(d),
         quartic_widening()
     )
+}
+
+/// Where the quadratic's half-width of a path derivation came from: the rule's least
+/// error, or a floor that raised it (the rule's own width then said too).
+fn quadratic_window(d: &PathDerivation) -> String {
+    let floor = format!(
+        "the floor ({MIN_FIXES_PER_WINDOW} fixes and ±{MIN_HALF_WIDTH_S} s at least: a real receiver's errors are not white)"
+    );
+    if !d.noise_m.is_finite() {
+        return format!(
+            "the path's noise could not be measured, so a local quadratic's half-width of ±{:.2} s, {floor}",
+            d.quadratic_half_width_s
+        );
+    }
+    let rule = format!(
+        "a local quadratic's half-width of least error for the path's white noise of {:.3} m in its {:.2} s means",
+        d.noise_m,
+        1.0 / d.noise_rate_hz
+    );
+    if !d.least_error_half_width_s.is_finite() {
+        format!(
+            "{rule}: unbounded (the path shows no noise or no change of acceleration; the quartic's is held to ±{MAX_HALF_WIDTH_S} s)"
+        )
+    } else if d.quadratic_half_width_s > d.least_error_half_width_s * (1.0 + 1e-9) {
+        format!(
+            "{rule}, ±{:.2} s, raised to ±{:.2} s by {floor}",
+            d.least_error_half_width_s, d.quadratic_half_width_s
+        )
+    } else {
+        format!("{rule}, ±{:.2} s", d.quadratic_half_width_s)
+    }
 }
 
 /// The statement of each derivation.
@@ -815,5 +851,58 @@ mod tests {
                 assert!(e < eo, "{sigma}: rms {e} at {how:?}, {eo} at ×{k}");
             }
         }
+    }
+
+    /// The statement says whether the rule or a floor set the window.
+    #[test]
+    fn the_derivation_says_when_a_floor_and_not_the_rule_set_its_window() {
+        let d = PathDerivation {
+            fixes: 3000,
+            rate_hz: 10.0,
+            noise_m: 0.05,
+            noise_rate_hz: 10.0,
+            a_dd_rms: 20.0,
+            least_error_half_width_s: 0.57,
+            quadratic_half_width_s: 0.57,
+            half_width_s: 0.57 * quartic_widening(),
+        };
+        let text = how_accel_lat(&d);
+        assert!(text.contains("least error for the path's white noise of 0.050 m in its 0.10 s means, ±0.57 s, widened 1.65×"), "{text}");
+        assert!(!text.contains("floor"), "{text}");
+        // The rule's 0.31 s on a 100 Hz path raised to the 0.5 s floor.
+        let raised = PathDerivation {
+            rate_hz: 100.0,
+            least_error_half_width_s: 0.31,
+            quadratic_half_width_s: MIN_HALF_WIDTH_S,
+            half_width_s: MIN_HALF_WIDTH_S * quartic_widening(),
+            ..d
+        };
+        let text = how_accel_lat(&raised);
+        assert!(
+            text.contains("±0.31 s, raised to ±0.50 s by the floor"),
+            "{text}"
+        );
+        let unmeasured = PathDerivation {
+            noise_m: f64::NAN,
+            least_error_half_width_s: f64::NAN,
+            quadratic_half_width_s: MIN_HALF_WIDTH_S,
+            ..d
+        };
+        let text = how_accel_lat(&unmeasured);
+        assert!(
+            text.contains("the path's noise could not be measured"),
+            "{text}"
+        );
+        let unbounded = PathDerivation {
+            least_error_half_width_s: f64::INFINITY,
+            quadratic_half_width_s: f64::INFINITY,
+            half_width_s: MAX_HALF_WIDTH_S,
+            ..d
+        };
+        let text = how_accel_lat(&unbounded);
+        assert!(
+            text.contains("over ±2.00 s") && text.contains("unbounded"),
+            "{text}"
+        );
     }
 }
