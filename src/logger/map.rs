@@ -289,6 +289,28 @@ fn same_name(a: &str, b: &str) -> bool {
     n(a) == n(b)
 }
 
+/// Whether logged channel `l` is the logger's own calculation from its GPS, not a sensor:
+/// RaceChrono's `lateral_acc`/`longitudinal_acc` of source `calc` (a repeated name carries
+/// its source in brackets, `lateral_acc (calc)`; an unrepeated one is the calculation),
+/// and Harry's LapTimer's accelerations when its `ACCELERATIONSOURCE` is CALCULATED
+/// (`accel_from_gps`).
+fn computed_from_gps(format: Option<LogFormat>, l: &Logged, accel_from_gps: bool) -> bool {
+    match format {
+        Some(LogFormat::RaceChrono) => {
+            let (base, source) = match l.title.split_once(" (") {
+                Some((b, rest)) => (b, rest.trim_end_matches(')')),
+                None => (l.title.as_str(), "calc"),
+            };
+            source == "calc"
+                && (same_name(base, "lateral_acc") || same_name(base, "longitudinal_acc"))
+        }
+        Some(LogFormat::HarrysLapTimer) => {
+            accel_from_gps && units::lookup_as(&l.unit, Quantity::Acceleration).is_some()
+        }
+        _ => false,
+    }
+}
+
 /// What a converted logger file holds.
 struct Scan {
     logged: Vec<Logged>,
@@ -688,15 +710,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                 _ => "sign taken as logged (left positive); checked against the GPS path when the file has one".into(),
             };
         }
-        // A repeated name carries its source in brackets (`lateral_acc (calc)`).
-        let (base, source) = match l.title.split_once(" (") {
-            Some((b, rest)) => (b, rest.trim_end_matches(')')),
-            None => (l.title.as_str(), "calc"),
-        };
-        if format == Some(LogFormat::RaceChrono)
-            && (same_name(base, "lateral_acc") || same_name(base, "longitudinal_acc"))
-            && source == "calc"
-        {
+        if format == Some(LogFormat::RaceChrono) && computed_from_gps(format, l, accel_from_gps) {
             from_gps = true;
             let calc = "source 'calc': RaceChrono derives it from GPS (speed and heading), not an accelerometer: smoothed and late in fast transients";
             note = if note.is_empty() {
@@ -750,7 +764,20 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         });
     }
     let axes = if xy && signals.contains_key(&Signal::Speed) {
-        check_axes(path, data, &logged, &mut signals, &mut fed_by, &mut missing)?
+        let gps_computed: Vec<(String, String)> = logged
+            .iter()
+            .filter(|l| computed_from_gps(format, l, accel_from_gps))
+            .map(|l| (l.topic.clone(), l.field.clone()))
+            .collect();
+        check_axes(
+            path,
+            data,
+            &logged,
+            &gps_computed,
+            &mut signals,
+            &mut fed_by,
+            &mut missing,
+        )?
     } else {
         Vec::new()
     };
@@ -822,17 +849,20 @@ fn check_axes(
     path: &Path,
     data: &[u8],
     logged: &[Logged],
+    gps_computed: &[(String, String)],
     signals: &mut BTreeMap<Signal, Source>,
     fed_by: &mut Vec<FedBy>,
     missing: &mut Vec<(Signal, String)>,
 ) -> Result<Vec<AxisNote>> {
     use super::axes;
-    // Channels the logger computes from its GPS keep saying so on whichever axis they feed.
-    let from_gps: Vec<(String, String)> = signals
+    // Channels the logger computes from its GPS (`gps_computed`, whether mapped or not)
+    // say so on whichever axis they feed, a repair's included.
+    let mut from_gps: Vec<(String, String)> = signals
         .values()
         .filter(|s| s.from_gps)
         .map(|s| (s.topic.clone(), s.field.clone()))
         .collect();
+    from_gps.extend(gps_computed.iter().cloned());
     let accels: Vec<(&Logged, units::Unit)> = logged
         .iter()
         .filter_map(|l| units::lookup_as(&l.unit, Quantity::Acceleration).map(|u| (l, u)))

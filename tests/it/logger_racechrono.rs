@@ -377,3 +377,47 @@ fn a_gps_of_one_fix_a_second_is_said_and_gives_no_curvature() {
     assert!(out.join("gps20.lapmcap.mcap").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn an_accelerometers_lateral_acc_beside_the_calculated_one_is_no_gps_channel() {
+    // A phone with an accelerometer: RaceChrono writes `lateral_acc` twice, its own
+    // calculation from the GPS (`calc`) and the sensor's (`acc`); the converter titles
+    // them `lateral_acc (calc)` and `lateral_acc (acc)`. Only the calculation is the GPS's.
+    let dir = common::tmp("logger-racechrono-acc");
+    let (rows, truth) = logger_util::drive(-100.0, 140.0, 20.0);
+    let text = filled_export(&rows, &truth, 20.0);
+    // The export with a second lateral_acc from the accelerometer, reading `sensor` of the
+    // calculation's value (its column 8 from 0).
+    let with_sensor = |sensor: &dyn Fn(&str) -> String| -> String {
+        let mut lines: Vec<String> = Vec::new();
+        for (i, l) in text.lines().enumerate() {
+            // The generated export's column names, units and sources (its lines 9-11 from 0).
+            lines.push(match i {
+                9 => format!("{l},lateral_acc"),
+                10 => format!("{l},G"),
+                11 => format!("{l},100: acc"),
+                _ if i > 11 => format!("{l},{}", sensor(l.split(',').nth(8).unwrap_or(""))),
+                _ => l.to_string(),
+            });
+        }
+        lines.join("\n") + "\n"
+    };
+    let lateral = |name: &str, csv: String| {
+        let p = dir.join(name);
+        std::fs::write(&p, csv).unwrap();
+        let (bytes, _) =
+            logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+        let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+        bm.require(&p).unwrap().signals[&Signal::AccelLat].clone()
+    };
+    // The sensor is mapped, and it is not taken for a channel computed from the GPS.
+    let lat = lateral("acc.csv", with_sensor(&|a| a.to_string()));
+    assert_eq!(lat.field, "lateral_acc_acc", "{lat:?}");
+    assert!(!lat.from_gps, "{lat:?}");
+    // With the sensor dead (one value throughout), the calculation is mapped, titled with
+    // its source, and known to be the GPS's.
+    let lat = lateral("dead.csv", with_sensor(&|_| "0.0000".to_string()));
+    assert_eq!(lat.field, "lateral_acc_calc", "{lat:?}");
+    assert!(lat.from_gps, "{lat:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
