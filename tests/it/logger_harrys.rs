@@ -104,3 +104,59 @@ fn harrys_malformed_names_line_and_column() {
     assert_eq!(field, "row 2", "{msg}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn harrys_accelerations_calculated_from_gps_are_marked_as_the_gps() {
+    // ACCELERATIONSOURCE 0 (CALCULATED): LATERALG and LINEALG are LapTimer's own
+    // calculation from the GPS, and the map says so on both axes; 1 (MEASURED, the
+    // generator's) is the phone's accelerometer.
+    let dir = common::tmp("logger-harrys-calc");
+    let (rows, truth) = logger_util::drive(-100.0, 130.0, 10.0);
+    let measured = logger_util::harrys_csv(&rows, &truth, START);
+    let col = measured
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .position(|n| n.starts_with("ACCELERATIONSOURCE"))
+        .unwrap();
+    let calculated: String = measured
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i < 2 {
+                return format!("{l}\n");
+            }
+            let mut cells: Vec<&str> = l.split(',').collect();
+            cells[col] = "0";
+            format!("{}\n", cells.join(","))
+        })
+        .collect();
+    for (name, text, want) in [
+        ("measured.csv", &measured, false),
+        ("calculated.csv", &calculated, true),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let (bytes, r) =
+            logger::convert_to_bytes_with_report(&p, &ConvertOptions::default()).unwrap();
+        assert_eq!(
+            r.notes
+                .iter()
+                .any(|n| n.contains("ACCELERATIONSOURCE is CALCULATED")),
+            want,
+            "{name}: {:?}",
+            r.notes
+        );
+        let bm = logger::builtin_map(&p, &bytes).unwrap().unwrap();
+        let map = bm.require(&p).unwrap();
+        for s in [Signal::AccelLat, Signal::AccelLong] {
+            assert_eq!(
+                map.signals[&s].from_gps, want,
+                "{name}: {s:?} {:?}",
+                map.signals[&s]
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
