@@ -364,11 +364,7 @@ fn scan(path: &Path, data: &[u8]) -> Result<Option<Scan>> {
                         .metadata
                         .get("format")
                         .and_then(|f| LogFormat::from_tag(f));
-                    gps_update_hz = m
-                        .metadata
-                        .get(super::GPS_UPDATE_KEY)
-                        .and_then(|r| r.parse::<f64>().ok())
-                        .filter(|r| r.is_finite() && *r > 0.0);
+                    gps_update_hz = super::gps_rate_of(&m.metadata);
                     accel_from_gps = m
                         .metadata
                         .get(super::ACCEL_FROM_GPS_KEY)
@@ -657,7 +653,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
             continue;
         };
         let (mut scale, mut offset, mut note) = (u.scale, u.offset, String::new());
-        let mut from_gps = false;
+        let from_gps = computed_from_gps(format, l, accel_from_gps);
         if l.unit.trim().is_empty() && s == Signal::Throttle {
             note = "no unit in the file: taken as %".into();
         }
@@ -710,8 +706,7 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
                 _ => "sign taken as logged (left positive); checked against the GPS path when the file has one".into(),
             };
         }
-        if format == Some(LogFormat::RaceChrono) && computed_from_gps(format, l, accel_from_gps) {
-            from_gps = true;
+        if format == Some(LogFormat::RaceChrono) && from_gps {
             let calc = "source 'calc': RaceChrono derives it from GPS (speed and heading), not an accelerometer: smoothed and late in fast transients";
             note = if note.is_empty() {
                 calc.to_string()
@@ -733,7 +728,6 @@ pub fn builtin_map(path: &Path, data: &[u8]) -> Result<Option<BuiltinMap>> {
         if format == Some(LogFormat::HarrysLapTimer)
             && matches!(s, Signal::AccelLong | Signal::AccelLat)
         {
-            from_gps = accel_from_gps;
             let what = "Harry's LapTimer acceleration, as logged (LapTimer's own, from the phone or calculated from GPS: see ACCELERATIONSOURCE); checked against the GPS path";
             note = if note.is_empty() {
                 what.into()
@@ -857,12 +851,6 @@ fn check_axes(
     use super::axes;
     // Channels the logger computes from its GPS (`gps_computed`, whether mapped or not)
     // say so on whichever axis they feed, a repair's included.
-    let mut from_gps: Vec<(String, String)> = signals
-        .values()
-        .filter(|s| s.from_gps)
-        .map(|s| (s.topic.clone(), s.field.clone()))
-        .collect();
-    from_gps.extend(gps_computed.iter().cloned());
     let accels: Vec<(&Logged, units::Unit)> = logged
         .iter()
         .filter_map(|l| units::lookup_as(&l.unit, Quantity::Acceleration).map(|u| (l, u)))
@@ -1060,7 +1048,7 @@ fn check_axes(
                 // Against dv/dt or v·ψ̇ of the speed as logged: a speed ingest repairs
                 // by a factor takes this gain with it.
                 speed_referenced: sig != Signal::YawRate && axis.gain_applied.abs() != 1.0,
-                from_gps: from_gps.contains(&(l.topic.clone(), l.field.clone())),
+                from_gps: gps_computed.contains(&(l.topic.clone(), l.field.clone())),
                 ..Source::new(&l.topic, &l.field, scale, offset)
             },
         );

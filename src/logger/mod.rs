@@ -220,14 +220,16 @@ pub fn stated_gps_rate(data: &[u8]) -> Option<f64> {
         .metadata_indexes
         .iter()
         .filter(|m| m.name == HEADER_RECORD)
-        .find_map(|mi| {
-            mcap::read::metadata(data, mi)
-                .ok()?
-                .metadata
-                .get(GPS_UPDATE_KEY)?
-                .parse::<f64>()
-                .ok()
-        })
+        .find_map(|mi| gps_rate_of(&mcap::read::metadata(data, mi).ok()?.metadata))
+}
+
+/// The GPS update rate [Hz] a header record's entries state ([`GPS_UPDATE_KEY`]): a
+/// finite rate above zero, else `None`.
+pub(crate) fn gps_rate_of(header: &std::collections::BTreeMap<String, String>) -> Option<f64> {
+    header
+        .get(GPS_UPDATE_KEY)?
+        .parse::<f64>()
+        .ok()
         .filter(|r| r.is_finite() && *r > 0.0)
 }
 
