@@ -81,15 +81,24 @@ fn a_lat_max_error(got: &Envelope, want: &Envelope) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Asserts each error within `bound` (relative), naming the parameter.
+fn assert_within(label: &str, e: &[f64; 5], bound: [f64; 5]) {
+    for ((name, err), b) in ["c1", "c2", "c3", "r+", "r-"].iter().zip(e).zip(bound) {
+        assert!(err.abs() < b, "{label}: {name} {err:+.3e}, bound ±{b:.1e}");
+    }
+}
+
 /// σ = 0.3 m/s² on both axes and 10 % fast-transition points inside, 5,000 points (a lap's
-/// grip-limited set). c1, c3, r± are within 5 % and a_lat,max(v) within 1 % everywhere.
+/// grip-limited set), the paper's fit. The bounds are the accuracy reached (seed 7, a
+/// deterministic fit) with about half again as margin: c1 −1.13 %, c3 −0.66 %, r⁺
+/// −0.77 %, r⁻ −0.11 %, a_lat,max(v) 0.34 % at worst over 20–85 m/s.
 /// c2 alone is printed, not asserted: with c2·v only 0.4–1.7 of 13–22 m/s² and the
 /// monomials v², v, 1 nearly collinear over 20–85 m/s, its statistical spread at this
 /// sample size is ~10–20 % (12 seeds: rms 11 %), and the scipy reference lands on the
 /// same c2 (see objective_matches_the_scipy_reference). Every parameter including c2 is
-/// checked at 5 % where the data determine it, in many_noisy_points_recover_every_parameter.
+/// checked where the data determine it, in many_noisy_points_recover_every_parameter.
 #[test]
-fn noisy_points_with_fast_transitions_recover_within_five_percent() {
+fn noisy_points_with_fast_transitions_recover_the_envelope() {
     let pts = noisy_points(5000, 7);
     let r = fit(&pts, &FitOptions::paper()).unwrap();
     let at_truth = objective(&REFERENCE_ENVELOPE, &pts);
@@ -99,20 +108,18 @@ fn noisy_points_with_fast_transitions_recover_within_five_percent() {
     let ea = a_lat_max_error(&r.envelope, &REFERENCE_ENVELOPE);
     println!("noisy: largest a_lat,max(v) error over 20..85 m/s {ea:.2e}");
     assert!(r.converged);
-    for (name, err) in ["c1", "c3", "r+", "r-"]
-        .iter()
-        .zip([e[0], e[2], e[3], e[4]])
-    {
-        assert!(err.abs() < 0.05, "{name}: {err:+.3e}");
-    }
-    assert!(ea < 0.01, "a_lat,max error {ea}");
+    // c2 unbounded (see above).
+    assert_within("noisy", &e, [0.017, f64::INFINITY, 0.01, 0.012, 0.002]);
+    assert!(ea < 0.005, "a_lat,max error {ea}");
     assert!(r.objective <= at_truth, "{} > {at_truth}", r.objective);
 }
 
 /// With enough points for the data to pin c2 down (100,000: its spread is then ~2–3 %),
-/// every parameter of the noisy, contaminated set is within 5 %.
+/// every parameter of the noisy, contaminated set is recovered. Reached (seed 3): c1
+/// −0.025 %, c2 +0.63 %, c3 −0.23 %, r⁺ −0.50 %, r⁻ −0.12 %; the bounds leave about half
+/// again as margin.
 #[test]
-fn many_noisy_points_recover_every_parameter_within_five_percent() {
+fn many_noisy_points_recover_every_parameter() {
     let pts = noisy_points(100_000, 3);
     let r = fit(&pts, &FitOptions::paper()).unwrap();
     let at_truth = objective(&REFERENCE_ENVELOPE, &pts);
@@ -120,9 +127,7 @@ fn many_noisy_points_recover_every_parameter_within_five_percent() {
     println!("noisy 100k: objective at the true parameters {at_truth:.6}");
     let e = errors("noisy 100k", &r.envelope, &REFERENCE_ENVELOPE);
     assert!(r.converged);
-    for (name, err) in ["c1", "c2", "c3", "r+", "r-"].iter().zip(e) {
-        assert!(err.abs() < 0.05, "{name}: {err:+.3e}");
-    }
+    assert_within("noisy 100k", &e, [0.001, 0.01, 0.0035, 0.0075, 0.002]);
     assert!(r.objective <= at_truth);
 }
 
@@ -266,8 +271,12 @@ fn cli_fit_prints_the_envelope_json() {
     std::fs::write(&json, &out.stdout).unwrap();
     let env = read_envelope_json(&json).unwrap();
     let e = errors("cli", &env, &REFERENCE_ENVELOPE);
-    assert!(e[3].abs() < 0.05 && e[4].abs() < 0.05);
-    assert!(a_lat_max_error(&env, &REFERENCE_ENVELOPE) < 0.02);
+    let ea = a_lat_max_error(&env, &REFERENCE_ENVELOPE);
+    println!("cli: largest a_lat,max(v) error over 20..85 m/s {ea:.2e}");
+    // 1,000 points, the default fit; reached (seed 9): r⁺ +0.84 %, r⁻ −0.07 %,
+    // a_lat,max 1.38 % at worst over 20–85 m/s.
+    assert!(e[3].abs() < 0.0125 && e[4].abs() < 0.002, "{e:?}");
+    assert!(ea < 0.02, "a_lat,max error {ea}");
     let keys: Vec<String> =
         serde_json::from_slice::<serde_json::Map<String, serde_json::Value>>(&out.stdout)
             .unwrap()
@@ -344,8 +353,10 @@ fn cli_fit_bad_input_is_a_one_line_error_with_exit_code_2() {
 /// simulator's 100 Hz telemetry with sensor noise, through MCAP and ingest), plus 10 %
 /// off-limit points strictly inside the envelope. c2 is weakly determined (v², v and 1
 /// are nearly collinear over the speed range), so the laps of a whole session are pooled.
+/// Reached (seed 21): c1 −0.19 %, c2 +2.7 %, c3 −0.20 %, r⁺ −0.22 %, r⁻ +0.09 %; the
+/// bounds leave about half again as margin (the acceptance is r± 1.5 %).
 #[test]
-fn simulated_session_with_fast_transitions_recovers_within_five_percent() {
+fn simulated_session_with_fast_transitions_recovers_the_envelope() {
     use lapmcap::ingest::ChannelMap;
     use lapmcap::lap::{LapTable, TableOptions};
     use lapmcap::sim::{self, SimOptions, SimTrack};
@@ -413,9 +424,10 @@ fn simulated_session_with_fast_transitions_recovers_within_five_percent() {
         report.objective,
         at_truth
     );
-    assert!(
-        e.iter().all(|x| x.abs() < 0.05),
-        "every parameter within 5 %: {e:?}"
+    assert_within(
+        "simulated session",
+        &e,
+        [0.003, 0.04, 0.003, 0.0035, 0.0015],
     );
     assert!(report.objective <= at_truth);
 }

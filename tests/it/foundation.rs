@@ -90,9 +90,11 @@ fn round_trip_lap_length_time_and_curvature() {
     );
     assert!(len_err < 0.002, "lap length within 0.2 %");
     assert!(time_err < 0.05, "lap time within 0.05 s");
+    // Reached (auto takes the yaw rate): 0.59 % of the RMS curvature; issue 21's
+    // acceptance is 2 %.
     assert!(
-        g_err < 0.05 * g_rms,
-        "curvature RMS error under 5 % of the RMS curvature"
+        g_err < 0.01 * g_rms,
+        "curvature RMS error under 1 % of the RMS curvature"
     );
     // The other methods reconstruct the same curvature.
     for source in [
@@ -118,7 +120,18 @@ fn round_trip_lap_length_time_and_curvature() {
             e,
             100.0 * e / g_rms
         );
-        assert!(e < 0.10 * g_rms, "{source} curvature within 10 %");
+        // Reached: yaw rate 0.59 %, x/y 4.27 % (the path's second derivative, σ 8 m),
+        // fused 0.85 %.
+        let bound = match source {
+            CurvatureSource::Xy => 0.055,
+            CurvatureSource::Fused => 0.0125,
+            _ => 0.01,
+        };
+        assert!(
+            e < bound * g_rms,
+            "{source} curvature within {:.2} %",
+            100.0 * bound
+        );
         if source == CurvatureSource::Fused {
             let f = t2.curvature.fusion.as_ref().expect("the fusion's report");
             println!("  fusion: {f:?}");

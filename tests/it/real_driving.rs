@@ -155,10 +155,11 @@ fn simulated_real_driving_recovers_the_envelope_the_car_and_problem_1() {
         );
     }
     // The new rules hold the acceptance; the throttle rule alone with the asymmetric loss
-    // misses it.
-    assert!(a_new < 0.03, "a_lat,max {a_new}");
+    // misses it. Reached: a_lat,max 0.25 %, r⁺ +0.90 %, r⁻ +0.59 % (issue 21's
+    // acceptance: 1 % and 1.5 %); the bounds leave about half again as margin.
+    assert!(a_new < 0.004, "a_lat,max {a_new}");
     assert!(
-        rp_new.abs() < 0.05 && rn_new.abs() < 0.05,
+        rp_new.abs() < 0.0135 && rn_new.abs() < 0.009,
         "r± {rp_new} {rn_new}"
     );
     assert!(
@@ -197,7 +198,8 @@ fn simulated_real_driving_recovers_the_envelope_the_car_and_problem_1() {
         id.coasting.used,
         id.coasting.samples
     );
-    assert!(ep.abs() < 0.05 && ed.abs() < 0.05);
+    // Reached: P/m +0.12 %, c_d0/m +0.36 % (acceptance 3 %).
+    assert!(ep.abs() < 0.003 && ed.abs() < 0.006, "{ep} {ed}");
     assert_eq!(
         new.vehicle.chassis.mass_kg, 1000.0,
         "the stated default mass"
@@ -219,7 +221,8 @@ fn simulated_real_driving_recovers_the_envelope_the_car_and_problem_1() {
         100.0 * (p1_new / p1_true - 1.0),
         new.table.euler_time_s
     );
-    assert!((p1_new / p1_true - 1.0).abs() < 0.005);
+    // Reached: −0.10 %.
+    assert!((p1_new / p1_true - 1.0).abs() < 0.0025);
 }
 
 #[test]
