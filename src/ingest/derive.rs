@@ -35,6 +35,7 @@ pub fn derivable(map: &ChannelMap, sig: Signal) -> bool {
         Signal::AccelLong => has(Signal::Speed),
         Signal::AccelLat => has(Signal::Speed) && has(Signal::X) && has(Signal::Y),
         Signal::Throttle => has(Signal::Speed),
+        Signal::YawRate => has(Signal::Speed) && has(Signal::Course),
         _ => false,
     }
 }

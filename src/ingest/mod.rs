@@ -6,6 +6,7 @@
 
 pub mod align;
 pub mod checks;
+pub mod course_rate;
 pub mod decode;
 pub mod derive;
 pub mod map;
@@ -410,6 +411,35 @@ pub fn read_telemetry_bytes(
         };
         cols.insert(sig, col);
         derived.push(derive::Derived { signal: sig, how });
+    }
+    // A yaw rate when the file logs none, from the GPS course (one derivative of the
+    // receiver's Doppler heading, where the path's positions need two), on a session
+    // whose lateral acceleration, if any, is the GPS's too (derived from the path, or
+    // computed by the logger from its GPS): an accelerometer of the car's own stays the
+    // curvature's sensor.
+    let lateral_is_gps = !cols.contains_key(&Signal::AccelLat)
+        || derived.iter().any(|d| d.signal == Signal::AccelLat)
+        || map
+            .signals
+            .get(&Signal::AccelLat)
+            .is_some_and(|src| src.from_gps);
+    let course = series.get(&Signal::Course).filter(|_| {
+        lateral_is_gps
+            && !cols.contains_key(&Signal::YawRate)
+            && derive::derivable(map, Signal::YawRate)
+    });
+    if let Some(sc) = course {
+        let tc: Vec<f64> = sc
+            .iter()
+            .map(|p| (p.0 as i128 - t0_ns as i128) as f64 * 1e-9)
+            .collect();
+        let chi: Vec<f64> = sc.iter().map(|p| p.1).collect();
+        let (col, d) = course_rate::yaw_rate(&t, &cols[&Signal::Speed], &tc, &chi);
+        cols.insert(Signal::YawRate, col);
+        derived.push(derive::Derived {
+            signal: Signal::YawRate,
+            how: course_rate::how_yaw_rate(&d),
+        });
     }
     // A stand-in throttle when the file logs none, from dv/dt of the speed (the car's
     // real acceleration, whatever an accelerometer's mount adds).

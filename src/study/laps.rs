@@ -325,6 +325,9 @@ fn slow_gps_curvature(samples: &LapSamples, table: &LapTable) -> Vec<String> {
             _ => return Vec::new(),
         },
         CurvatureSource::Xy => "the GPS path",
+        CurvatureSource::YawRate if samples.derived.contains(&Signal::YawRate) => {
+            "a yaw rate derived from the GPS course"
+        }
         CurvatureSource::Course => "the GPS course",
         CurvatureSource::ALat if samples.derived.contains(&Signal::AccelLat) => {
             "a_lat derived from the GPS path"

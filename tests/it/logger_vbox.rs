@@ -129,8 +129,9 @@ fn vbo_laptiming_line_used_only_when_crossed() {
     );
     assert_eq!(series(&bytes, "/logger/laps", "lap").len(), truth.len() + 1);
     // From the command line: inspect lists the crossings and says the GPS-only log's
-    // accelerations are derived from the speed and the path (its suggested map takes no
-    // coordinate for one); ingest goes through and says so on stderr.
+    // accelerations are derived from the speed and the path and its yaw rate from the
+    // heading (its suggested map takes no coordinate for one); ingest goes through and
+    // says so on stderr.
     let o = std::process::Command::new(common::bin())
         .args(["inspect", p.to_str().unwrap(), "--json"])
         .output()
@@ -147,7 +148,11 @@ fn vbo_laptiming_line_used_only_when_crossed() {
         .iter()
         .map(|d| d["signal"].as_str().unwrap())
         .collect();
-    assert_eq!(derived, vec!["accel_long", "accel_lat"], "{v:#}");
+    assert_eq!(
+        derived,
+        vec!["accel_long", "accel_lat", "yaw_rate"],
+        "{v:#}"
+    );
     let suggested = v["suggested_map"].as_str().unwrap_or("");
     assert!(
         !suggested.contains("field = \"lat\"") && !suggested.contains("field = \"long\""),

@@ -274,9 +274,21 @@ fn a_gps_course_gives_a_gps_only_lap_its_curvature() {
         ..StudyOptions::default()
     };
     let asked = Study::run(&Input::open(&path).unwrap(), &opts, &NoProgress).unwrap();
-    // The course closes by construction: auto compares the others and keeps the path's.
+    // With the course, the lap's yaw rate is derived from it (the receiver's Doppler
+    // heading: one derivative, where the path's positions need two), and auto takes it;
+    // without the course, a_lat derived from the path.
     let c = &auto.table.curvature;
-    assert_eq!(c.source, without.table.curvature.source, "{}", c.choice);
+    assert_eq!(c.source, CurvatureSource::YawRate, "{}", c.choice);
+    assert!(
+        auto.session
+            .telemetry
+            .derived
+            .iter()
+            .any(|d| d.signal == Signal::YawRate && d.how.contains("GPS course")),
+        "{:?}",
+        auto.session.telemetry.derived
+    );
+    assert_eq!(without.table.curvature.source, CurvatureSource::ALat);
     let closure = c
         .closures
         .iter()
@@ -284,17 +296,19 @@ fn a_gps_course_gives_a_gps_only_lap_its_curvature() {
         .expect("the course's closure reported");
     assert!(closure.closure_error.abs() < 0.002, "{closure:?}");
     assert_eq!(asked.table.curvature.source, CurvatureSource::Course);
-    let (e_course, e_auto) = (err(&asked), err(&auto));
+    let (e_course, e_auto, e_path) = (err(&asked), err(&auto), err(&without));
     println!(
-        "γ RMS error: course {:.2} %, auto {:.2} % ({})",
+        "γ RMS error: course {:.2} %, auto {:.2} % ({}), without the course {:.2} %",
         100.0 * e_course,
         100.0 * e_auto,
-        c.source
+        c.source,
+        100.0 * e_path
     );
-    // Reached: course 3.10 %, auto (a_lat derived from the path) 2.38 %, at a real
-    // receiver's course noise.
+    // Reached, at a real receiver's course noise: the course as asked (its heading
+    // smoothed over distance) 3.10 %, auto (the yaw rate derived from the course)
+    // 1.85 %, without the course (a_lat derived from the path) 2.38 %.
     assert!(e_course < 0.032, "course γ error {e_course}");
-    assert!((err(&without) - e_auto).abs() < 1e-12);
+    assert!(e_auto < 0.023 && e_auto < e_path, "{e_auto} {e_path}");
     // A course that turns the wrong way, or degrees read as radians: the map fix named.
     for (k, fix) in [
         (-1.0, "scale = 1 in [course]"),

@@ -193,9 +193,10 @@ const CV_SAMPLES: usize = 4000;
 /// The σ of a source smoothed as a rate (a_lat/v², yaw_rate/v, the course's −dχ/ds)
 /// chosen by leave-one-out cross-validation over [`CV_SIGMAS_M`], those at least half the
 /// median distance between samples; and its note (the per-sample noise of the raw γ that the score reads).
-/// For a signal derived from the GPS path, the narrowest σ of [`CV_SIGMAS_M`]: it is
-/// smooth already, its fits over the window of least error for the path's noise
-/// (`ingest::derive::accel_lat`), and a wider kernel only blurs it again. None for the
+/// For a signal derived from the GPS (a_lat from the path, the yaw rate from the course),
+/// the narrowest σ of [`CV_SIGMAS_M`]: it is smooth already, its fits over the window of
+/// least error for the GPS's noise (`ingest::derive::accel_lat`,
+/// `ingest::course_rate::yaw_rate`), and a wider kernel only blurs it again. None for the
 /// x/y path (positions are differentiated twice: their score would not measure the
 /// curvature's error) and when too few samples have neighbours.
 pub(super) fn cv_sigma(
@@ -213,7 +214,10 @@ pub(super) fn cv_sigma(
         let h = CV_SIGMAS_M[0];
         return Some((
             h,
-            format!("σ = {h} m: {sig} is derived from the GPS path, smoothed already by its fits over the window of least error for the path's noise"),
+            format!(
+                "σ = {h} m: {sig} is derived from the GPS {what}, smoothed already by its fits over the window of least error for the {what}'s noise",
+                what = if sig == Signal::YawRate { "course" } else { "path" }
+            ),
         ));
     }
     let num = lap.col(sig)?;
