@@ -274,6 +274,17 @@ fn a_gps_course_gives_a_gps_only_lap_its_curvature() {
         ..StudyOptions::default()
     };
     let asked = Study::run(&Input::open(&path).unwrap(), &opts, &NoProgress).unwrap();
+    // Fused asked for: the yaw rate and a_lat are the GPS's, not a second sensor.
+    let mut fused = opts.clone();
+    fused.table.curvature.source = CurvatureSource::Fused;
+    let e = Study::run(&Input::open(&path).unwrap(), &fused, &NoProgress)
+        .err()
+        .expect("no sensor to fuse with the path")
+        .to_string();
+    assert!(
+        e.contains("yaw-rate and a-lat are the GPS's") && e.contains("not a sensor of its own"),
+        "{e}"
+    );
     // With the course, the lap's yaw rate is derived from it (the receiver's Doppler
     // heading: one derivative, where the path's positions need two), and auto takes it;
     // without the course, a_lat derived from the path.

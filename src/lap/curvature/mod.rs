@@ -390,7 +390,20 @@ pub fn lap_curvature(
                 let why = if xy.is_none() {
                     "the lap has no x/y path".to_string()
                 } else if inertial.is_empty() {
-                    "the lap has neither yaw_rate nor accel_lat".to_string()
+                    let gps: Vec<String> = [CurvatureSource::YawRate, CurvatureSource::ALat]
+                        .into_iter()
+                        .filter(|s| candidates.iter().any(|c| c.source == *s))
+                        .map(|s| s.to_string())
+                        .collect();
+                    if gps.is_empty() {
+                        "the lap has neither yaw_rate nor accel_lat".to_string()
+                    } else {
+                        format!(
+                            "the lap's {} {} the GPS's (derived from its course or path, or computed by the logger from it), not a sensor of its own to fuse with the path",
+                            gps.join(" and "),
+                            if gps.len() == 1 { "is" } else { "are" }
+                        )
+                    }
                 } else {
                     fusion_notes.join("; ")
                 };
