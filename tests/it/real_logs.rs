@@ -277,10 +277,10 @@ fn a_gps_course_gives_a_gps_only_lap_its_curvature() {
     // Fused asked for: the yaw rate and a_lat are the GPS's, not a second sensor.
     let mut fused = opts.clone();
     fused.table.curvature.source = CurvatureSource::Fused;
-    let e = Study::run(&Input::open(&path).unwrap(), &fused, &NoProgress)
-        .err()
-        .expect("no sensor to fuse with the path")
-        .to_string();
+    let e = match Study::run(&Input::open(&path).unwrap(), &fused, &NoProgress) {
+        Ok(_) => panic!("fused with no sensor to fuse with the path"),
+        Err(e) => e.to_string(),
+    };
     assert!(
         e.contains("yaw-rate and a-lat are the GPS's") && e.contains("not a sensor of its own"),
         "{e}"
