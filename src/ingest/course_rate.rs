@@ -16,7 +16,10 @@
 
 use serde::Serialize;
 
-use super::derive::{fix_rate, MIN_FIXES_PER_WINDOW, NOISE_BIN_S};
+use super::derive::{
+    bin_means, convolve, fix_rate, noise_ms_through, second_derivative_weights, white_noise,
+    MIN_FIXES, MIN_FIXES_PER_WINDOW, MIN_SPEED_MPS, NOISE_BIN_S, NOISE_WEIGHTS_MAX_HZ,
+};
 use crate::numeric::stats::{window_quadratic, window_quartic};
 
 /// Half-width of the pilot fit [s] whose yaw rate gives the course's χ''' (at least
@@ -24,10 +27,6 @@ use crate::numeric::stats::{window_quadratic, window_quartic};
 pub const PILOT_HALF_WIDTH_S: f64 = 0.5;
 /// The widest half-width of the course's quartic fits [s].
 pub const MAX_HALF_WIDTH_S: f64 = 2.0;
-/// Fewest distinct fixes for the course's noise to be measured.
-const MIN_FIXES: usize = 10;
-/// Below this speed the course is not defined; the yaw rate is 0 there [m/s].
-pub const MIN_SPEED_MPS: f64 = 2.0;
 
 /// How much wider a local quartic's window is than a quadratic's for the same noise in
 /// its slope: the variance factors of their τ coefficients on a uniform window are 75/4
@@ -80,50 +79,11 @@ pub fn course_noise_of_means(tc: &[f64], chi: &[f64], rate: f64) -> Option<(f64,
         return None;
     }
     let bin = NOISE_BIN_S.max(1.0 / rate);
-    let n = tc.len().min(chi.len());
-    let (mut mt, mut mc) = (Vec::new(), Vec::new());
-    let mut i = 0;
-    while i < n {
-        let k = (tc[i] / bin).floor();
-        let (mut st, mut sc, mut c) = (0.0, 0.0, 0.0);
-        while i < n && (tc[i] / bin).floor() == k {
-            st += tc[i];
-            sc += chi[i];
-            c += 1.0;
-            i += 1;
-        }
-        mt.push(st / c);
-        mc.push(sc / c);
-    }
+    let (mt, m) = bin_means(tc, &[chi], bin);
     if mt.len() < MIN_FIXES {
         return None;
     }
-    let mut z2: Vec<f64> = mt
-        .windows(4)
-        .zip(mc.windows(4))
-        .filter_map(|(t, c)| {
-            // Σ_j c_j/Π_{k≠j}(t_j − t_k) over √Σ_j 1/Π²: the third divided difference
-            // scaled to the variance of one value.
-            let (mut num, mut den) = (0.0, 0.0);
-            for j in 0..4 {
-                let p: f64 = (0..4).filter(|&k| k != j).map(|k| t[j] - t[k]).product();
-                if p == 0.0 {
-                    return None;
-                }
-                num += c[j] / p;
-                den += 1.0 / (p * p);
-            }
-            let z = num / den.sqrt();
-            z.is_finite().then_some(z * z)
-        })
-        .collect();
-    if z2.len() < MIN_FIXES {
-        return None;
-    }
-    z2.sort_by(f64::total_cmp);
-    // The median of a χ²₁ variable is 0.4549 of its mean.
-    let var = crate::numeric::stats::quantile_sorted(&z2, 0.5) / 0.4549;
-    var.is_finite().then(|| (var.sqrt(), 1.0 / bin))
+    Some((white_noise(&mt, &[&m[0]])?, 1.0 / bin))
 }
 
 /// The weights of a local quadratic fit's slope over ±`h` on samples at `rate`,
@@ -134,23 +94,6 @@ fn slope_weights(h: f64, rate: f64) -> Vec<f64> {
     let s2: f64 = taus.iter().map(|t| t * t).sum();
     taus.iter().map(|t| t / (h * s2)).collect()
 }
-
-/// The weights of a local quadratic fit's second derivative over ±`h` at `rate`.
-fn second_derivative_weights(h: f64, rate: f64) -> Vec<f64> {
-    let k = (h * rate + 1e-9).floor() as i64;
-    let taus: Vec<f64> = (-k..=k).map(|j| j as f64 / (rate * h)).collect();
-    let (s0, s2, s4) = taus.iter().fold((0.0, 0.0, 0.0), |(a, b, c), t| {
-        (a + 1.0, b + t * t, c + t.powi(4))
-    });
-    let det = s0 * s4 - s2 * s2;
-    taus.iter()
-        .map(|t| 2.0 / (h * h) * (s0 * t * t - s2) / det)
-        .collect()
-}
-
-/// The highest rate at which the pilot's filters are sampled to take the noise's share
-/// of its mean square [Hz].
-const NOISE_WEIGHTS_MAX_HZ: f64 = 200.0;
 
 /// The yaw rate ψ̇ = −dχ/dt [rad/s] at the rows' times `t` (speeds `v`) from the course
 /// χ [rad, clockwise from north, wrapped or not] at its own times `tc`, and how. 0 where
@@ -211,16 +154,11 @@ pub fn yaw_rate(t: &[f64], v: &[f64], tc: &[f64], chi: &[f64]) -> (Vec<f64>, Cou
         // The course noise's own share of that mean square, through the pilot's slope and
         // second-derivative filters.
         let wrate = rate.min(NOISE_WEIGHTS_MAX_HZ);
-        let w1 = slope_weights(pilot_h, wrate);
-        let w2 = second_derivative_weights(pilot_h, wrate);
-        let mut ww = vec![0.0; w1.len() + w2.len() - 1];
-        for (i, a) in w1.iter().enumerate() {
-            for (j, b) in w2.iter().enumerate() {
-                ww[i + j] += a * b;
-            }
-        }
-        let sigma2 = noise * noise * wrate / noise_rate;
-        let noise_ms = sigma2 * ww.iter().map(|c| c * c).sum::<f64>();
+        let ww = convolve(
+            &slope_weights(pilot_h, wrate),
+            &second_derivative_weights(pilot_h, wrate),
+        );
+        let noise_ms = noise_ms_through(&ww, noise, noise_rate, wrate);
         let rms = (ms - noise_ms).max(0.0).sqrt();
         let h = slope_half_width(noise, noise_rate, rms);
         (rms, if h.is_finite() { h } else { f64::INFINITY })

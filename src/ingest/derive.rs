@@ -309,9 +309,9 @@ pub fn quartic_widening() -> f64 {
 /// The highest rate at which the pilot's filters are sampled to take the noise's share
 /// of its mean square [Hz] (their length goes as the rate, their convolution as its
 /// square).
-const NOISE_WEIGHTS_MAX_HZ: f64 = 200.0;
+pub(crate) const NOISE_WEIGHTS_MAX_HZ: f64 = 200.0;
 /// Fewest distinct fixes for the path's noise to be measured.
-const MIN_FIXES: usize = 10;
+pub(crate) const MIN_FIXES: usize = 10;
 
 /// How a_lat was derived from the GPS path: the fixes, their rate and white position
 /// noise, and the half-width of the fits chosen from them ([`accel_lat`]).
@@ -406,9 +406,7 @@ pub fn accel_lat(
         // filters' length on the rate).
         let wrate = rate.min(NOISE_WEIGHTS_MAX_HZ);
         let w = second_derivative_weights(pilot_h, wrate);
-        let ww = convolve(&w, &w);
-        let sigma2 = noise * noise * wrate / noise_rate;
-        let noise_ms = sigma2 * ww.iter().map(|c| c * c).sum::<f64>();
+        let noise_ms = noise_ms_through(&convolve(&w, &w), noise, noise_rate, wrate);
         let rms = (ms - noise_ms).max(0.0).sqrt();
         let h = mse_half_width(noise, noise_rate, rms);
         (rms, if h.is_finite() { h } else { f64::INFINITY })
@@ -481,7 +479,7 @@ fn turning(dx: &[[f64; 2]], dy: &[[f64; 2]], power: i32) -> Vec<f64> {
 
 /// The weights of a local quadratic fit's second derivative over ±`h` on samples at
 /// `rate`, uniformly spaced (the filter [`window_quadratic`] applies in the interior).
-fn second_derivative_weights(h: f64, rate: f64) -> Vec<f64> {
+pub(crate) fn second_derivative_weights(h: f64, rate: f64) -> Vec<f64> {
     let k = (h * rate + 1e-9).floor() as i64;
     let taus: Vec<f64> = (-k..=k).map(|j| j as f64 / (rate * h)).collect();
     // The even part of the normal equations: [Σ1 Στ²; Στ² Στ⁴]; c₂'s row of its inverse.
@@ -494,7 +492,14 @@ fn second_derivative_weights(h: f64, rate: f64) -> Vec<f64> {
         .collect()
 }
 
-fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
+/// The mean square that white noise of `noise` in means at `noise_rate` [Hz] (the same
+/// density at `rate`) leaves after the filter of `weights` at `rate`.
+pub(crate) fn noise_ms_through(weights: &[f64], noise: f64, noise_rate: f64, rate: f64) -> f64 {
+    let sigma2 = noise * noise * rate / noise_rate;
+    sigma2 * weights.iter().map(|c| c * c).sum::<f64>()
+}
+
+pub(crate) fn convolve(a: &[f64], b: &[f64]) -> Vec<f64> {
     let mut out = vec![0.0; a.len() + b.len() - 1];
     for (i, x) in a.iter().enumerate() {
         for (j, y) in b.iter().enumerate() {
@@ -518,9 +523,19 @@ pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
         return None;
     }
     let rate = fix_rate(&tp[..n])?;
-    let mut z2: Vec<f64> = Vec::with_capacity(2 * n);
-    for i in 0..n - 3 {
-        let ts = &tp[i..i + 4];
+    let sigma = white_noise(&tp[..n], &[&x[..n], &y[..n]])?;
+    rate.is_finite().then_some((sigma, rate))
+}
+
+/// The white noise of `channels` sampled at times `t` (one value per channel and time),
+/// pooled: the median over every four consecutive samples of each channel's third
+/// divided difference, scaled to the variance of one value ([`path_noise`]). `None`
+/// without one.
+pub(crate) fn white_noise(t: &[f64], channels: &[&[f64]]) -> Option<f64> {
+    let n = channels.iter().map(|c| c.len()).fold(t.len(), usize::min);
+    let mut z2: Vec<f64> = Vec::with_capacity(channels.len() * n);
+    for i in 0..n.saturating_sub(3) {
+        let ts = &t[i..i + 4];
         let mut w = [0.0f64; 4];
         for (j, wj) in w.iter_mut().enumerate() {
             let p: f64 = (0..4).filter(|k| *k != j).map(|k| ts[j] - ts[k]).product();
@@ -530,7 +545,7 @@ pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
         if !(norm.is_finite() && norm > 0.0) {
             continue;
         }
-        for c in [x, y] {
+        for c in channels {
             let d: f64 = w.iter().zip(&c[i..i + 4]).map(|(a, b)| a * b).sum();
             z2.push(d * d / norm);
         }
@@ -541,7 +556,34 @@ pub fn path_noise(tp: &[f64], x: &[f64], y: &[f64]) -> Option<(f64, f64)> {
     z2.sort_by(f64::total_cmp);
     // The median of a χ²₁ variable is 0.4549 of its mean.
     let var = crate::numeric::stats::quantile_sorted(&z2, 0.5) / 0.4549;
-    (var.is_finite() && rate.is_finite()).then(|| (var.sqrt(), rate))
+    var.is_finite().then(|| var.sqrt())
+}
+
+/// The means of `channels` over consecutive bins of `bin` seconds of the times `t`: the
+/// bins' mean times and each channel's means.
+pub(crate) fn bin_means(t: &[f64], channels: &[&[f64]], bin: f64) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let n = channels.iter().map(|c| c.len()).fold(t.len(), usize::min);
+    let mut mt = Vec::new();
+    let mut mc: Vec<Vec<f64>> = vec![Vec::new(); channels.len()];
+    let mut i = 0;
+    while i < n {
+        let k = (t[i] / bin).floor();
+        let (mut st, mut c) = (0.0, 0.0);
+        let mut sums = vec![0.0; channels.len()];
+        while i < n && (t[i] / bin).floor() == k {
+            st += t[i];
+            for (s, ch) in sums.iter_mut().zip(channels) {
+                *s += ch[i];
+            }
+            c += 1.0;
+            i += 1;
+        }
+        mt.push(st / c);
+        for (m, s) in mc.iter_mut().zip(&sums) {
+            m.push(s / c);
+        }
+    }
+    (mt, mc)
 }
 
 /// The span of the means whose noise sets the fits' window [s]: longer than a logger's
@@ -567,24 +609,8 @@ pub fn path_noise_of_means(tp: &[f64], x: &[f64], y: &[f64], rate: f64) -> Optio
         return None;
     }
     let bin = NOISE_BIN_S.max(1.0 / rate);
-    let n = tp.len().min(x.len()).min(y.len());
-    let (mut mt, mut mx, mut my) = (Vec::new(), Vec::new(), Vec::new());
-    let mut i = 0;
-    while i < n {
-        let k = (tp[i] / bin).floor();
-        let (mut st, mut sx, mut sy, mut c) = (0.0, 0.0, 0.0, 0.0);
-        while i < n && (tp[i] / bin).floor() == k {
-            st += tp[i];
-            sx += x[i];
-            sy += y[i];
-            c += 1.0;
-            i += 1;
-        }
-        mt.push(st / c);
-        mx.push(sx / c);
-        my.push(sy / c);
-    }
-    let (sigma, _) = path_noise(&mt, &mx, &my)?;
+    let (mt, m) = bin_means(tp, &[x, y], bin);
+    let (sigma, _) = path_noise(&mt, &m[0], &m[1])?;
     Some((sigma, 1.0 / bin))
 }
 
