@@ -448,10 +448,13 @@ pub struct FitSettings {
     /// Weight of the points inside the envelope with --fit-loss asymmetric or screened.
     #[arg(long, default_value_t = DEFAULT_INSIDE_WEIGHT, value_name = "W")]
     pub fit_inside_weight: f64,
-    /// Bounds of the fit: physical (a_lat,max non-decreasing with speed, and never more
-    /// than --fit-margin below a speed band's 95th-percentile cornering and braking) or
-    /// none (the paper's Problem 2 as printed).
-    #[arg(long, default_value = "physical", value_parser = ["physical", "none"])]
+    /// Bounds of the fit: physical (a_lat,max non-decreasing with speed; never more than
+    /// --fit-margin below a speed band's 95th-percentile cornering and braking, nor the
+    /// traction limit below the lap's achieved traction), combined (physical, and a
+    /// band's 95th-percentile normalised radius at most 1/(1 − --fit-margin), so that
+    /// points that corner and drive at once lie inside too) or none (the paper's
+    /// Problem 2 as printed).
+    #[arg(long, default_value = "physical", value_parser = ["physical", "combined", "none"])]
     pub fit_bounds: String,
     /// Margin of the percentile floors of the physical bounds (fraction).
     #[arg(long, default_value_t = FitBounds::default().percentile_margin.unwrap_or(0.1))]

@@ -256,8 +256,9 @@ fn fit_options(a: &FitSettings) -> FitOptions {
         loss: Loss::named(&a.fit_loss, a.fit_inside_weight).unwrap_or(Loss::Distance),
         bounds: match a.fit_bounds.as_str() {
             "none" => FitBounds::none(),
-            _ => FitBounds {
+            kind => FitBounds {
                 percentile_margin: Some(a.fit_margin),
+                combined: kind == "combined",
                 ..FitBounds::default()
             },
         },

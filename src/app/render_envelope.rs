@@ -174,6 +174,12 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
                     100.0 * (1.0 - m),
                     b.band_mps
                 ));
+                if b.combined {
+                    parts.push(format!(
+                        "each band's 95th-percentile normalised radius ≤ {:.3} (combined floor)",
+                        1.0 / (1.0 - m)
+                    ));
+                }
             }
             if exact {
                 parts.push("c2 ≥ 0 (Problem 1's SOCP exact)".to_string());

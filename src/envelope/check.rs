@@ -39,25 +39,38 @@ pub struct BandStats {
     pub cornering_points: usize,
 }
 
-/// The points in fixed bands of `band_mps` (from v = 0) holding at least `min_points`.
-pub fn band_stats(points: &[GlPoint], band_mps: f64, min_points: usize) -> Vec<BandStats> {
+/// The points grouped in fixed bands of `band_mps` (from v = 0), each band with its index
+/// k (speeds k·band_mps to (k + 1)·band_mps), only the bands holding at least
+/// `min_points`.
+pub fn band_points(
+    points: &[GlPoint],
+    band_mps: f64,
+    min_points: usize,
+) -> Vec<(usize, Vec<GlPoint>)> {
     let nb = points
         .iter()
         .map(|p| (p.v / band_mps) as usize + 1)
         .max()
         .unwrap_or(0);
-    let mut bands: Vec<Vec<&GlPoint>> = vec![Vec::new(); nb];
+    let mut bands: Vec<Vec<GlPoint>> = vec![Vec::new(); nb];
     for p in points {
-        bands[(p.v / band_mps) as usize].push(p);
+        bands[(p.v / band_mps) as usize].push(*p);
     }
     bands
-        .iter()
+        .into_iter()
         .enumerate()
         .filter(|(_, b)| b.len() >= min_points.max(1))
+        .collect()
+}
+
+/// The points in fixed bands of `band_mps` (from v = 0) holding at least `min_points`.
+pub fn band_stats(points: &[GlPoint], band_mps: f64, min_points: usize) -> Vec<BandStats> {
+    band_points(points, band_mps, min_points)
+        .iter()
         .map(|(k, b)| {
             let braking: Vec<f64> = b.iter().filter(|p| p.a_p < 0.0).map(|p| -p.a_p).collect();
             BandStats {
-                v_lo_mps: k as f64 * band_mps,
+                v_lo_mps: *k as f64 * band_mps,
                 v_hi_mps: (k + 1) as f64 * band_mps,
                 points: b.len(),
                 v_median_mps: median(b.iter().map(|p| p.v)).unwrap_or(0.0),

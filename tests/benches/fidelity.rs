@@ -28,7 +28,8 @@
 //! rows as JSON too, for a before/after comparison), `-- --fit-loss distance|asymmetric|trimmed|screened`
 //! (every case's fit loss instead of the default), `-- --inside-weight W` (the inside
 //! weight of the asymmetric or screened loss instead of the default; alone, the screened
-//! loss's), `-- --no-course` (the simulated sessions read without their GPS course, as
+//! loss's), `-- --fit-bounds combined` (the fit's bounds with the combined floor on the
+//! normalised radius too), `-- --no-course` (the simulated sessions read without their GPS course, as
 //! before it was logged), `-- --no-noise` (the simulated sessions without sensor noise:
 //! what is left is the estimators' own bias), `-- --dump DIR` (each simulated case's γ
 //! and the track's on the lap's grid, with the speed, as `DIR/<case>.csv`), `-- --keep`
@@ -244,6 +245,9 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
     if let Some(l) = fit_loss_arg() {
         sopts.envelope.fit.loss = l;
     }
+    if combined_floor() {
+        sopts.envelope.fit.bounds.combined = true;
+    }
     let study = match Input::open(&path).and_then(|i| Study::run(&i, &sopts, &NoProgress)) {
         Ok(s) => s,
         Err(e) => {
@@ -392,6 +396,9 @@ fn run_real(
     if let Some(l) = fit_loss_arg() {
         opts.envelope.fit.loss = l;
     }
+    if combined_floor() {
+        opts.envelope.fit.bounds.combined = true;
+    }
     let study = match Input::open(path).and_then(|i| Study::run(&i, &opts, &NoProgress)) {
         Ok(s) => s,
         Err(e) => {
@@ -416,6 +423,16 @@ fn curvature_arg() -> Option<lapmcap::lap::curvature::CurvatureSource> {
         s.parse()
             .expect("--curvature: auto, a-lat, yaw-rate, xy or fused")
     })
+}
+
+/// `--fit-bounds combined`: every case's fit with the combined floor on the normalised
+/// radius (`FitBounds::combined`) on top of the default bounds.
+fn combined_floor() -> bool {
+    match arg_value("--fit-bounds").as_deref() {
+        None | Some("physical") => false,
+        Some("combined") => true,
+        Some(other) => panic!("--fit-bounds: physical or combined, not {other}"),
+    }
 }
 
 /// `--fit-loss NAME`: every case's fit loss (the defaults' weights and σ).

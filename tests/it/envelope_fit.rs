@@ -300,6 +300,20 @@ fn cli_fit_prints_the_envelope_json() {
         "{text}"
     );
 
+    // The combined floor is asked for by name and named in the report's bounds.
+    assert!(!text.contains("combined floor"), "{text}");
+    let combined = Command::new(common::bin())
+        .args(["fit", "--fit-bounds", "combined"])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert!(combined.status.success());
+    let combined = String::from_utf8_lossy(&combined.stdout);
+    assert!(
+        combined.contains("each band's 95th-percentile normalised radius ≤ 1.111 (combined floor)"),
+        "{combined}"
+    );
+
     let constant = Command::new(common::bin())
         .args(["fit", "--json", "--fit-speed-model", "constant"])
         .arg(&csv)

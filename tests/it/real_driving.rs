@@ -649,3 +649,81 @@ fn a_lap_timer_file_without_throttle_identifies_the_f1_car_driven_as_real_driver
         100.0 * d_err
     );
 }
+
+/// Per 10 m/s band with at least 50 grip-limited nodes of `t`: (band's lower speed, the
+/// 95th percentile of those nodes' normalised radius under `e`), as issue 21 reads it.
+fn node_radius_bands(t: &lapmcap::lap::LapTable, e: &Envelope) -> Vec<(f64, f64)> {
+    let mut bands: std::collections::BTreeMap<i64, Vec<f64>> = Default::default();
+    for k in (0..t.n()).filter(|&k| t.grip_limited[k]) {
+        let a = e.a_lat_max(t.v_mps[k]);
+        let r = if t.a_p_mps2[k] >= 0.0 {
+            e.r_pos
+        } else {
+            e.r_neg
+        };
+        bands
+            .entry((t.v_mps[k] / 10.0).floor() as i64)
+            .or_default()
+            .push((t.a_lat_mps2[k] / a).hypot(t.a_p_mps2[k] / (r * a)));
+    }
+    bands
+        .into_iter()
+        .filter(|(_, r)| r.len() >= 50)
+        .map(|(b, r)| (10.0 * b as f64, quantile(r, 0.95).unwrap()))
+        .collect()
+}
+
+#[test]
+fn the_combined_floor_holds_the_motec_corner_exits_and_speeds_p1_up() {
+    // The real MoTeC laps corner and drive at once at 20–30 m/s beyond the half-ellipses
+    // through their pure limits: the default fit leaves 5 % of those nodes 20 % outside
+    // (lap 1). `--fit-bounds combined` holds every band's 95th percentile at
+    // 1/(1 − 0.1) of the grip-limited samples; Problem 1 then gains from the larger r⁺.
+    let input = Input::open(&sample1()).unwrap();
+    let base = StudyOptions {
+        identify: Some(IdentifyOptions::default()),
+        ..StudyOptions::default()
+    };
+    let mut combined = base.clone();
+    combined.envelope.fit.bounds.combined = true;
+    let mut worst_default: f64 = 0.0;
+    for lap in 1..=4 {
+        let run = |o: &StudyOptions| {
+            let s = Study::run(
+                &input,
+                &StudyOptions {
+                    lap: Some(lap),
+                    ..o.clone()
+                },
+                &NoProgress,
+            )
+            .unwrap();
+            let p1 = s.optimal.as_ref().unwrap().p1.lap_time_s / s.table.euler_time_s - 1.0;
+            (node_radius_bands(&s.table, &s.envelope.envelope), p1, s)
+        };
+        let (plain, p1_plain, _) = run(&base);
+        let (held, p1_held, s) = run(&combined);
+        println!("lap {lap}: default bands {plain:.3?}, P1 {:+.2} %; combined bands {held:.3?}, P1 {:+.2} %", 100.0 * p1_plain, 100.0 * p1_held);
+        worst_default = plain.iter().map(|b| b.1).fold(worst_default, f64::max);
+        // Reached: at most 1.105 (lap 1, 20–30 m/s) on the nodes.
+        for (lo, q) in &held {
+            assert!(*q < 1.12, "lap {lap} {lo} m/s: {q}");
+        }
+        let fit = s.envelope.fit.as_ref().unwrap();
+        assert!(
+            fit.active_bounds
+                .iter()
+                .any(|b| b.starts_with("combined floor")),
+            "lap {lap}: {:?}",
+            fit.active_bounds
+        );
+        // Reached: −3.60 / −3.75 / −5.26 / −4.32 % against the default's −2.25 / −2.68 /
+        // −2.90 / −3.40 %.
+        assert!(
+            p1_held < p1_plain - 0.009,
+            "lap {lap}: {p1_held} vs {p1_plain}"
+        );
+    }
+    // Reached: 1.203 (lap 1, 20–30 m/s).
+    assert!(worst_default > 1.19, "{worst_default}");
+}

@@ -201,6 +201,16 @@ pub struct FitBounds {
     /// the optimum below the accelerations the driver made. Empty: no such floors.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub achieved_traction: Vec<(f64, f64)>,
+    /// With `percentile_margin`: in every speed band with enough points, the 95th
+    /// percentile of the points' normalised radius √((a_lat/A)² + (a_p/(r·A))²) at most
+    /// 1/(1 − margin). The floors above hold each axis alone, as the a_lat,max floor is
+    /// the same bound on |a_lat|/A; this one holds the points that corner and drive (or
+    /// brake) at once, which a small r± leaves outside the envelope however large each
+    /// axis alone is (`--fit-bounds combined`). Off by default: on the real MoTeC laps it
+    /// holds those points only by raising the pure limits too, and Problem 1 comes out
+    /// 3.6–5.3 % faster than the laps (README, "The combined floor").
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub combined: bool,
 }
 
 fn yes() -> bool {
@@ -216,6 +226,7 @@ impl Default for FitBounds {
             min_band_points: 50,
             exact: true,
             achieved_traction: Vec::new(),
+            combined: false,
         }
     }
 }
@@ -1122,6 +1133,96 @@ mod tests {
             fit(&pts, &paper).unwrap().envelope,
             fit(&pts, &FitOptions::paper()).unwrap().envelope
         );
+    }
+
+    /// The largest 95th percentile of a 10 m/s band's normalised radius (bands of ≥ 50
+    /// points, as the fit's floors count them).
+    fn worst_band_radius(env: &Envelope, pts: &[GlPoint]) -> f64 {
+        crate::envelope::check::band_points(pts, 10.0, 50)
+            .iter()
+            .map(|(_, b)| {
+                let r = b
+                    .iter()
+                    .map(|p| crate::envelope::distance::normalised_radius(env, p));
+                crate::numeric::stats::quantile(r, 0.95).unwrap()
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn the_combined_floor_holds_points_that_corner_and_drive_at_once() {
+        // Points at the reference envelope's half-ellipses, but one in four of those
+        // between 30° and 60° around them (a twelfth of all) 25 % farther out: a car
+        // whose combined limit is larger than the half-ellipses through its pure limits.
+        // The default fit keeps the pure limits and leaves those outside; the combined
+        // floor holds each band's 95th percentile at 1/(1 − 0.1).
+        let env = REFERENCE_ENVELOPE;
+        let pts: Vec<GlPoint> = sample_points(&env, &SynthOptions::default())
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let a = env.a_lat_max(p.v);
+                let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
+                let angle = (p.a_p / (r * a))
+                    .abs()
+                    .atan2(p.a_lat.abs() / a)
+                    .to_degrees();
+                let f = if (30.0..60.0).contains(&angle) && i % 4 == 0 {
+                    1.25
+                } else {
+                    1.0
+                };
+                GlPoint {
+                    a_lat: f * p.a_lat,
+                    a_p: f * p.a_p,
+                    v: p.v,
+                }
+            })
+            .collect();
+        let plain = fit_given(&pts, SpeedKind::Quadratic);
+        let before = worst_band_radius(&plain.envelope, &pts);
+        assert!(before > 1.15, "{before}");
+        assert!(!plain
+            .active_bounds
+            .iter()
+            .any(|b| b.starts_with("combined")));
+        let mut opts = FitOptions {
+            speed_model: Some(SpeedKind::Quadratic),
+            ..FitOptions::default()
+        };
+        opts.bounds.combined = true;
+        let r = fit(&pts, &opts).unwrap();
+        let after = worst_band_radius(&r.envelope, &pts);
+        assert!(after <= (1.0 / 0.9) * (1.0 + 1e-9), "{after}");
+        assert!(after > 1.10, "the floor binds, not more: {after}");
+        assert!(
+            r.active_bounds
+                .iter()
+                .any(|b| b.starts_with("combined floor")),
+            "{:?}",
+            r.active_bounds
+        );
+        // On points at the paper's half-ellipses with noise the floor does not bind: the
+        // same envelope as without it, to the search's tolerance (9e-9 reached: trial
+        // points the floor rejects change the simplex's path, not its optimum).
+        let noisy = sample_points(
+            &env,
+            &SynthOptions {
+                noise_sigma: 0.3,
+                ..SynthOptions::default()
+            },
+        );
+        let plain = fit_given(&noisy, SpeedKind::Quadratic).envelope;
+        let with = fit(&noisy, &opts).unwrap();
+        assert!(!with.active_bounds.iter().any(|b| b.starts_with("combined")));
+        for (a, b) in [
+            (with.envelope.a_lat_max(20.0), plain.a_lat_max(20.0)),
+            (with.envelope.a_lat_max(85.0), plain.a_lat_max(85.0)),
+            (with.envelope.r_pos, plain.r_pos),
+            (with.envelope.r_neg, plain.r_neg),
+        ] {
+            assert!((a / b - 1.0).abs() < 1e-7, "{a} vs {b}");
+        }
     }
 
     /// The default fit with the speed model given.

@@ -13,15 +13,19 @@
 //! Admissible: r± > 0 and a_lat,max(v) > 0 over the data's speed range, and the
 //! [`FitBounds`] asked for — a_lat,max non-decreasing over that range, and in every speed
 //! band with enough points a_lat,max and the braking limit r⁻·a_lat,max at least
-//! (1 − margin) of the band's own 95th percentiles of |a_lat| and of braking, and c2 ≥ 0
+//! (1 − margin) of the band's own 95th percentiles of |a_lat| and of braking, the traction
+//! limit at least (1 − margin) of the lap's achieved traction, the band's 95th percentile
+//! of the points' normalised radius at most 1/(1 − margin) (the combined floor: points
+//! that corner and drive at once), and c2 ≥ 0
 //! (Problem 1's exactness domain, [`crate::envelope::EXACTNESS`]). The
 //! violation is graded, so a penalised trial point still tells the simplex which way
 //! to go.
 
 use super::{FitBounds, SpeedKind, MIN_SPEED_SPAN};
-use crate::envelope::check::{band_stats, BandStats};
+use crate::envelope::check::{band_points, band_stats, BandStats};
+use crate::envelope::distance::normalised_radius;
 use crate::envelope::{Envelope, GlPoint};
-use crate::numeric::stats::{least_squares, quantile};
+use crate::numeric::stats::{least_squares, median, quantile};
 
 /// a_lat,max as a quadratic through its values at the data's lowest, middle and highest
 /// speed, or a constant; and the floors of the bounds.
@@ -40,6 +44,28 @@ pub(super) struct SpeedModel {
     /// (speed, traction floor) per band of the lap's achieved traction within the data's
     /// speed range ([`FitBounds::achieved_traction`]).
     traction: Vec<(f64, f64)>,
+    /// The points of each band of the combined floor ([`FitBounds::combined`]), with the
+    /// band's median speed.
+    radius_bands: Vec<(f64, Vec<GlPoint>)>,
+    /// The largest 95th percentile of a band's normalised radius, 1/(1 − margin).
+    radius_limit: f64,
+}
+
+/// The 95th percentile of the normalised radius of `band` under `env` (the same
+/// quantile as [`quantile`]: linear between the order statistics), in O(n).
+fn radius_q95(env: &Envelope, band: &[GlPoint]) -> f64 {
+    let mut r: Vec<f64> = band.iter().map(|p| normalised_radius(env, p)).collect();
+    if r.iter().any(|x| !x.is_finite()) {
+        return f64::INFINITY;
+    }
+    let pos = 0.95 * (r.len() - 1) as f64;
+    let (i, f) = (pos.floor() as usize, pos - pos.floor());
+    let (_, lo, rest) = r.select_nth_unstable_by(i, f64::total_cmp);
+    let lo = *lo;
+    match rest.iter().copied().min_by(f64::total_cmp) {
+        Some(next) if f > 0.0 => lo + f * (next - lo),
+        _ => lo,
+    }
 }
 
 impl SpeedModel {
@@ -68,6 +94,16 @@ impl SpeedModel {
                 .collect(),
             None => Vec::new(),
         };
+        let (radius_bands, radius_limit) = match bounds.percentile_margin {
+            Some(m) if bounds.combined && m < 1.0 => (
+                band_points(points, bounds.band_mps, bounds.min_band_points)
+                    .into_iter()
+                    .map(|(_, b)| (median(b.iter().map(|p| p.v)).unwrap_or(0.0), b))
+                    .collect(),
+                1.0 / (1.0 - m),
+            ),
+            _ => (Vec::new(), f64::INFINITY),
+        };
         let kind = if v_max - v_min < MIN_SPEED_SPAN {
             SpeedKind::Constant
         } else {
@@ -83,6 +119,8 @@ impl SpeedModel {
             exact: bounds.exact,
             floors,
             traction,
+            radius_bands,
+            radius_limit,
         }
     }
 
@@ -292,7 +330,40 @@ impl SpeedModel {
                 }
             }
         }
+        if !self.radius_bands.is_empty() && a > 0.0 {
+            let env = self.envelope(th);
+            for (_, band) in &self.radius_bands {
+                let q = radius_q95(&env, band);
+                if q > self.radius_limit {
+                    v += ((q - self.radius_limit) / self.radius_limit).min(1e6);
+                }
+            }
+        }
         v
+    }
+
+    /// The largest ratio of a band's 95th-percentile normalised radius to the combined
+    /// floor's limit (≤ 1 where that floor holds).
+    fn radius_excess(&self, th: &[f64]) -> f64 {
+        let env = self.envelope(th);
+        self.radius_bands
+            .iter()
+            .map(|(_, b)| radius_q95(&env, b) / self.radius_limit)
+            .fold(0.0, f64::max)
+    }
+
+    /// θ with a_lat,max scaled up so that every band meets the combined floor (the radius
+    /// of every point falls by the same factor; the other floors only get easier).
+    fn combined_repair(&self, th: &[f64]) -> Vec<f64> {
+        let k = self.radius_excess(th);
+        let mut out = th.to_vec();
+        if k > 1.0 && k.is_finite() {
+            let n = out.len();
+            for a in &mut out[..n - 2] {
+                *a *= k * (1.0 + 1e-9);
+            }
+        }
+        out
     }
 
     /// The bounds that hold θ (within 0.1 % of binding), in words.
@@ -339,6 +410,14 @@ impl SpeedModel {
                 ));
             }
         }
+        for (speed, band) in &self.radius_bands {
+            if radius_q95(&env, band) >= self.radius_limit * 0.999 {
+                out.push(format!(
+                    "combined floor: 95th-percentile normalised radius {:.3} at {speed:.1} m/s",
+                    self.radius_limit
+                ));
+            }
+        }
         out
     }
 
@@ -362,7 +441,7 @@ impl SpeedModel {
     /// hull's maximum it can settle in a poor local minimum).
     pub(super) fn repaired_start(&self, th: &[f64]) -> Vec<f64> {
         if self.is_constant() {
-            return th.to_vec();
+            return self.combined_repair(th);
         }
         let lo = th[0];
         let hi = th[2].max(lo);
@@ -387,7 +466,7 @@ impl SpeedModel {
             .fold(out[4], f64::max);
         out[4] = rn * (1.0 + 1e-9);
         out[3] = self.traction_r_pos(&out);
-        out
+        self.combined_repair(&out)
     }
 
     /// A constant a_lat,max above every floor and the hull, with r± from `th`, raised to
@@ -409,7 +488,7 @@ impl SpeedModel {
         out.push(th[n - 2]);
         out.push(rn * (1.0 + 1e-9));
         out[n - 2] = self.traction_r_pos(&out);
-        out
+        self.combined_repair(&out)
     }
 }
 
@@ -536,6 +615,30 @@ mod tests {
         assert!(bounded.admissible(&[3.0, 3.4, 4.0, 1.0, 1.0]));
         // Rising at one end only (a maximum inside the range) is not non-decreasing.
         assert!(!bounded.admissible(&[3.0, 4.0, 3.9, 1.0, 1.0]));
+    }
+
+    #[test]
+    fn the_band_radius_percentile_is_the_sorted_quantile() {
+        let pts = sample_points(
+            &REFERENCE_ENVELOPE,
+            &SynthOptions {
+                n: 237,
+                noise_sigma: 0.4,
+                ..SynthOptions::default()
+            },
+        );
+        let env = Envelope {
+            c3: 11.0,
+            ..REFERENCE_ENVELOPE
+        };
+        for len in [1, 2, 20, 237] {
+            let band = &pts[..len];
+            let want = quantile(band.iter().map(|p| normalised_radius(&env, p)), 0.95).unwrap();
+            assert!(
+                (radius_q95(&env, band) - want).abs() <= 1e-12 * want,
+                "{len}"
+            );
+        }
     }
 
     #[test]
