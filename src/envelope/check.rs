@@ -4,7 +4,10 @@
 //! 95th-percentile |a_lat|, and the braking limit r⁻·a_lat,max against the band's
 //! 95th-percentile braking (−a_p), both at the band's median speed. A band that misses
 //! by more than the tolerance gets a warning with the numbers and the likely reason —
-//! whether the envelope is fitted or read from a file. An a_lat,max above a band's
+//! whether the envelope is fitted or read from a file. So does a band whose points reach
+//! past 1 + the tolerance in normalised radius (95th percentile), with each axis alone:
+//! where neither axis is past it, the points combine cornering with drive or braking
+//! beyond the half-ellipses. An a_lat,max above a band's
 //! |a_lat| is only a warning where the band's points do not reach the envelope in any
 //! direction, or where they hardly corner (then a_lat,max is extrapolated there). The
 //! same band statistics give the fit its percentile floors.
@@ -243,6 +246,30 @@ pub fn check_envelope(env: &Envelope, points: &[GlPoint], opts: &CheckOptions) -
                     100.0 * well_outside_share,
                     100.0 * opts.outside_margin
                 ));
+            } else if radius_q95 > 1.0 + opts.lateral_tolerance {
+                // Each axis alone against its limit: |a_lat|/A and |a_p|/(r·A).
+                let band_points = || points.iter().filter(inside_band);
+                let lateral = quantile(band_points().map(|p| (p.a_lat / env.a_lat_max(p.v)).abs()), 0.95)
+                    .unwrap_or(0.0);
+                let longitudinal = quantile(
+                    band_points().map(|p| {
+                        let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
+                        (p.a_p / (r * env.a_lat_max(p.v))).abs()
+                    }),
+                    0.95,
+                )
+                .unwrap_or(0.0);
+                let limit = 1.0 + opts.lateral_tolerance;
+                let why = if lateral <= limit && longitudinal <= limit {
+                    "the points combine cornering with drive or braking beyond the half-ellipses through the envelope's pure limits; `--fit-bounds combined` holds them, by raising those limits".to_string()
+                } else if longitudinal > limit {
+                    "the points drive or brake beyond r±·a_lat,max".to_string()
+                } else {
+                    "the points corner beyond a_lat,max".to_string()
+                };
+                warnings.push(format!(
+                    "envelope at {band}: the 95th percentile of the grip-limited points' normalised radius is {radius_q95:.2} (each axis alone: |a_lat|/a_lat,max {lateral:.2}, |a_p|/(r±·a_lat,max) {longitudinal:.2}): {why}"
+                ));
             }
             BandCheck {
                 stats: s,
@@ -267,6 +294,45 @@ pub fn check_envelope(env: &Envelope, points: &[GlPoint], opts: &CheckOptions) -
 mod tests {
     use super::*;
     use crate::envelope::synth::{sample_points, SynthOptions, REFERENCE_ENVELOPE};
+
+    #[test]
+    fn points_that_combine_beyond_the_half_ellipses_are_named() {
+        // One in three of the points between 30° and 60° around the half-ellipses 30 %
+        // farther out: each axis alone stays at the envelope, the radius does not.
+        let env = REFERENCE_ENVELOPE;
+        let pts: Vec<GlPoint> = sample_points(&env, &SynthOptions::default())
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let a = env.a_lat_max(p.v);
+                let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
+                let angle = (p.a_p / (r * a))
+                    .abs()
+                    .atan2(p.a_lat.abs() / a)
+                    .to_degrees();
+                let f = if (30.0..60.0).contains(&angle) && i % 3 == 0 {
+                    1.3
+                } else {
+                    1.0
+                };
+                GlPoint {
+                    a_lat: f * p.a_lat,
+                    a_p: f * p.a_p,
+                    v: p.v,
+                }
+            })
+            .collect();
+        let c = check_envelope(&env, &pts, &CheckOptions::default());
+        assert!(c.bands.iter().any(|b| b.radius_q95 > 1.15), "{:?}", c.bands);
+        let named: Vec<&String> = c
+            .warnings
+            .iter()
+            .filter(|w| w.contains("combine cornering with drive or braking"))
+            .collect();
+        assert!(!named.is_empty(), "{:?}", c.warnings);
+        assert!(named.iter().all(|w| w.contains("--fit-bounds combined")));
+        assert!(!c.warnings.iter().any(|w| w.contains("outside it")));
+    }
 
     #[test]
     fn the_true_envelope_describes_its_points_and_a_shrunk_one_does_not() {
