@@ -293,35 +293,16 @@ pub fn check_envelope(env: &Envelope, points: &[GlPoint], opts: &CheckOptions) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::envelope::synth::{sample_points, SynthOptions, REFERENCE_ENVELOPE};
+    use crate::envelope::synth::{
+        pushed_out_combined, sample_points, SynthOptions, REFERENCE_ENVELOPE,
+    };
 
     #[test]
     fn points_that_combine_beyond_the_half_ellipses_are_named() {
         // One in three of the points between 30° and 60° around the half-ellipses 30 %
         // farther out: each axis alone stays at the envelope, the radius does not.
         let env = REFERENCE_ENVELOPE;
-        let pts: Vec<GlPoint> = sample_points(&env, &SynthOptions::default())
-            .into_iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let a = env.a_lat_max(p.v);
-                let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
-                let angle = (p.a_p / (r * a))
-                    .abs()
-                    .atan2(p.a_lat.abs() / a)
-                    .to_degrees();
-                let f = if (30.0..60.0).contains(&angle) && i % 3 == 0 {
-                    1.3
-                } else {
-                    1.0
-                };
-                GlPoint {
-                    a_lat: f * p.a_lat,
-                    a_p: f * p.a_p,
-                    v: p.v,
-                }
-            })
-            .collect();
+        let pts = pushed_out_combined(&env, &sample_points(&env, &SynthOptions::default()), 3, 1.3);
         let c = check_envelope(&env, &pts, &CheckOptions::default());
         assert!(c.bands.iter().any(|b| b.radius_q95 > 1.15), "{:?}", c.bands);
         let named: Vec<&String> = c

@@ -81,6 +81,40 @@ pub fn sample_points(env: &Envelope, opts: &SynthOptions) -> Vec<GlPoint> {
         .collect()
 }
 
+/// `points` with every `every`-th point that lies between 30° and 60° around `env`'s
+/// half-ellipses (in the plane normalised by a_lat,max and r±·a_lat,max) moved `factor`
+/// farther out: a car whose combined limit is larger than the half-ellipses through its
+/// pure limits, each axis alone still at `env`.
+pub fn pushed_out_combined(
+    env: &Envelope,
+    points: &[GlPoint],
+    every: usize,
+    factor: f64,
+) -> Vec<GlPoint> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let a = env.a_lat_max(p.v);
+            let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
+            let angle = (p.a_p / (r * a))
+                .abs()
+                .atan2(p.a_lat.abs() / a)
+                .to_degrees();
+            let f = if (30.0..60.0).contains(&angle) && i % every.max(1) == 0 {
+                factor
+            } else {
+                1.0
+            };
+            GlPoint {
+                a_lat: f * p.a_lat,
+                a_p: f * p.a_p,
+                v: p.v,
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -908,7 +908,7 @@ fn validate(points: &[GlPoint], opts: &FitOptions) -> Result<()> {
 mod tests {
     use super::*;
     use crate::envelope::synth::REFERENCE_ENVELOPE;
-    use crate::envelope::synth::{sample_points, SynthOptions};
+    use crate::envelope::synth::{pushed_out_combined, sample_points, SynthOptions};
 
     #[test]
     fn too_few_points_in_a_half_is_an_error() {
@@ -1157,28 +1157,12 @@ mod tests {
         // The default fit keeps the pure limits and leaves those outside; the combined
         // floor holds each band's 95th percentile at 1/(1 − 0.1).
         let env = REFERENCE_ENVELOPE;
-        let pts: Vec<GlPoint> = sample_points(&env, &SynthOptions::default())
-            .into_iter()
-            .enumerate()
-            .map(|(i, p)| {
-                let a = env.a_lat_max(p.v);
-                let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
-                let angle = (p.a_p / (r * a))
-                    .abs()
-                    .atan2(p.a_lat.abs() / a)
-                    .to_degrees();
-                let f = if (30.0..60.0).contains(&angle) && i % 4 == 0 {
-                    1.25
-                } else {
-                    1.0
-                };
-                GlPoint {
-                    a_lat: f * p.a_lat,
-                    a_p: f * p.a_p,
-                    v: p.v,
-                }
-            })
-            .collect();
+        let pts = pushed_out_combined(
+            &env,
+            &sample_points(&env, &SynthOptions::default()),
+            4,
+            1.25,
+        );
         let plain = fit_given(&pts, SpeedKind::Quadratic);
         let before = worst_band_radius(&plain.envelope, &pts);
         assert!(before > 1.15, "{before}");
