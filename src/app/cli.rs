@@ -465,6 +465,15 @@ pub struct FitSettings {
     #[arg(long, default_value = "held-out",
           value_parser = ["held-out", "constant", "linear", "quadratic"])]
     pub fit_speed_model: String,
+    /// The envelope's shape: auto (the default: the paper's half-ellipses, unless the
+    /// lap's points reach past them combining cornering with drive or braking — the box of
+    /// the pure limits cut by a wider ellipse, its radius ρ fitted, lowers the loss on
+    /// stretches of the lap left out of the fit by more than 1 % and moves the boundary by
+    /// more than twice the points' noise), half-ellipses (the paper's) or combined (that
+    /// shape, ρ fitted).
+    #[arg(long, default_value = "auto",
+          value_parser = ["auto", "half-ellipses", "combined"])]
+    pub fit_shape: String,
 }
 
 /// Which envelope Problem 1 uses on a measured lap.

@@ -6,7 +6,8 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use lapmcap::atomic::write_bytes_atomic;
 use lapmcap::envelope::{
-    fit_gl_file, read_envelope_json, EnvelopeRequest, FitBounds, FitOptions, Loss, SpeedKind,
+    fit_gl_file, read_envelope_json, EnvelopeRequest, FitBounds, FitOptions, Loss, ShapeKind,
+    SpeedKind,
 };
 use lapmcap::ingest::ChannelMap;
 use lapmcap::lap::{CurvatureOptions, GripOptions, TableOptions};
@@ -264,6 +265,8 @@ fn fit_options(a: &FitSettings) -> FitOptions {
         },
         // clap holds --fit-speed-model to held-out and SpeedKind's names.
         speed_model: SpeedKind::named(&a.fit_speed_model),
+        // clap holds --fit-shape to ShapeKind's names.
+        shape: ShapeKind::named(&a.fit_shape).unwrap_or_default(),
         ..FitOptions::default()
     }
 }

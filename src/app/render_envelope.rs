@@ -16,13 +16,14 @@ pub fn render_envelope(o: &mut String, c: &EnvelopeChoice) {
     let _ =
         writeln!(
         o,
-        "envelope {}: c1 = {:.4e} 1/m, c2 = {:.4e} 1/s, c3 = {:.4} m/s², r+ = {:.4}, r- = {:.4}{}",
+        "envelope {}: c1 = {:.4e} 1/m, c2 = {:.4e} 1/s, c3 = {:.4} m/s², r+ = {:.4}, r- = {:.4}{}{}",
         c.source,
         e.c1,
         e.c2,
         e.c3,
         e.r_pos,
         e.r_neg,
+        if e.is_paper_shape() { String::new() } else { format!(", ρ = {:.4} (box ∩ ellipse)", e.rho) },
         if c.kappa != 1.0 { format!(" (κ = {:.4})", c.kappa) } else { String::new() }
     );
     if let Some(f) = &c.fit {
@@ -206,6 +207,33 @@ fn render_fit_setup(o: &mut String, f: &FitReport) {
         None => format!("{} a_lat,max (given)", f.speed_model),
     };
     let _ = writeln!(o, "         speed {speed}");
+    let shape = match &f.shape_choice {
+        Some(c) => format!(
+            "{}, {} by held-out loss (the half-ellipses unless the box ∩ ellipse lowers it by more than 1 % and moves the boundary by more than twice the points' noise; {} stretches left out in turn, ρ {} fitted without each): the box ∩ ellipse's held-out loss {:+.1} % against the half-ellipses'{}",
+            f.envelope.shape_name(),
+            match (c.chosen, f.envelope.is_paper_shape()) {
+                (true, false) => "chosen",
+                (false, false) => "asked for; not chosen",
+                _ => "kept",
+            },
+            c.folds,
+            c.folds_rho
+                .iter()
+                .map(|r| format!("{r:.3}"))
+                .collect::<Vec<_>>()
+                .join(" / "),
+            -100.0 * c.held_out_gain,
+            match c.shift_mps2 {
+                Some(shift) => format!(
+                    "; its boundary {shift:.3} m/s² out at the middle speed against the points' noise {:.3} m/s²",
+                    c.noise_mps2
+                ),
+                None => String::new(),
+            }
+        ),
+        None => format!("{} (given)", f.envelope.shape_name()),
+    };
+    let _ = writeln!(o, "         shape {shape}");
 }
 
 fn render_check(o: &mut String, c: &EnvelopeCheck) {
@@ -255,8 +283,17 @@ pub fn fit_text(csv: &Path, r: &FitReport, check: &EnvelopeCheck) -> String {
     );
     let _ = writeln!(
         s,
-        "  c1 = {:.6e} 1/m   c2 = {:.6e} 1/s   c3 = {:.6} m/s²   r+ = {:.6}   r- = {:.6}",
-        e.c1, e.c2, e.c3, e.r_pos, e.r_neg
+        "  c1 = {:.6e} 1/m   c2 = {:.6e} 1/s   c3 = {:.6} m/s²   r+ = {:.6}   r- = {:.6}{}",
+        e.c1,
+        e.c2,
+        e.c3,
+        e.r_pos,
+        e.r_neg,
+        if e.is_paper_shape() {
+            String::new()
+        } else {
+            format!("   ρ = {:.6}", e.rho)
+        }
     );
     let _ = writeln!(
         s,

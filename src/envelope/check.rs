@@ -260,15 +260,17 @@ pub fn check_envelope(env: &Envelope, points: &[GlPoint], opts: &CheckOptions) -
                 )
                 .unwrap_or(0.0);
                 let limit = 1.0 + opts.lateral_tolerance;
-                let why = if lateral <= limit && longitudinal <= limit {
-                    "the points combine cornering with drive or braking beyond the half-ellipses through the envelope's pure limits; `--fit-bounds combined` holds them, by raising those limits".to_string()
+                let why = if lateral <= limit && longitudinal <= limit && env.is_paper_shape() {
+                    "the points combine cornering with drive or braking beyond the half-ellipses through the envelope's pure limits; `--fit-shape combined` fits the shape that holds them, `--fit-bounds combined` holds them by raising those limits".to_string()
+                } else if lateral <= limit && longitudinal <= limit {
+                    format!("the points combine cornering with drive or braking beyond the combined radius ρ = {:.3}", env.rho)
                 } else if longitudinal > limit {
                     "the points drive or brake beyond r±·a_lat,max".to_string()
                 } else {
                     "the points corner beyond a_lat,max".to_string()
                 };
                 warnings.push(format!(
-                    "envelope at {band}: the 95th percentile of the grip-limited points' normalised radius is {radius_q95:.2} (each axis alone: |a_lat|/a_lat,max {lateral:.2}, |a_p|/(r±·a_lat,max) {longitudinal:.2}): {why}"
+                    "envelope at {band}: the 95th percentile of the grip-limited points' normalised radius (the gauge of the envelope's shape) is {radius_q95:.2} (each axis alone: |a_lat|/a_lat,max {lateral:.2}, |a_p|/(r±·a_lat,max) {longitudinal:.2}): {why}"
                 ));
             }
             BandCheck {

@@ -51,29 +51,61 @@ pub fn ellipse_distance(a: f64, b: f64, x: f64, y: f64) -> f64 {
     (dx * dx + dy * dy).sqrt()
 }
 
-/// δ of one g-g sample: the distance from (a_lat, a_p) to the half-ellipse of its sign at
+/// δ of one g-g sample: the distance from (a_lat, a_p) to the half of its sign at
 /// speed v, i.e. the upper half (half-axes a_lat,max(v), r⁺·a_lat,max(v)) for a_p ≥ 0 and
-/// the lower half (r⁻) for a_p < 0. The closest point of the full ellipse of that half
-/// lies in the sample's own half-plane, so the full-ellipse distance is the half-ellipse
-/// distance. A non-positive a_lat,max(v) degenerates the ellipse to the origin.
+/// the lower half (r⁻) for a_p < 0. The closest point of the full shape of that half
+/// lies in the sample's own half-plane, so the full-shape distance is the half's
+/// distance. A non-positive a_lat,max(v) degenerates the shape to the origin. With a
+/// combined radius ρ > 1 the half is the box of the pure limits cut by the wider
+/// ellipse ([`shape_distance`]).
 pub fn gg_distance(env: &Envelope, a_lat: f64, a_p: f64, v: f64) -> f64 {
     let a = env.a_lat_max(v);
     if a <= 0.0 {
         return a_lat.hypot(a_p);
     }
     let r = if a_p >= 0.0 { env.r_pos } else { env.r_neg };
-    ellipse_distance(a, r * a, a_lat, a_p)
+    if env.is_paper_shape() {
+        ellipse_distance(a, r * a, a_lat, a_p)
+    } else {
+        shape_distance(a, r * a, env.rho, a_lat, a_p)
+    }
 }
 
-/// ρ = √((a_lat/A)² + (a_p/(r·A))²) of a point at its speed's half-ellipse: < 1 inside,
-/// > 1 outside (infinite where a_lat,max(v) ≤ 0).
+/// Euclidean distance from (x, y) to the boundary of the box |X| ≤ a, |Y| ≤ b cut by the
+/// ellipse (X/a)² + (Y/b)² ≤ ρ² (1 ≤ ρ ≤ √2), inside and outside alike (≥ 0).
+///
+/// The boundary is four arcs of the wider ellipse and four box edges, each edge the part
+/// of |X| = a or |Y| = b inside the ellipse. The nearest point is the nearest of: the
+/// wider ellipse's closest point (exact, [`closest_point`]) where it lies on an arc, and
+/// the closest points of the two edges of the point's quadrant (the edge's ends are the
+/// arcs' ends). Where the ellipse's closest point lies off its arcs, an edge is nearer.
+pub fn shape_distance(a: f64, b: f64, rho: f64, x: f64, y: f64) -> f64 {
+    let (x, y) = (x.abs(), y.abs());
+    let c = (rho * rho - 1.0).max(0.0).sqrt();
+    // Ends of the edges: X = a for |Y| ≤ b·min(1, c), Y = b for |X| ≤ a·min(1, c).
+    let (y_end, x_end) = (b * c.min(1.0), a * c.min(1.0));
+    let d_side = (x - a).hypot(y - y.min(y_end));
+    let d_top = (x - x.min(x_end)).hypot(y - b);
+    let (ex, ey) = closest_point(rho * a, rho * b, x, y);
+    let slack = 1e-12 * (a + b);
+    let d_arc = if ex <= a + slack && ey <= b + slack {
+        (ex - x).hypot(ey - y)
+    } else {
+        f64::INFINITY
+    };
+    d_arc.min(d_side).min(d_top)
+}
+
+/// The gauge of a point at its speed's half ([`Envelope::gauge`]): on the paper's shape
+/// √((a_lat/A)² + (a_p/(r·A))²), the normalised radius; < 1 inside, > 1 outside (infinite
+/// where a_lat,max(v) ≤ 0).
 pub fn normalised_radius(env: &Envelope, p: &GlPoint) -> f64 {
     let a = env.a_lat_max(p.v);
     let r = if p.a_p >= 0.0 { env.r_pos } else { env.r_neg };
     if a <= 0.0 {
         return f64::INFINITY;
     }
-    (p.a_lat / a).hypot(p.a_p / (r * a))
+    env.gauge(p.a_lat / a, p.a_p / (r * a))
 }
 
 /// First-quadrant closest point for e0 ≥ e1 ≥ 0 and y0, y1 ≥ 0.
@@ -385,6 +417,7 @@ mod tests {
             c3: 10.0,
             r_pos: 0.5,
             r_neg: 1.2,
+            rho: 1.0,
         };
         // Pure longitudinal: distances to the vertices r⁺·A and r⁻·A.
         assert!((gg_distance(&env, 0.0, 6.0, 40.0) - 1.0).abs() < 1e-12);
@@ -395,4 +428,50 @@ mod tests {
         let dead = Envelope { c3: -1.0, ..env };
         assert!((gg_distance(&dead, 3.0, 4.0, 40.0) - 5.0).abs() < 1e-12);
     }
+
+    /// Brute force over the shape's boundary: the arcs and edges sampled densely.
+    fn brute_shape(a: f64, b: f64, rho: f64, x: f64, y: f64) -> f64 {
+        let n = 40_000;
+        let mut best = f64::INFINITY;
+        for i in 0..n {
+            let t = std::f64::consts::TAU * i as f64 / n as f64;
+            // The ray from the origin at angle t meets the boundary where the gauge is 1.
+            let (ux, uy) = (t.cos() / a, t.sin() / b);
+            let g = ux.abs().max(uy.abs()).max(ux.hypot(uy) / rho);
+            let (px, py) = (t.cos() / g, t.sin() / g);
+            best = best.min((px - x).hypot(py - y));
+        }
+        best
+    }
+
+    #[test]
+    fn shape_distance_matches_its_boundary_sampled() {
+        let mut rng = crate::numeric::rng::Rng::new(7);
+        for _ in 0..300 {
+            let a = 5.0 + 10.0 * rng.uniform();
+            let b = a * (0.3 + 1.0 * rng.uniform());
+            let rho = 1.0 + (MAX_RHO_TEST - 1.0) * rng.uniform();
+            let x = 2.0 * a * (rng.uniform() - 0.5) * 1.6;
+            let y = 2.0 * b * (rng.uniform() - 0.5) * 1.6;
+            let d = shape_distance(a, b, rho, x, y);
+            let want = brute_shape(a, b, rho, x, y);
+            // The sampled boundary is a polygon of 40 000 sides: within 1e-3 of the curve.
+            assert!(
+                (d - want).abs() < 2e-3 * a,
+                "({a},{b},{rho}) at ({x},{y}): {d} vs {want}"
+            );
+        }
+        // ρ = 1: the half-ellipse itself; ρ = √2: the box.
+        assert!(
+            (shape_distance(10.0, 5.0, 1.0, 9.0, 4.0) - ellipse_distance(10.0, 5.0, 9.0, 4.0))
+                .abs()
+                < 1e-12
+        );
+        assert!(
+            (shape_distance(10.0, 5.0, MAX_RHO_TEST, 12.0, 7.0) - 2.0f64.hypot(2.0)).abs() < 1e-9
+        );
+        assert!((shape_distance(10.0, 5.0, MAX_RHO_TEST, 9.0, 4.0) - 1.0).abs() < 1e-9);
+    }
+
+    const MAX_RHO_TEST: f64 = crate::envelope::MAX_RHO;
 }

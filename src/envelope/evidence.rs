@@ -180,13 +180,15 @@ pub fn fit_evidence(env: &Envelope, points: &[GlPoint], opts: &EvidenceOptions) 
                 for (half, r, sign) in [("pos", env.r_pos, 1.0), ("neg", env.r_neg, -1.0)] {
                     for j in 0..m {
                         let t = std::f64::consts::PI * j as f64 / (m - 1) as f64;
+                        // On the shape's boundary in the direction t of the normalised plane.
+                        let g = env.gauge(t.cos(), t.sin());
                         class_curves.push(ClassCurve {
                             class: c.class,
                             at: name.into(),
                             v_mps: v,
                             half: half.into(),
-                            a_lat_mps2: a * t.cos(),
-                            a_p_mps2: sign * r * a * t.sin(),
+                            a_lat_mps2: a * t.cos() / g,
+                            a_p_mps2: sign * r * a * t.sin() / g,
                         });
                     }
                 }
@@ -440,6 +442,7 @@ mod tests {
             c3: 10.0,
             r_pos: 0.5,
             r_neg: 1.0,
+            rho: 1.0,
         };
         let pts = sample_points(
             &env,

@@ -71,10 +71,16 @@ pub fn write_gl_csv(path: &Path, points: &[GlPoint]) -> Result<()> {
     write_bytes_atomic(path, text.as_bytes())
 }
 
-/// The envelope JSON of DESIGN.md, exactly `{"c1":…,"c2":…,"c3":…,"r_pos":…,"r_neg":…}`.
+/// The envelope JSON of DESIGN.md, exactly `{"c1":…,"c2":…,"c3":…,"r_pos":…,"r_neg":…}`
+/// for the paper's half-ellipses, with `,"rho":…` after them for a combined radius.
 pub fn envelope_json(env: &Envelope) -> String {
+    let rho = if env.is_paper_shape() {
+        String::new()
+    } else {
+        format!(",\"rho\":{}", json_num(env.rho))
+    };
     format!(
-        "{{\"c1\":{},\"c2\":{},\"c3\":{},\"r_pos\":{},\"r_neg\":{}}}",
+        "{{\"c1\":{},\"c2\":{},\"c3\":{},\"r_pos\":{},\"r_neg\":{}{rho}}}",
         json_num(env.c1),
         json_num(env.c2),
         json_num(env.c3),
@@ -87,7 +93,8 @@ fn json_num(x: f64) -> String {
     serde_json::to_string(&x).unwrap_or_else(|_| "null".into())
 }
 
-/// Read an envelope JSON file (exactly the five keys, finite numbers, r± > 0, c2 ≥ 0).
+/// Read an envelope JSON file (exactly the five keys and optionally `rho`, finite numbers,
+/// r± > 0, c2 ≥ 0, 1 ≤ ρ ≤ √2).
 pub fn read_envelope_json(path: &Path) -> Result<Envelope> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let env: Envelope = serde_json::from_str(&text)
@@ -100,6 +107,11 @@ pub fn read_envelope_json(path: &Path) -> Result<Envelope> {
         Some(EnvelopeFault::NotPositive(name, x)) => {
             Err(Error::input(path, name, format!("must be > 0, got {x}")))
         }
+        Some(EnvelopeFault::RhoOutOfRange(x)) => Err(Error::input(
+            path,
+            "rho",
+            format!("{x} {}", super::RHO_RANGE),
+        )),
         Some(EnvelopeFault::NotExact(name, x)) => Err(Error::input(
             path,
             name,

@@ -185,6 +185,7 @@ mod tests {
             c3: 10.0,
             r_pos: 0.5,
             r_neg: 1.0,
+            rho: 1.0,
         };
         let pts = [GlPoint {
             a_lat: 1.0,

@@ -17,6 +17,7 @@ pub const REFERENCE_ENVELOPE: Envelope = Envelope {
     c3: 12.0,
     r_pos: 0.55,
     r_neg: 1.05,
+    rho: 1.0,
 };
 
 /// What [`sample_points`] draws.
@@ -51,8 +52,8 @@ impl Default for SynthOptions {
     }
 }
 
-/// Points at uniform speeds and angles on the envelope's half-ellipses (r⁺ above,
-/// r⁻ below), `inside_fraction` of them pulled strictly inside, then noise added.
+/// Points at uniform speeds and angles on the envelope's halves (r⁺ above, r⁻ below;
+/// half-ellipses, or the box ∩ ellipse of a combined radius), `inside_fraction` of them pulled strictly inside, then noise added.
 pub fn sample_points(env: &Envelope, opts: &SynthOptions) -> Vec<GlPoint> {
     let mut rng = Rng::new(opts.seed);
     let n_inside = (opts.n as f64 * opts.inside_fraction).round() as usize;
@@ -70,8 +71,14 @@ pub fn sample_points(env: &Envelope, opts: &SynthOptions) -> Vec<GlPoint> {
             } else {
                 1.0
             };
-            let mut a_lat = rho * a * t.cos();
-            let mut a_p = rho * r * a * t.sin();
+            // On the shape's boundary in the direction t (the gauge is 1 on the paper's).
+            let g = if env.is_paper_shape() {
+                1.0
+            } else {
+                env.gauge(t.cos(), t.sin())
+            };
+            let mut a_lat = rho * a * t.cos() / g;
+            let mut a_p = rho * r * a * t.sin() / g;
             if opts.noise_sigma > 0.0 {
                 a_lat += opts.noise_sigma * rng.normal();
                 a_p += opts.noise_sigma * rng.normal();
@@ -127,6 +134,7 @@ mod tests {
             c3: 10.0,
             r_pos: 0.5,
             r_neg: 1.0,
+            rho: 1.0,
         };
         let opts = SynthOptions {
             n: 1000,

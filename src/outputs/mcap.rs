@@ -134,6 +134,7 @@ pub fn envelope_msg(study: &Study) -> pb::Envelope {
         fit_objective: c.fit.as_ref().map_or(0.0, |f| f.objective),
         fit_rms_distance: c.fit.as_ref().map_or(0.0, |f| f.rms_distance),
         fit_iterations: c.fit.as_ref().map_or(0, |f| f.iterations as u32),
+        rho: e.rho,
         fit_converged: c.fit.as_ref().is_some_and(|f| f.converged),
     }
 }

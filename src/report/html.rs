@@ -75,8 +75,8 @@ pub fn page(study: &Study, made: &[Made], skipped: &[String]) -> String {
             t.euler_time_s, t.clock_time_s, opt.p1.lap_time_s, opt.p1.lap_time_s - t.euler_time_s, opt.p3.lap_time_s, opt.p3.lap_time_s - t.euler_time_s);
     }
     let e = &study.envelope.envelope;
-    let _ = writeln!(o, "<p>Envelope ({}, κ = {}): c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}.</p>",
-        escape(&study.envelope.source), study.envelope.kappa, e.c1, e.c2, e.c3, e.r_pos, e.r_neg);
+    let _ = writeln!(o, "<p>Envelope ({}, κ = {}): c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}; shape: {}.</p>",
+        escape(&study.envelope.source), study.envelope.kappa, e.c1, e.c2, e.c3, e.r_pos, e.r_neg, escape(&e.shape_name()));
     for m in made {
         let i = &m.info;
         let data = base64::engine::general_purpose::STANDARD.encode(&m.rendered.png);
@@ -145,9 +145,9 @@ pub fn sweep_section(r: &SweepReport, made: &[Made]) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "<h2 id=\"sweep\">Energy sweep (Problem 1)</h2>");
     let e = &r.envelope;
-    let _ = writeln!(o, "<p>{} points on {} ({} nodes, Δs = {:.3} m, lap {:.1} m), vehicle {}; envelope {}: c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}.</p>",
+    let _ = writeln!(o, "<p>{} points on {} ({} nodes, Δs = {:.3} m, lap {:.1} m), vehicle {}; envelope {}: c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}; shape: {}.</p>",
         r.points.len(), escape(&r.input), r.n_nodes, r.ds_m, r.lap_length_m, escape(&r.vehicle),
-        escape(&r.envelope_source), e.c1, e.c2, e.c3, e.r_pos, e.r_neg);
+        escape(&r.envelope_source), e.c1, e.c2, e.c3, e.r_pos, e.r_neg, escape(&e.shape_name()));
     let _ = writeln!(o, "<p>Fuel energy target {} MJ; battery delta target {} MJ; κ {}; mass {} kg. Solved: {} by the persistent solver, {} by the full path, {} failed ({} workers, {:.2} s).</p>",
         axis(&r.fuel_mj, 2), axis(&r.battery_delta_mj, 2), axis(&r.kappa, 3), axis(&r.mass_kg, 1),
         r.paths.persistent, r.paths.full, r.paths.failed, r.workers, r.wall_s);
@@ -230,9 +230,9 @@ pub fn plan_section(d: &PlanDocument, made: &[Made]) -> String {
         d.race_laps
     );
     let e = &d.envelope;
-    let _ = writeln!(o, "<p>{} laps on {} ({} nodes, Δs = {:.3} m, lap {:.1} m), vehicle {}; envelope {}: c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}.</p>",
+    let _ = writeln!(o, "<p>{} laps on {} ({} nodes, Δs = {:.3} m, lap {:.1} m), vehicle {}; envelope {}: c1 = {:.4e}, c2 = {:.4e}, c3 = {:.4}, r⁺ = {:.4}, r⁻ = {:.4}; shape: {}.</p>",
         d.race_laps, escape(&d.input), d.n_nodes, d.ds_m, d.lap_length_m, escape(&d.vehicle),
-        escape(&d.envelope_source), e.c1, e.c2, e.c3, e.r_pos, e.r_neg);
+        escape(&d.envelope_source), e.c1, e.c2, e.c3, e.r_pos, e.r_neg, escape(&e.shape_name()));
     let bounds = match (d.battery_min_mj, d.battery_max_mj) {
         (Some(lo), Some(hi)) => format!(" within the car's bounds {lo:.3} to {hi:.3} MJ"),
         _ => String::new(),

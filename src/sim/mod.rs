@@ -78,6 +78,7 @@ pub fn default_envelope() -> Envelope {
         c3: 13.0,
         r_pos: 0.55,
         r_neg: 1.05,
+        rho: 1.0,
     }
 }
 

@@ -240,6 +240,7 @@ mod tests {
             c3: 10.0,
             r_pos: 0.5,
             r_neg: 1.0,
+            rho: 1.0,
         }
     }
 

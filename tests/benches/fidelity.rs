@@ -26,7 +26,8 @@
 //! curvature σ instead of the cross-validated one), `-- --verbose` (the
 //! derivations and the identification of each case on stderr), `-- --json PATH` (the
 //! rows as JSON too, for a before/after comparison), `-- --fit-loss distance|asymmetric|trimmed|screened`
-//! (every case's fit loss instead of the default), `-- --inside-weight W` (the inside
+//! (every case's fit loss instead of the default), `-- --fit-shape auto|half-ellipses|combined`
+//! (every case's envelope shape instead of the default, auto), `-- --inside-weight W` (the inside
 //! weight of the asymmetric or screened loss instead of the default; alone, the screened
 //! loss's), `-- --fit-bounds combined` (the fit's bounds with the combined floor on the
 //! normalised radius too), `-- --no-course` (the simulated sessions read without their GPS course, as
@@ -90,6 +91,8 @@ struct SimRow {
     cd0_per_m_err: f64,
     p1_vs_measured: f64,
     p1_vs_truth_p1: f64,
+    /// The fitted envelope's combined radius (1: the half-ellipses).
+    rho: f64,
     error: Option<String>,
 }
 
@@ -100,6 +103,8 @@ struct RealRow {
     measured_s: f64,
     p1_vs_measured: f64,
     p3_vs_measured: f64,
+    /// The fitted envelope's combined radius (1: the half-ellipses).
+    rho: f64,
     /// (band low [m/s], nodes, q95 radius).
     bands: Vec<(f64, usize, f64)>,
     bands_outside: usize,
@@ -130,7 +135,8 @@ fn radius_bands(t: &LapTable, e: &Envelope, width: f64, min: usize) -> Vec<(f64,
         } else {
             e.r_neg
         };
-        let rad = (t.a_lat_mps2[k] / a).hypot(t.a_p_mps2[k] / (r * a));
+        // The gauge of the envelope's shape: the normalised radius on the half-ellipses.
+        let rad = e.gauge(t.a_lat_mps2[k] / a, t.a_p_mps2[k] / (r * a));
         bands
             .entry((v / width).floor() as i64)
             .or_default()
@@ -173,6 +179,7 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
         cd0_per_m_err: f64::NAN,
         p1_vs_measured: f64::NAN,
         p1_vs_truth_p1: f64::NAN,
+        rho: f64::NAN,
         error: None,
     };
     let opts = SimOptions {
@@ -247,6 +254,9 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
     }
     if combined_floor() {
         sopts.envelope.fit.bounds.combined = true;
+    }
+    if let Some(shape) = fit_shape_arg() {
+        sopts.envelope.fit.shape = shape;
     }
     let study = match Input::open(&path).and_then(|i| Study::run(&i, &sopts, &NoProgress)) {
         Ok(s) => s,
@@ -349,6 +359,7 @@ fn run_sim(case: &SimCase, dir: &Path) -> SimRow {
             .map(|v| (e.a_lat_max(v) / truth.a_lat_max(v) - 1.0).abs())
             .fold(0.0, f64::max);
     }
+    row.rho = e.rho;
     row.r_pos_err = e.r_pos / truth.r_pos - 1.0;
     row.r_neg_err = e.r_neg / truth.r_neg - 1.0;
     if let Some(id) = study.identified.as_ref() {
@@ -384,6 +395,7 @@ fn run_real(
         measured_s: f64::NAN,
         p1_vs_measured: f64::NAN,
         p3_vs_measured: f64::NAN,
+        rho: f64::NAN,
         bands: Vec::new(),
         bands_outside: 0,
         error: None,
@@ -399,6 +411,9 @@ fn run_real(
     if combined_floor() {
         opts.envelope.fit.bounds.combined = true;
     }
+    if let Some(shape) = fit_shape_arg() {
+        opts.envelope.fit.shape = shape;
+    }
     let study = match Input::open(path).and_then(|i| Study::run(&i, &opts, &NoProgress)) {
         Ok(s) => s,
         Err(e) => {
@@ -412,6 +427,7 @@ fn run_real(
         row.p1_vs_measured = o.p1.lap_time_s / t.euler_time_s - 1.0;
         row.p3_vs_measured = o.p3.lap_time_s / t.euler_time_s - 1.0;
     }
+    row.rho = study.envelope.envelope.rho;
     row.bands = radius_bands(t, &study.envelope.envelope, width, min);
     row.bands_outside = row.bands.iter().filter(|b| (b.2 - 1.0).abs() > tol).count();
     row
@@ -422,6 +438,15 @@ fn curvature_arg() -> Option<lapmcap::lap::curvature::CurvatureSource> {
     arg_value("--curvature").map(|s| {
         s.parse()
             .expect("--curvature: auto, a-lat, yaw-rate, xy or fused")
+    })
+}
+
+/// `--fit-shape auto|half-ellipses|combined`: every case's envelope shape instead of the
+/// default (auto).
+fn fit_shape_arg() -> Option<lapmcap::envelope::ShapeKind> {
+    arg_value("--fit-shape").map(|s| {
+        lapmcap::envelope::ShapeKind::named(&s)
+            .unwrap_or_else(|| panic!("--fit-shape: auto, half-ellipses or combined, not {s}"))
     })
 }
 
@@ -541,7 +566,7 @@ fn main() {
     println!("simulated laps (errors in %; P1 against the measured lap and against P1 of the true car and envelope)");
     println!(
         "{:<28} {:>6} {:>8} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8}  curvature / a_long",
-        "case", "γ rms", "a_lat,mx", "r+", "r-", "P/m", "cd0/m", "P1-meas", "P1-true", ""
+        "case", "γ rms", "a_lat,mx", "r+", "r-", "P/m", "cd0/m", "P1-meas", "P1-true", "ρ"
     );
     let mut sim_rows = Vec::new();
     for c in cases
@@ -550,7 +575,7 @@ fn main() {
     {
         let r = run_sim(c, &dir);
         println!(
-            "{:<28} {:>6.2} {:>8.2} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8}           {} / {}{}",
+            "{:<28} {:>6.2} {:>8.2} {:>8} {:>7} {:>7} {:>7} {:>8} {:>8} {:>8.3}  {} / {}{}",
             r.case,
             100.0 * r.gamma_rms_err,
             100.0 * r.a_lat_max_err,
@@ -560,6 +585,7 @@ fn main() {
             pct(r.cd0_per_m_err),
             pct(r.p1_vs_measured),
             pct(r.p1_vs_truth_p1),
+            r.rho,
             r.curvature,
             r.accel_long,
             r.error
@@ -578,7 +604,7 @@ fn main() {
             .fold(0.0, f64::max)
     };
     println!(
-        "worst: γ rms {:.2} %, a_lat,max {:.2} %, r+ {:.2} %, r- {:.2} %, P/m {:.2} %, cd0/m {:.2} %, P1-true {:.2} %; {} of {} cases failed",
+        "worst: γ rms {:.2} %, a_lat,max {:.2} %, r+ {:.2} %, r- {:.2} %, P/m {:.2} %, cd0/m {:.2} %, P1-true {:.2} %; the combined shape on {} cases; {} of {} cases failed",
         100.0 * worst(&|r| r.gamma_rms_err),
         100.0 * worst(&|r| r.a_lat_max_err),
         100.0 * worst(&|r| r.r_pos_err),
@@ -586,6 +612,7 @@ fn main() {
         100.0 * worst(&|r| r.p_per_m_err),
         100.0 * worst(&|r| r.cd0_per_m_err),
         100.0 * worst(&|r| r.p1_vs_truth_p1),
+        sim_rows.iter().filter(|r| r.rho > 1.0).count(),
         sim_rows.iter().filter(|r| r.error.is_some()).count(),
         sim_rows.len()
     );
@@ -643,11 +670,12 @@ fn main() {
             })
             .collect();
         println!(
-            "{:<46} measured {:>8.3} s  P1 {:>6}  P3 {:>6}  {}{}",
+            "{:<46} measured {:>8.3} s  P1 {:>6}  P3 {:>6}  ρ {:.3}  {}{}",
             r.case,
             r.measured_s,
             pct(r.p1_vs_measured),
             pct(r.p3_vs_measured),
+            r.rho,
             bands.join(" "),
             r.error
                 .as_ref()

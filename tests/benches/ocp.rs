@@ -47,6 +47,7 @@ fn run() -> Result<(), String> {
         c3: 18.0,
         r_pos: 0.55,
         r_neg: 1.05,
+        rho: 1.0,
     };
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -77,6 +78,7 @@ fn run() -> Result<(), String> {
                     c3: v[2],
                     r_pos: v[3],
                     r_neg: v[4],
+                    rho: 1.0,
                 };
             }
             "--waste-weight" => {

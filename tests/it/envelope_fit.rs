@@ -141,6 +141,7 @@ fn fit_starting_from_a_far_guess_finds_the_same_optimum() {
         c3: 20.0,
         r_pos: 1.0,
         r_neg: 1.0,
+        rho: 1.0,
     };
     let r = fit(
         &pts,
@@ -187,6 +188,7 @@ fn objective_matches_the_scipy_reference() {
         c3: j["c3"].as_f64().unwrap(),
         r_pos: j["r_pos"].as_f64().unwrap(),
         r_neg: j["r_neg"].as_f64().unwrap(),
+        rho: 1.0,
     };
     println!(
         "objective: lapmcap {:.9}  scipy {:.9}  (lapmcap/scipy − 1 = {:+.3e}; scipy: {} runs, {} evaluations)",

@@ -204,6 +204,49 @@ fn bad_input_exits_2_naming_the_file() {
         "{err}"
     );
 
+    // The combined shape: ρ in [1, √2] solves (and is written back), ρ outside is refused.
+    let combined = dir.join("env_rho.json");
+    std::fs::write(
+        &combined,
+        r#"{"c1":0.0,"c2":0.0,"c3":14.0,"r_pos":0.5,"r_neg":0.9,"rho":1.2}"#,
+    )
+    .expect("write");
+    let out_rho = dir.join("rho.json");
+    let o = run(&[
+        "--curvature",
+        s(&good),
+        "--envelope",
+        s(&combined),
+        "--problem",
+        "p1",
+        "--json",
+        s(&out_rho),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out_rho).expect("json file")).expect("json");
+    assert_eq!(j["envelope"]["rho"].as_f64(), Some(1.2));
+    assert!(j["gaps"]["kinetic_energy"].as_f64().expect("(13)") < 1e-6);
+    std::fs::write(
+        &combined,
+        r#"{"c1":0.0,"c2":0.0,"c3":14.0,"r_pos":0.5,"r_neg":0.9,"rho":1.6}"#,
+    )
+    .expect("write");
+    let o = run(&[
+        "--curvature",
+        s(&good),
+        "--envelope",
+        s(&combined),
+        "--problem",
+        "p1",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("env_rho.json: rho:") && err.contains("[1, √2]") && err.lines().count() == 1,
+        "{err}"
+    );
+
     let o = run(&[
         "--curvature",
         s(&good),

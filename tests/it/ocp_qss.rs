@@ -11,12 +11,26 @@ use lapmcap::ocp::{solve, Problem, SolveOptions};
 use lapmcap::sim::qss::{forward_backward, Ends, QssInput};
 use lapmcap::vehicle::{Powertrain, Vehicle};
 
-fn matches_qss(track: &str, prof: &lapmcap::lap::GridProfile) {
+fn matches_qss(track: &str, prof: &lapmcap::lap::GridProfile) -> f64 {
+    let (t, t_qss, gap) = socp_and_qss(track, prof, &f1_envelope());
+    let rel = (t - t_qss) / t_qss;
+    assert!(rel.abs() < 1e-3, "{track}: SOCP {t} vs QSS {t_qss}");
+    assert!(gap < 1e-6);
+    t
+}
+
+/// Problem 1's lap time, the forward–backward profile's and Problem 1's largest
+/// relaxation gap, for `env`.
+fn socp_and_qss(
+    track: &str,
+    prof: &lapmcap::lap::GridProfile,
+    env: &lapmcap::envelope::Envelope,
+) -> (f64, f64, f64) {
     let veh = Vehicle::simple_gt();
     let Powertrain::Simple { power_max_w, .. } = veh.powertrain else {
         panic!("simple-gt has the simple power unit")
     };
-    let env = f1_envelope();
+    let env = *env;
     let n = prof.n();
     let sol = solve(prof, &veh, Problem::P1(env), &SolveOptions::default()).expect("P1");
     let kappa = vec![1.0; n];
@@ -36,20 +50,40 @@ fn matches_qss(track: &str, prof: &lapmcap::lap::GridProfile) {
         .map(|k| (sol.v_mps[k] - q.v[k]).abs())
         .fold(0.0, f64::max);
     println!(
-        "{track}: SOCP {:.4} s, QSS {t_qss:.4} s, rel diff {rel:.2e}, max |Δv| {dv:.3} m/s",
-        sol.lap_time_s
+        "{track}: SOCP {:.4} s, QSS {t_qss:.4} s, rel diff {rel:.2e}, max |Δv| {dv:.3} m/s, gap {:.2e}",
+        sol.lap_time_s, sol.solver.max_relaxation_gap
     );
-    assert!(
-        rel.abs() < 1e-3,
-        "{track}: SOCP {} vs QSS {t_qss}",
-        sol.lap_time_s
-    );
-    assert!(sol.solver.max_relaxation_gap < 1e-6);
+    (sol.lap_time_s, t_qss, sol.solver.max_relaxation_gap)
 }
 
 #[test]
 fn gp_simple_power_unit_matches_forward_backward_profile() {
     matches_qss("lapmcap-gp", &gp(5.0));
+}
+
+/// The box ∩ ellipse of a combined radius: Problem 1 is exact, within 0.5 % of the
+/// forward–backward profile of the same shape and never slower, and the larger combined
+/// grip is faster than the half-ellipses.
+#[test]
+fn gp_combined_shape_matches_forward_backward_profile() {
+    let prof = gp(5.0);
+    let paper = matches_qss("lapmcap-gp", &prof);
+    let env = lapmcap::envelope::Envelope {
+        rho: 1.15,
+        ..f1_envelope()
+    };
+    let (combined, t_qss, gap) = socp_and_qss("lapmcap-gp, rho 1.15", &prof, &env);
+    let gain = (paper - combined) / paper;
+    println!("rho 1.15 is {:.2} % faster", 100.0 * gain);
+    // Exact, and never slower than the forward–backward profile, a feasible point of the
+    // same problem; on this shape the profile is not the optimum (reached: Problem 1
+    // 0.26 % faster than the profile, 0.52 % faster than the half-ellipses).
+    assert!(gap < 1e-6, "{gap}");
+    assert!(
+        combined <= t_qss * (1.0 + 1e-6) && combined > t_qss * 0.995,
+        "{combined} vs {t_qss}"
+    );
+    assert!(gain > 0.004 && gain < 0.01, "{paper} s vs {combined} s");
 }
 
 /// Needs `../shared`: run by `shared_data` (one test per shared data set).

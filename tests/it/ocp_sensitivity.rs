@@ -11,11 +11,20 @@ use lapmcap::ocp::{solve, Problem, SolveOptions};
 use lapmcap::vehicle::Vehicle;
 
 fn lap(prof: &GridProfile, veh: &Vehicle, kappa: f64) -> (f64, lapmcap::ocp::Sensitivity) {
+    lap_with(prof, veh, kappa, &f1_envelope())
+}
+
+fn lap_with(
+    prof: &GridProfile,
+    veh: &Vehicle,
+    kappa: f64,
+    env: &lapmcap::envelope::Envelope,
+) -> (f64, lapmcap::ocp::Sensitivity) {
     let opts = SolveOptions {
         kappa,
         ..SolveOptions::default()
     };
-    let s = solve(prof, veh, Problem::P1(f1_envelope()), &opts).expect("solve");
+    let s = solve(prof, veh, Problem::P1(*env), &opts).expect("solve");
     (s.lap_time_s, s.sensitivity)
 }
 
@@ -66,6 +75,24 @@ fn sensitivities_match(prof: &GridProfile, fuel: f64) {
     let (tm, _) = lap(prof, &veh, 1.0 - h);
     let fd = (tp - tm) / (2.0 * h);
     check("dT/dkappa [s]", sens.kappa_s.expect("kappa"), fd);
+}
+
+/// With a combined radius κ also enters the box's rows, written as cone heads: the
+/// sensitivity reads them with the rest.
+#[test]
+fn gp_kappa_sensitivity_of_the_combined_shape_matches_finite_differences() {
+    let prof = gp(10.0);
+    let veh = with_targets(60e6, 0.0);
+    let env = lapmcap::envelope::Envelope {
+        rho: 1.15,
+        ..f1_envelope()
+    };
+    let (_, sens) = lap_with(&prof, &veh, 1.0, &env);
+    let h = 0.005;
+    let (tp, _) = lap_with(&prof, &veh, 1.0 + h, &env);
+    let (tm, _) = lap_with(&prof, &veh, 1.0 - h, &env);
+    let fd = (tp - tm) / (2.0 * h);
+    check("dT/dkappa, rho 1.15 [s]", sens.kappa_s.expect("kappa"), fd);
 }
 
 #[test]

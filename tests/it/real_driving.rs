@@ -664,7 +664,7 @@ fn node_radius_bands(t: &lapmcap::lap::LapTable, e: &Envelope) -> Vec<(f64, f64)
         bands
             .entry((t.v_mps[k] / 10.0).floor() as i64)
             .or_default()
-            .push((t.a_lat_mps2[k] / a).hypot(t.a_p_mps2[k] / (r * a)));
+            .push(e.gauge(t.a_lat_mps2[k] / a, t.a_p_mps2[k] / (r * a)));
     }
     bands
         .into_iter()
@@ -679,11 +679,13 @@ fn the_combined_floor_holds_the_motec_corner_exits_and_speeds_p1_up() {
     // through their pure limits: the default fit leaves 5 % of those nodes 20 % outside
     // (lap 1). `--fit-bounds combined` holds every band's 95th percentile at
     // 1/(1 − 0.1) of the grip-limited samples; Problem 1 then gains from the larger r⁺.
+    // The floor is a bound on the half-ellipses: both fits keep them.
     let input = Input::open(&sample1()).unwrap();
-    let base = StudyOptions {
+    let mut base = StudyOptions {
         identify: Some(IdentifyOptions::default()),
         ..StudyOptions::default()
     };
+    base.envelope.fit.shape = lapmcap::envelope::ShapeKind::HalfEllipses;
     let mut combined = base.clone();
     combined.envelope.fit.bounds.combined = true;
     let mut worst_default: f64 = 0.0;
@@ -726,4 +728,52 @@ fn the_combined_floor_holds_the_motec_corner_exits_and_speeds_p1_up() {
     }
     // Reached: 1.203 (lap 1, 20–30 m/s).
     assert!(worst_default > 1.19, "{worst_default}");
+}
+
+#[test]
+fn the_motec_laps_choose_their_shape_by_held_out_loss_and_p1_stays_in_its_window() {
+    // Issue 21: the combined shape only where the lap's data say so. Lap 2 reaches past
+    // the half-ellipses through its pure limits on every stretch (held-out loss 11.3 %
+    // lower with the box ∩ ellipse, its boundary 2.00 m/s² out against the points' noise
+    // of 0.95 m/s²). Lap 1's held-out loss is 8.1 % lower, but ρ = 1.040 moves the
+    // boundary 0.41 m/s², within twice its noise of 0.93 m/s²; laps 3 and 4 reach past
+    // only in some corners (held-out loss 1.0 % and 2.1 % higher). Those three keep the
+    // paper's shape. Problem 1 with the identified car stays within [−4 %, 0] of each lap.
+    let input = Input::open(&sample1()).unwrap();
+    let opts = StudyOptions {
+        identify: Some(IdentifyOptions::default()),
+        ..StudyOptions::default()
+    };
+    // Reached: ρ 1 / 1.179 / 1 / 1; P1 −2.25 / −3.67 / −2.90 / −3.40 %.
+    for (lap, rho) in [(1, 1.0), (2, 1.179), (3, 1.0), (4, 1.0)] {
+        let s = Study::run(
+            &input,
+            &StudyOptions {
+                lap: Some(lap),
+                ..opts.clone()
+            },
+            &NoProgress,
+        )
+        .unwrap();
+        let e = s.envelope.envelope;
+        let choice = s
+            .envelope
+            .fit
+            .as_ref()
+            .unwrap()
+            .shape_choice
+            .clone()
+            .unwrap();
+        let p1 = s.optimal.as_ref().unwrap().p1.lap_time_s / s.table.euler_time_s - 1.0;
+        println!(
+            "lap {lap}: {}, held-out gain {:.3}, P1 {:+.2} %",
+            e.shape_name(),
+            choice.held_out_gain,
+            100.0 * p1
+        );
+        assert_eq!(choice.chosen, rho > 1.0, "lap {lap}: {choice:?}");
+        assert!((e.rho - rho).abs() < 0.005, "lap {lap}: ρ {}", e.rho);
+        assert!((-0.04..0.0).contains(&p1), "lap {lap}: P1 {p1}");
+        assert!(s.optimal.as_ref().unwrap().p1.solver.max_relaxation_gap < 1e-6);
+    }
 }

@@ -28,10 +28,12 @@ use serde::{Deserialize, Serialize};
 
 use super::distance::gg_distance;
 pub use super::distance::normalised_radius;
-use super::{Envelope, GlPoint};
+use super::{Envelope, GlPoint, MAX_RHO, PAPER_RHO};
 use crate::{Error, Result};
 use model::{initial_guess, SpeedModel};
-pub use report::{FitReport, FitVerdict, SpeedChoice, SpeedScore, StartReport, TrimReport};
+pub use report::{
+    FitReport, FitVerdict, ShapeChoice, SpeedChoice, SpeedScore, StartReport, TrimReport,
+};
 use search::{nelder_mead, Cost};
 
 /// Below this speed span [m/s] of the data a constant a_lat,max is fitted.
@@ -271,7 +273,54 @@ pub struct FitOptions {
     /// ([`choose_speed_model`]).
     #[serde(default)]
     pub speed_model: Option<SpeedKind>,
+    /// The envelope's shape: the paper's half-ellipses, the box ∩ ellipse with its
+    /// combined radius ρ searched with the five parameters (from the start envelope's ρ if
+    /// it has one, else [`RHO_START`]), or the held-out choice between them
+    /// ([`choose_shape`]).
+    #[serde(default)]
+    pub shape: ShapeKind,
 }
+
+/// The shape of the envelope a fit returns ([`FitOptions::shape`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeKind {
+    /// The paper's half-ellipses (ρ = 1).
+    HalfEllipses,
+    /// The box of the pure limits cut by a wider ellipse, its radius ρ ∈ [1, √2] fitted.
+    Combined,
+    /// The combined shape where its held-out loss is lower than the half-ellipses' by
+    /// more than [`SHAPE_MIN_GAIN`] ([`choose_shape`]), the half-ellipses otherwise.
+    #[default]
+    Auto,
+}
+
+impl ShapeKind {
+    /// The shapes from the paper's up.
+    pub const ALL: [ShapeKind; 3] = [
+        ShapeKind::HalfEllipses,
+        ShapeKind::Combined,
+        ShapeKind::Auto,
+    ];
+
+    /// Its name on the command line (`--fit-shape`) and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ShapeKind::HalfEllipses => "half-ellipses",
+            ShapeKind::Combined => "combined",
+            ShapeKind::Auto => "auto",
+        }
+    }
+
+    /// The shape of a name of [`ShapeKind::name`].
+    pub fn named(name: &str) -> Option<ShapeKind> {
+        ShapeKind::ALL.into_iter().find(|k| k.name() == name)
+    }
+}
+
+/// The combined shape must lower the held-out loss by more than this share of the
+/// half-ellipses' (the same evidence [`HELD_OUT_MIN_GAIN`] asks of a richer speed model).
+pub const SHAPE_MIN_GAIN: f64 = HELD_OUT_MIN_GAIN;
 
 impl Default for FitOptions {
     fn default() -> Self {
@@ -289,6 +338,7 @@ impl Default for FitOptions {
             },
             bounds: FitBounds::default(),
             speed_model: None,
+            shape: ShapeKind::Auto,
         }
     }
 }
@@ -300,6 +350,7 @@ impl FitOptions {
             loss: Loss::Distance,
             bounds: FitBounds::none(),
             speed_model: Some(SpeedKind::Quadratic),
+            shape: ShapeKind::HalfEllipses,
             ..FitOptions::default()
         }
     }
@@ -340,12 +391,201 @@ pub fn loss_sum(env: &Envelope, points: &[GlPoint], loss: Loss) -> f64 {
     partial.iter().sum()
 }
 
-/// Identify the envelope of a grip-limited point set (Problem 2).
+/// Identify the envelope of a grip-limited point set (Problem 2), in the shape
+/// [`FitOptions::shape`] asks for: the paper's half-ellipses; the combined shape, its
+/// radius ρ searched with the five parameters; or (auto) the half-ellipses unless the
+/// combined shape's held-out loss is lower ([`choose_shape`]).
 ///
 /// Errors (as [`Error::Model`]): non-finite values, negative speeds, fewer than
 /// [`MIN_POINTS_PER_HALF`] points in either half (a_p ≥ 0, a_p < 0), no lateral
 /// acceleration at all, or invalid options.
 pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
+    if opts.shape != ShapeKind::Auto {
+        return fit_at(points, opts);
+    }
+    let paper = FitOptions {
+        shape: ShapeKind::HalfEllipses,
+        ..opts.clone()
+    };
+    let base = fit_at(points, &paper)?;
+    let kind = SpeedKind::named(&base.speed_model).unwrap_or(SpeedKind::Quadratic);
+    let Some(choice) = choose_shape(points, opts, kind, &base.envelope) else {
+        return Ok(base);
+    };
+    let mut choice = choice;
+    if !choice.chosen {
+        return Ok(FitReport {
+            shape_choice: Some(choice),
+            ..base
+        });
+    }
+    let combined = FitOptions {
+        shape: ShapeKind::Combined,
+        speed_model: Some(kind),
+        ..opts.clone()
+    };
+    let Ok(r) = fit_at(points, &combined) else {
+        choice.chosen = false;
+        return Ok(FitReport {
+            shape_choice: Some(choice),
+            ..base
+        });
+    };
+    // The combined shape must move the boundary by more than SHAPE_MIN_SHIFT of the
+    // points' noise about the half-ellipses.
+    let noise = outside_noise(&base.envelope, points);
+    let shift = (r.envelope.rho - PAPER_RHO) * r.envelope.a_lat_max(0.5 * (r.v_min + r.v_max));
+    choice.noise_mps2 = noise;
+    choice.shift_mps2 = Some(shift);
+    if shift <= SHAPE_MIN_SHIFT * noise {
+        choice.chosen = false;
+        return Ok(FitReport {
+            shape_choice: Some(choice),
+            ..base
+        });
+    }
+    Ok(FitReport {
+        speed_choice: base.speed_choice,
+        shape_choice: Some(choice),
+        evaluations: base.evaluations + r.evaluations,
+        ..r
+    })
+}
+
+/// The points' noise about an envelope: the RMS distance of the points outside it (half of
+/// the noise of points centred on the boundary lies outside), as [`Loss::Screened`] reads
+/// it; 0 when none is outside.
+fn outside_noise(env: &Envelope, points: &[GlPoint]) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for p in points {
+        let d = signed_distance(env, p);
+        if d > 0.0 {
+            sum += d * d;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        (sum / n as f64).sqrt()
+    }
+}
+
+/// The combined fit must move the boundary, (ρ − 1)·a_lat,max at the middle speed, by
+/// more than this many times the points' noise about the half-ellipses (the RMS distance
+/// of those outside). A smaller shift is what the pipeline itself makes of points on the
+/// half-ellipses: on the fidelity bench's simulated GP lap at the limit (every sensor) the
+/// held-out loss was 3.6 % lower with ρ = 1.005, a shift of 0.083 m/s² against a noise of
+/// 0.083 m/s², and a_lat,max and r⁻ came out 0.30 % and 0.67 % off the truth against the
+/// half-ellipses' 0.22 % and 0.37 %.
+pub const SHAPE_MIN_SHIFT: f64 = 2.0;
+
+/// Where the search of a combined shape starts ρ, unless the start envelope has one.
+const RHO_START: f64 = 1.1;
+
+/// ρ of its search coordinate w: 1 + (√2 − 1)·sin²w, so every w is in [1, √2] and the
+/// simplex meets no wall.
+fn rho_of(w: f64) -> f64 {
+    PAPER_RHO + (MAX_RHO - PAPER_RHO) * w.sin().powi(2)
+}
+
+/// The search coordinate of ρ (see [`rho_of`]), in [0, π/2].
+fn rho_coordinate(rho: f64) -> f64 {
+    ((rho - PAPER_RHO) / (MAX_RHO - PAPER_RHO))
+        .clamp(0.0, 1.0)
+        .sqrt()
+        .asin()
+}
+
+/// Whether the data reach past the half-ellipses: the points (in lap order) are cut into
+/// [`HELD_OUT_FOLDS`] contiguous stretches; the half-ellipses are fitted to all but one
+/// stretch from `start` (the half-ellipse fit, with the speed model `kind` it chose), then
+/// the half-ellipses again and the combined shape (ρ searched) from that fit, with the loss the fit weighs its points
+/// by and the held-out fits' tolerances, at most [`HELD_OUT_MAX_POINTS`] points; each is
+/// scored by that loss on the stretch left out. The combined shape is chosen when its held-out
+/// loss is lower by more than [`SHAPE_MIN_GAIN`]: then the lap's combined grip reaches
+/// past the half-ellipses through its pure limits everywhere, not in one corner ([`fit`]
+/// then also asks the combined fit to move the boundary by more than the points' noise).
+/// `None` when a stretch cannot be fitted by both.
+pub fn choose_shape(
+    points: &[GlPoint],
+    opts: &FitOptions,
+    kind: SpeedKind,
+    start: &Envelope,
+) -> Option<ShapeChoice> {
+    let n = points.len();
+    let k = HELD_OUT_FOLDS;
+    if n < 2 * k * MIN_POINTS_PER_HALF {
+        return None;
+    }
+    let loss = held_out_loss(opts.loss);
+    let fold = |f: usize| (f * n / k, (f + 1) * n / k);
+    // Per stretch: the half-ellipses from `start`, then both shapes from that fit (the
+    // combined with ρ from RHO_START), so that the two differ by ρ and not by where or
+    // how long they searched; the stretches side by side on rayon's threads, collected
+    // in order.
+    let held_out = |f: usize| -> Option<[(f64, f64); 2]> {
+        let (lo, hi) = fold(f);
+        let train = thinned(points[..lo].iter().chain(&points[hi..]), n - (hi - lo));
+        let fit_from = |shape: ShapeKind, from: Envelope| {
+            let o = FitOptions {
+                initial: Some(from),
+                shape,
+                ..held_out_options(opts, kind)
+            };
+            fit_at(&train, &o)
+                .or_else(|_| {
+                    fit_at(
+                        &train,
+                        &FitOptions {
+                            initial: None,
+                            ..o.clone()
+                        },
+                    )
+                })
+                .ok()
+                .map(|r| r.envelope)
+        };
+        let first = fit_from(ShapeKind::HalfEllipses, *start)?;
+        // Both searched again from the first fit, so that neither gains from a search the
+        // other did not get: the held-out fits' tolerances are loose.
+        let paper = fit_from(ShapeKind::HalfEllipses, first)?;
+        let combined = fit_from(
+            ShapeKind::Combined,
+            Envelope {
+                rho: RHO_START,
+                ..first
+            },
+        )?;
+        let held = &points[lo..hi];
+        let score = |e: &Envelope| loss_sum(e, held, loss) / held.len() as f64;
+        let out = [(score(&paper), paper.rho), (score(&combined), combined.rho)];
+        out.iter().all(|x| x.0.is_finite()).then_some(out)
+    };
+    let folds: Vec<Option<[(f64, f64); 2]>> = (0..k).into_par_iter().map(held_out).collect();
+    let folds: Vec<[(f64, f64); 2]> = folds.into_iter().collect::<Option<Vec<_>>>()?;
+    let mean = |i: usize| folds.iter().map(|x| x[i].0).sum::<f64>() / k as f64;
+    let (paper, combined) = (mean(0), mean(1));
+    let gain = if paper > 0.0 {
+        (paper - combined) / paper
+    } else {
+        0.0
+    };
+    Some(ShapeChoice {
+        chosen: gain > SHAPE_MIN_GAIN,
+        noise_mps2: 0.0,
+        shift_mps2: None,
+        held_out_loss_half_ellipses: paper,
+        held_out_loss_combined: combined,
+        held_out_gain: gain,
+        folds_rho: folds.iter().map(|x| x[1].1).collect(),
+        folds: k,
+        loss,
+    })
+}
+
+/// [`fit`] in the shape asked for, half-ellipses or combined (not auto).
+fn fit_at(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
     validate(points, opts)?;
     let Some(kind) = opts.speed_model else {
         // The held-out fits start from a pilot: the quadratic fitted to at most
@@ -356,7 +596,7 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
             .filter(|p| p.speed_model == SpeedKind::Quadratic.name())
             .and_then(|p| choose_speed_model(points, opts, &p.envelope));
         let kind = choice.as_ref().map_or(SpeedKind::Quadratic, |c| c.chosen);
-        let mut r = fit(
+        let mut r = fit_at(
             points,
             &FitOptions {
                 speed_model: Some(kind),
@@ -410,7 +650,7 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
             bounds: FitBounds::none(),
             ..opts.clone()
         };
-        if let Ok(r) = fit(points, &free) {
+        if let Ok(r) = fit_at(points, &free) {
             total_evals += r.evaluations;
             let th = model.project(&model.theta(&r.envelope));
             let th = if model.admissible(&th) {
@@ -424,12 +664,27 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         }
     }
     let n = points.len() as f64;
+    // The combined shape searches ρ too, from the start envelope's.
+    let rho0 = (opts.shape == ShapeKind::Combined).then(|| {
+        opts.initial
+            .map(|e| e.rho)
+            .filter(|r| *r > PAPER_RHO && *r <= MAX_RHO)
+            .unwrap_or(RHO_START)
+    });
+    let with_rho = |env: Envelope| Envelope {
+        rho: rho0.unwrap_or(PAPER_RHO),
+        ..env
+    };
     // The tolerances and the penalty scale with the data-driven guess's mean loss, the
     // same for every start (a start at an exact optimum has no loss to scale with).
-    let ref_mean = loss_sum(&model.envelope(&candidates[0].0), points, opts.loss) / n;
+    let ref_mean = loss_sum(
+        &with_rho(model.envelope(&candidates[0].0)),
+        points,
+        opts.loss,
+    ) / n;
     let mut best: Option<Search> = None;
     for (start, name) in candidates {
-        let search = search_from(points, &model, opts, &start, name, ref_mean)?;
+        let search = search_from(points, &model, opts, &start, rho0, name, ref_mean)?;
         total_evals += search.evaluations;
         if best.as_ref().is_none_or(|b| search.f < b.f) {
             best = Some(search);
@@ -455,9 +710,13 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         done,
     );
 
-    let theta: Vec<f64> = x.iter().zip(&cost_scale).map(|(x, s)| x * s).collect();
-    let theta = model.theta_of_search(&theta);
-    let envelope = model.envelope(&theta);
+    let z: Vec<f64> = x.iter().zip(&cost_scale).map(|(x, s)| x * s).collect();
+    let (theta, rho) = split_rho(&z, rho0.is_some());
+    let theta = model.theta_of_search(theta);
+    let envelope = Envelope {
+        rho,
+        ..model.envelope(&theta)
+    };
     let st = PointStats::of(&envelope, points);
     Ok(FitReport {
         envelope,
@@ -472,6 +731,7 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
         v_max: model.v_max,
         speed_model: model.kind().name().into(),
         speed_choice: None,
+        shape_choice: None,
         loss: opts.loss,
         bounds: opts.bounds.clone(),
         active_bounds: model.active(&theta),
@@ -540,7 +800,7 @@ fn fit_trimmed(
     start_weight: f64,
     inner: Loss,
 ) -> Result<FitReport> {
-    let start = fit(
+    let start = fit_at(
         points,
         &FitOptions {
             loss: Loss::Asymmetric {
@@ -579,9 +839,9 @@ fn fit_trimmed(
         };
         // The selection's band floors can leave the start outside the admissible set:
         // then the fit starts from its own data-driven guess.
-        let r = match fit(&selected, &distance) {
+        let r = match fit_at(&selected, &distance) {
             Ok(r) => r,
-            Err(_) => match fit(
+            Err(_) => match fit_at(
                 &selected,
                 &FitOptions {
                     initial: None,
@@ -667,9 +927,9 @@ pub fn choose_speed_model(
         };
         // The start can break a bound of the stretch's own floors: then the held-out
         // fit starts from its data-driven guess.
-        let env = fit(&train, &o)
+        let env = fit_at(&train, &o)
             .or_else(|_| {
-                fit(
+                fit_at(
                     &train,
                     &FitOptions {
                         initial: None,
@@ -729,7 +989,7 @@ pub fn choose_speed_model(
 /// tolerances; `None` when it cannot be fitted (the full fit then reports why).
 fn pilot_quadratic(points: &[GlPoint], opts: &FitOptions) -> Option<FitReport> {
     let sample = thinned(points.iter(), points.len());
-    fit(&sample, &held_out_options(opts, SpeedKind::Quadratic)).ok()
+    fit_at(&sample, &held_out_options(opts, SpeedKind::Quadratic)).ok()
 }
 
 /// Every k-th of `len` points, k the least that leaves at most [`HELD_OUT_MAX_POINTS`].
@@ -761,6 +1021,15 @@ fn held_out_loss(loss: Loss) -> Loss {
     }
 }
 
+/// The search coordinates of θ and ρ: all but the last and ρ of the last when the shape's
+/// ρ is searched, else all of them and ρ = 1.
+pub(super) fn split_rho(z: &[f64], search_rho: bool) -> (&[f64], f64) {
+    match z.split_last() {
+        Some((w, theta)) if search_rho => (theta, rho_of(*w)),
+        _ => (z, PAPER_RHO),
+    }
+}
+
 /// One restarted Nelder–Mead search from one start.
 struct Search {
     /// The best point in the search's normalised coordinates, and their units.
@@ -779,22 +1048,33 @@ struct Search {
 
 /// Nelder–Mead from `guess`, restarted from its best vertex until a restart stops
 /// improving.
+#[allow(clippy::too_many_arguments)]
 fn search_from(
     points: &[GlPoint],
     model: &SpeedModel,
     opts: &FitOptions,
     guess: &[f64],
+    rho0: Option<f64>,
     start_name: String,
     ref_mean: f64,
 ) -> Result<Search> {
-    let initial_guess = model.envelope(guess);
+    let initial_guess = Envelope {
+        rho: rho0.unwrap_or(PAPER_RHO),
+        ..model.envelope(guess)
+    };
     let n = points.len() as f64;
     let initial_mean = loss_sum(&initial_guess, points, opts.loss) / n;
-    let z0 = model.search_of(guess);
-    let scale = model.search_unit(&z0);
+    let mut z0 = model.search_of(guess);
+    let mut scale = model.search_unit(&z0);
+    if let Some(rho) = rho0 {
+        let w = rho_coordinate(rho);
+        z0.push(w);
+        scale.push(w.max(0.1));
+    }
     let cost = Cost {
         points,
         model,
+        search_rho: rho0.is_some(),
         loss: opts.loss,
         penalty: 1e3 * (1.0 + ref_mean),
         evals: Cell::new(0),
@@ -937,6 +1217,7 @@ mod tests {
             c3: 15.0,
             r_pos: 0.6,
             r_neg: 1.1,
+            rho: 1.0,
         };
         let opts = SynthOptions {
             v_min: 40.0,
@@ -1003,6 +1284,7 @@ mod tests {
             c3: 14.0,
             r_pos: 0.5,
             r_neg: 0.9,
+            rho: 1.0,
         };
         let pts = sample_points(&falling, &SynthOptions::default());
         let free = fit(&pts, &FitOptions::paper()).unwrap();
@@ -1033,6 +1315,7 @@ mod tests {
             c3: 11.0,
             r_pos: 0.5,
             r_neg: 0.9,
+            rho: 1.0,
         };
         let rising = Envelope {
             c2: 0.08,
@@ -1394,5 +1677,62 @@ mod tests {
         for threads in [2, 3, 8] {
             assert_eq!(on(threads).to_bits(), one.to_bits(), "{threads} threads");
         }
+    }
+
+    /// Points on a box ∩ ellipse of ρ = 1.2 (the combined grip 20 % past the half-ellipses
+    /// through the pure limits): the held-out choice takes the combined shape and the fit
+    /// recovers ρ and the pure limits; points on the paper's half-ellipses keep them.
+    #[test]
+    fn the_combined_shape_is_chosen_only_where_the_points_reach_past_the_half_ellipses() {
+        let synth = SynthOptions {
+            n: 3000,
+            noise_sigma: 0.15,
+            seed: 5,
+            ..SynthOptions::default()
+        };
+        let truth = Envelope {
+            rho: 1.2,
+            ..REFERENCE_ENVELOPE
+        };
+        let r = fit(&sample_points(&truth, &synth), &FitOptions::default()).unwrap();
+        let c = r.shape_choice.as_ref().expect("a shape choice");
+        let (a, rp, rn) = errors(&r.envelope, &truth);
+        println!(
+            "combined: rho {:.4}, held-out gain {:.3}, folds {:?}; a_lat,max {a:.4}, r+ {rp:.4}, r- {rn:.4}",
+            r.envelope.rho, c.held_out_gain, c.folds_rho
+        );
+        // Reached: gain 0.887, ρ 1.2007, a_lat,max 0.45 %, r⁺ 0.22 %, r⁻ 0.02 %.
+        assert!(c.chosen && c.held_out_gain > 0.5, "{c:?}");
+        assert!((r.envelope.rho - 1.2).abs() < 0.002, "{}", r.envelope.rho);
+        assert!(
+            a < 0.006 && rp.abs() < 0.004 && rn.abs() < 0.004,
+            "{a} {rp} {rn}"
+        );
+
+        let paper = fit(
+            &sample_points(&REFERENCE_ENVELOPE, &synth),
+            &FitOptions::default(),
+        )
+        .unwrap();
+        let c = paper.shape_choice.as_ref().expect("a shape choice");
+        println!(
+            "paper: held-out gain {:.4}, folds {:?}",
+            c.held_out_gain, c.folds_rho
+        );
+        // Reached: gain −0.0001, the folds' ρ within 1.0002.
+        assert!(!c.chosen && c.held_out_gain.abs() < 0.005, "{c:?}");
+        assert!(paper.envelope.is_paper_shape());
+        // Asked for, the combined shape on the paper's points finds ρ near 1.
+        let forced = fit(
+            &sample_points(&REFERENCE_ENVELOPE, &synth),
+            &FitOptions {
+                shape: ShapeKind::Combined,
+                ..FitOptions::default()
+            },
+        )
+        .unwrap();
+        println!("forced: rho {:.4}", forced.envelope.rho);
+        // Reached: 1.0008.
+        assert!(forced.envelope.rho < 1.003, "{}", forced.envelope.rho);
     }
 }

@@ -24,7 +24,7 @@
 use super::{FitBounds, SpeedKind, MIN_SPEED_SPAN};
 use crate::envelope::check::{band_points, band_stats, BandStats};
 use crate::envelope::distance::normalised_radius;
-use crate::envelope::{Envelope, GlPoint};
+use crate::envelope::{Envelope, GlPoint, PAPER_RHO};
 use crate::numeric::stats::{least_squares, median, quantile};
 
 /// a_lat,max as a quadratic through its values at the data's lowest, middle and highest
@@ -161,6 +161,7 @@ impl SpeedModel {
                 c3: th[0],
                 r_pos: th[1],
                 r_neg: th[2],
+                rho: PAPER_RHO,
             };
         }
         // A(u) = α u² + β u + γ through (−1, A_lo), (0, A_mid), (1, A_hi), u = (v − m)/h.
@@ -172,6 +173,7 @@ impl SpeedModel {
             c3: alpha * m * m / (h * h) - beta * m / h + th[1],
             r_pos: th[3],
             r_neg: th[4],
+            rho: PAPER_RHO,
         }
     }
 

@@ -53,6 +53,35 @@ impl SpeedChoice {
     }
 }
 
+/// The held-out choice of the envelope's shape ([`super::choose_shape`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShapeChoice {
+    /// Whether the combined shape was chosen: its held-out loss lower by more than
+    /// [`super::SHAPE_MIN_GAIN`], and its fit moving the boundary by more than
+    /// [`super::SHAPE_MIN_SHIFT`] times the points' noise, (ρ − 1)·a_lat,max at the middle
+    /// speed > 2·`noise_mps2`.
+    pub chosen: bool,
+    /// The points' noise about the half-ellipses: the RMS distance of those outside
+    /// [m/s²] (0 when the held-out loss alone decided).
+    #[serde(default)]
+    pub noise_mps2: f64,
+    /// (ρ − 1)·a_lat,max at the middle speed of the combined fit [m/s²] (`None`: not
+    /// fitted, the held-out loss decided).
+    #[serde(default)]
+    pub shift_mps2: Option<f64>,
+    /// Mean over the stretches of the loss per held-out point of each shape [m/s²].
+    pub held_out_loss_half_ellipses: f64,
+    pub held_out_loss_combined: f64,
+    /// (half-ellipses' − combined's) / half-ellipses' held-out loss.
+    pub held_out_gain: f64,
+    /// The combined radius fitted without each stretch in turn.
+    pub folds_rho: Vec<f64>,
+    /// Contiguous stretches of the lap left out in turn.
+    pub folds: usize,
+    /// The loss the stretches were scored by.
+    pub loss: Loss,
+}
+
 /// One model's held-out score.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpeedScore {
@@ -106,6 +135,10 @@ pub struct FitReport {
     /// choice could not be made).
     #[serde(default)]
     pub speed_choice: Option<SpeedChoice>,
+    /// How the shape was chosen by held-out loss (`None`: the half-ellipses were asked
+    /// for, or the choice could not be made).
+    #[serde(default)]
+    pub shape_choice: Option<ShapeChoice>,
     /// The loss minimised.
     pub loss: Loss,
     /// The bounds the fit kept.

@@ -18,6 +18,8 @@ use crate::{Error, Result};
 pub(super) struct Cost<'a> {
     pub points: &'a [GlPoint],
     pub model: &'a SpeedModel,
+    /// The last coordinate is the combined radius's ([`super::split_rho`]).
+    pub search_rho: bool,
     pub loss: Loss,
     pub scale: Vec<f64>,
     /// What an inadmissible point costs at least (more than any admissible one).
@@ -26,23 +28,29 @@ pub(super) struct Cost<'a> {
 }
 
 impl Cost<'_> {
-    /// θ of normalised coordinates.
-    pub fn theta(&self, x: &[f64]) -> Vec<f64> {
+    /// θ and ρ of normalised coordinates.
+    pub fn theta(&self, x: &[f64]) -> (Vec<f64>, f64) {
         let z: Vec<f64> = x.iter().zip(&self.scale).map(|(a, b)| a * b).collect();
-        self.model.theta_of_search(&z)
+        let (th, rho) = super::split_rho(&z, self.search_rho);
+        (self.model.theta_of_search(th), rho)
     }
 
+    /// The mean loss; the bounds are the half-ellipses' (the combined floor is held on
+    /// their radius, which is never below the combined shape's).
     fn eval(&self, x: &[f64]) -> f64 {
         self.evals.set(self.evals.get() + 1);
-        let th = self.theta(x);
-        if !th.iter().all(|v| v.is_finite()) {
+        let (th, rho) = self.theta(x);
+        if !th.iter().all(|v| v.is_finite()) || !rho.is_finite() {
             return self.penalty * 1e6;
         }
         let viol = self.model.violation(&th);
         if viol > 0.0 {
             return self.penalty * (1.0 + viol);
         }
-        let env = self.model.envelope(&th);
+        let env = crate::envelope::Envelope {
+            rho,
+            ..self.model.envelope(&th)
+        };
         loss_sum(&env, self.points, self.loss) / self.points.len() as f64
     }
 }

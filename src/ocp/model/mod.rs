@@ -194,6 +194,12 @@ impl Model {
                     Some(EnvelopeFault::NotPositive(..)) => {
                         return Err(Error::model("envelope r_pos and r_neg", "must be > 0"));
                     }
+                    Some(EnvelopeFault::RhoOutOfRange(x)) => {
+                        return Err(Error::model(
+                            format!("envelope rho = {x}"),
+                            crate::envelope::RHO_RANGE,
+                        ));
+                    }
                     Some(EnvelopeFault::NotExact(name, x)) => {
                         return Err(Error::model(
                             format!("envelope {name} = {x}"),
@@ -326,7 +332,7 @@ impl Model {
         let n = self.lay.n;
         let n_var = self.n_var();
         let per_node_soc = 2
-            + if self.envelope.is_some() { 2 } else { 0 }
+            + self.envelope.as_ref().map_or(0, |e| e.cones_per_node())
             + if self.hybrid().is_some() { 3 } else { 0 };
         let mut asm = Assembly::new(n_var, 14 * n, per_node_soc * n);
         let mut keys = KeyRows::default();

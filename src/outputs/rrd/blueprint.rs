@@ -44,8 +44,8 @@ pub(super) fn summary_markdown(study: &Study, dv_p1: Option<&[f64]>) -> String {
         s.push_str("Problems 1 and 3 were not solved (`--no-solve`).\n\n");
     }
     s.push_str(&format!(
-        "Envelope ({}): a_lat,max(v) = {:.4e}·v² + {:.4e}·v + {:.4} m/s², r⁺ = {:.4}, r⁻ = {:.4}, κ = {:.4}.\n\n",
-        study.envelope.source, e.c1, e.c2, e.c3, e.r_pos, e.r_neg, study.envelope.kappa
+        "Envelope ({}): a_lat,max(v) = {:.4e}·v² + {:.4e}·v + {:.4} m/s², r⁺ = {:.4}, r⁻ = {:.4}, κ = {:.4}; shape: {}.\n\n",
+        study.envelope.source, e.c1, e.c2, e.c3, e.r_pos, e.r_neg, study.envelope.kappa, e.shape_name()
     ));
     let (lo, hi) = speed_range(t);
     s.push_str(&format!(

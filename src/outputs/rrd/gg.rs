@@ -12,7 +12,8 @@ use crate::error::Result;
 use crate::study::Study;
 
 /// The envelope at speed v as one closed curve in display coordinates (a_lat, −a_p): the
-/// upper half-ellipse with r⁺, the lower with r⁻.
+/// upper half with r⁺, the lower with r⁻ (half-ellipses, or the box ∩ ellipse of a
+/// combined radius).
 fn ellipse(env: &crate::envelope::Envelope, v: f64, n: usize) -> Vec<[f32; 2]> {
     let amax = env.a_lat_max(v).max(0.0);
     (0..=n)
@@ -20,7 +21,9 @@ fn ellipse(env: &crate::envelope::Envelope, v: f64, n: usize) -> Vec<[f32; 2]> {
             let phi = 2.0 * PI * (i % n) as f64 / n as f64; // closes exactly
             let (s, c) = phi.sin_cos();
             let r = if s >= 0.0 { env.r_pos } else { env.r_neg };
-            [(amax * c) as f32, (-(r * amax * s)) as f32]
+            // On the shape's boundary in the direction (c, s) of the normalised plane.
+            let g = env.gauge(c, s);
+            [(amax * c / g) as f32, (-(r * amax * s / g)) as f32]
         })
         .collect()
 }
@@ -81,7 +84,7 @@ pub(super) fn log_envelope(w: &mut Writer<'_>, study: &Study, nodes: &Axis) -> R
     let tops: Vec<[f32; 2]> = speeds
         .iter()
         .map(|&v| {
-            let amax = env.a_lat_max(v).max(0.0);
+            let amax = env.a_lat_max(v).max(0.0) / env.gauge(cos45, sin45);
             [(amax * cos45) as f32, (env.r_neg * amax * sin45) as f32]
         })
         .collect();
@@ -188,6 +191,7 @@ mod tests {
             c3: 20.0,
             r_pos: 0.5,
             r_neg: 1.0,
+            rho: 1.0,
         };
         let e = ellipse(&env, 50.0, 144);
         let (xmin, xmax) = e

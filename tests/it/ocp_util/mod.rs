@@ -22,6 +22,7 @@ pub fn f1_envelope() -> Envelope {
         c3: 18.0,
         r_pos: 0.55,
         r_neg: 1.05,
+        rho: 1.0,
     }
 }
 
