@@ -533,18 +533,7 @@ pub fn choose_shape(
                 shape,
                 ..held_out_options(opts, kind)
             };
-            fit_at(&train, &o)
-                .or_else(|_| {
-                    fit_at(
-                        &train,
-                        &FitOptions {
-                            initial: None,
-                            ..o.clone()
-                        },
-                    )
-                })
-                .ok()
-                .map(|r| r.envelope)
+            held_out_fit(&train, &o)
         };
         let first = fit_from(ShapeKind::HalfEllipses, *start)?;
         // Both searched again from the first fit, so that neither gains from a search the
@@ -925,20 +914,7 @@ pub fn choose_speed_model(
             initial: Some(*start),
             ..held_out_options(opts, kind)
         };
-        // The start can break a bound of the stretch's own floors: then the held-out
-        // fit starts from its data-driven guess.
-        let env = fit_at(&train, &o)
-            .or_else(|_| {
-                fit_at(
-                    &train,
-                    &FitOptions {
-                        initial: None,
-                        ..o.clone()
-                    },
-                )
-            })
-            .ok()?
-            .envelope;
+        let env = held_out_fit(&train, &o)?;
         let held = &points[lo..hi];
         let score = loss_sum(&env, held, loss) / held.len() as f64;
         score.is_finite().then_some(score)
@@ -982,6 +958,24 @@ pub fn choose_speed_model(
         loss,
         scores: out,
     })
+}
+
+/// A held-out fit of `train` from `o`'s start; the start can break a bound of the
+/// stretch's own floors, and the fit then starts from its data-driven guess. `None` when
+/// neither fits.
+fn held_out_fit(train: &[GlPoint], o: &FitOptions) -> Option<Envelope> {
+    fit_at(train, o)
+        .or_else(|_| {
+            fit_at(
+                train,
+                &FitOptions {
+                    initial: None,
+                    ..o.clone()
+                },
+            )
+        })
+        .ok()
+        .map(|r| r.envelope)
 }
 
 /// The start of the held-out fits ([`choose_speed_model`]): the quadratic fitted to every
