@@ -1,6 +1,7 @@
 //! Does an envelope describe its data? Per speed band of the grip-limited points: the
 //! share of points outside the envelope (and well outside it), how far the points reach
-//! towards it (95th percentile of the normalised radius), a_lat,max against the band's
+//! towards it (95th percentile of the normalised radius, the gauge of the envelope's
+//! shape), a_lat,max against the band's
 //! 95th-percentile |a_lat|, and the braking limit r⁻·a_lat,max against the band's
 //! 95th-percentile braking (−a_p), both at the band's median speed. A band that misses
 //! by more than the tolerance gets a warning with the numbers and the likely reason —

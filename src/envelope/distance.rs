@@ -1,5 +1,7 @@
 //! Exact Euclidean distance from a point to an ellipse, and from a g-g sample to the
-//! half-ellipse of its sign at its own speed (the δ_i of the paper's Problem 2).
+//! half of its sign at its own speed (the δ_i of the paper's Problem 2): the paper's
+//! half-ellipse, or with a combined radius ρ the box of the pure limits cut by the wider
+//! ellipse ([`shape_distance`]).
 //!
 //! The closest point is found by the method of D. Eberly ("Distance from a Point to an
 //! Ellipse, an Ellipsoid, or a Hyperellipsoid"): with the point reflected into the first

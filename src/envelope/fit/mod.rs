@@ -13,7 +13,10 @@
 //! How a_lat,max depends on speed goes only as far as the data's evidence: by default a
 //! constant and the quadratic are compared by their loss on held-out stretches of the lap
 //! ([`choose_speed_model`]), and the constant is fitted unless the quadratic's is lower by
-//! more than [`HELD_OUT_MIN_GAIN`].
+//! more than [`HELD_OUT_MIN_GAIN`]. So does the shape: the paper's half-ellipses unless the
+//! box ∩ ellipse of a combined radius ρ (searched with the five parameters) lowers the
+//! held-out loss by more than [`SHAPE_MIN_GAIN`] and moves the boundary by more than
+//! [`SHAPE_MIN_SHIFT`] × the points' noise ([`choose_shape`], [`ShapeKind`]).
 //!
 //! Everything is deterministic for a given input.
 

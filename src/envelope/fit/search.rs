@@ -1,6 +1,7 @@
 //! The Nelder–Mead search of Problem 2 (argmin): the cost over normalised coordinates
 //! x = z / scale of the model's search coordinates z (so the simplex is O(1) in every
-//! direction), the penalty that keeps trial points admissible, and one run from a given
+//! direction), with the combined radius ρ as one more coordinate when the shape's is
+//! searched, the penalty that keeps trial points admissible, and one run from a given
 //! start.
 
 use std::cell::Cell;
