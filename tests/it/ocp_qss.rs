@@ -2,7 +2,9 @@
 //! forward–backward quasi-steady-state profile of the same envelope on the same grid
 //! (paper: the QSS profile is the minimum-time solution when only the envelope and the
 //! power limit bind). Acceptance: within 0.1 %. On the repository's GP circuit, and on
-//! Silverstone and Spa when `../shared` is there.
+//! Silverstone and Spa when `../shared` is there. On the combined shape (a box ∩ ellipse,
+//! ρ > 1) the profile is only a feasible point: Problem 1 is never slower, and on the GP
+//! 0.26 % faster (not traced).
 
 use std::path::Path;
 
