@@ -1,15 +1,16 @@
 //! Benchmarks (divan) of the envelope fit (Problem 2) on synthetic grip-limited points
 //! (sensor noise σ = 0.3 m/s², 10 % off-limit points inside the envelope): one objective
 //! evaluation (n exact g-g distances) and a whole `envelope::fit`, by default (the speed
-//! model chosen by held-out loss) and with the quadratic given (the reference the choice's
-//! cost is read against, in the same run).
+//! model and the shape chosen by held-out loss), with the half-ellipses given (the
+//! reference the shape choice's cost is read against) and with the quadratic and the
+//! half-ellipses given (the reference of both choices), in the same run.
 //! Run: `cargo bench --bench fit`.
 
 use divan::counter::ItemsCount;
 use divan::Bencher;
 
 use lapmcap::envelope::synth::{sample_points, SynthOptions, REFERENCE_ENVELOPE};
-use lapmcap::envelope::{fit, objective, FitOptions, GlPoint, SpeedKind};
+use lapmcap::envelope::{fit, objective, FitOptions, GlPoint, ShapeKind, SpeedKind};
 
 fn main() {
     divan::main();
@@ -44,12 +45,24 @@ fn whole_fit(bencher: Bencher, n: usize) {
     bencher.bench(|| fit(divan::black_box(&pts), &FitOptions::default()).expect("fit"));
 }
 
-/// The whole fit with the quadratic given: no held-out choice.
+/// The whole fit with the half-ellipses given: the speed model's choice, not the shape's.
+#[divan::bench(args = [1000, 5000], sample_count = 7, sample_size = 1)]
+fn whole_fit_given_half_ellipses(bencher: Bencher, n: usize) {
+    let pts = points(n);
+    let opts = FitOptions {
+        shape: ShapeKind::HalfEllipses,
+        ..FitOptions::default()
+    };
+    bencher.bench(|| fit(divan::black_box(&pts), &opts).expect("fit"));
+}
+
+/// The whole fit with the quadratic and the half-ellipses given: no held-out choice.
 #[divan::bench(args = [1000, 5000], sample_count = 7, sample_size = 1)]
 fn whole_fit_given_quadratic(bencher: Bencher, n: usize) {
     let pts = points(n);
     let opts = FitOptions {
         speed_model: Some(SpeedKind::Quadratic),
+        shape: ShapeKind::HalfEllipses,
         ..FitOptions::default()
     };
     bencher.bench(|| fit(divan::black_box(&pts), &opts).expect("fit"));
