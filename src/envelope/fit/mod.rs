@@ -459,19 +459,15 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
 /// the noise of points centred on the boundary lies outside), as [`Loss::Screened`] reads
 /// it; 0 when none is outside.
 fn outside_noise(env: &Envelope, points: &[GlPoint]) -> f64 {
-    let (mut sum, mut n) = (0.0, 0usize);
-    for p in points {
-        let d = signed_distance(env, p);
-        if d > 0.0 {
-            sum += d * d;
-            n += 1;
-        }
-    }
-    if n == 0 {
-        0.0
-    } else {
-        (sum / n as f64).sqrt()
-    }
+    let signed: Vec<f64> = points.iter().map(|p| signed_distance(env, p)).collect();
+    rms_outside(&signed).unwrap_or(0.0)
+}
+
+/// The RMS of the positive signed distances; `None` when none is positive.
+fn rms_outside(signed: &[f64]) -> Option<f64> {
+    let outside: Vec<f64> = signed.iter().copied().filter(|d| *d > 0.0).collect();
+    (!outside.is_empty())
+        .then(|| (outside.iter().map(|d| d * d).sum::<f64>() / outside.len() as f64).sqrt())
 }
 
 /// The combined fit must move the boundary, (ρ − 1)·a_lat,max at the middle speed, by
@@ -522,14 +518,12 @@ pub fn choose_shape(
         return None;
     }
     let loss = held_out_loss(opts.loss);
-    let fold = |f: usize| (f * n / k, (f + 1) * n / k);
     // Per stretch: the half-ellipses from `start`, then both shapes from that fit (the
     // combined with ρ from RHO_START), so that the two differ by ρ and not by where or
     // how long they searched; the stretches side by side on rayon's threads, collected
     // in order.
     let held_out = |f: usize| -> Option<[(f64, f64); 2]> {
-        let (lo, hi) = fold(f);
-        let train = thinned(points[..lo].iter().chain(&points[hi..]), n - (hi - lo));
+        let (train, held) = stretch(points, f);
         let fit_from = |shape: ShapeKind, from: Envelope| {
             let o = FitOptions {
                 initial: Some(from),
@@ -549,7 +543,6 @@ pub fn choose_shape(
                 ..first
             },
         )?;
-        let held = &points[lo..hi];
         let score = |e: &Envelope| loss_sum(e, held, loss) / held.len() as f64;
         let out = [(score(&paper), paper.rho), (score(&combined), combined.rho)];
         out.iter().all(|x| x.0.is_finite()).then_some(out)
@@ -809,11 +802,9 @@ fn fit_trimmed(
     for round in 1..=TRIM_ROUNDS {
         let env = best.envelope;
         let signed: Vec<f64> = points.iter().map(|p| signed_distance(&env, p)).collect();
-        let outside: Vec<f64> = signed.iter().copied().filter(|d| *d > 0.0).collect();
-        if outside.is_empty() {
+        let Some(noise) = rms_outside(&signed) else {
             break;
-        }
-        let noise = (outside.iter().map(|d| d * d).sum::<f64>() / outside.len() as f64).sqrt();
+        };
         let keep: Vec<bool> = signed.iter().map(|d| *d >= -sigmas * noise).collect();
         if kept_before.as_ref() == Some(&keep) {
             break;
@@ -907,18 +898,15 @@ pub fn choose_speed_model(
         return None;
     }
     let loss = held_out_loss(opts.loss);
-    let fold = |f: usize| (f * n / k, (f + 1) * n / k);
     // Every (model, stretch) fit side by side on rayon's threads; each is deterministic
     // and they are collected in order, so the choice is the same on any number of threads.
     let held_out = |kind: SpeedKind, f: usize| -> Option<f64> {
-        let (lo, hi) = fold(f);
-        let train = thinned(points[..lo].iter().chain(&points[hi..]), n - (hi - lo));
+        let (train, held) = stretch(points, f);
         let o = FitOptions {
             initial: Some(*start),
             ..held_out_options(opts, kind)
         };
         let env = held_out_fit(&train, &o)?;
-        let held = &points[lo..hi];
         let score = loss_sum(&env, held, loss) / held.len() as f64;
         score.is_finite().then_some(score)
     };
@@ -961,6 +949,15 @@ pub fn choose_speed_model(
         loss,
         scores: out,
     })
+}
+
+/// Stretch `f` of the [`HELD_OUT_FOLDS`] contiguous stretches of `points`: the others,
+/// thinned for the held-out fits ([`thinned`]), and the stretch itself.
+fn stretch(points: &[GlPoint], f: usize) -> (Vec<GlPoint>, &[GlPoint]) {
+    let (n, k) = (points.len(), HELD_OUT_FOLDS);
+    let (lo, hi) = (f * n / k, (f + 1) * n / k);
+    let train = thinned(points[..lo].iter().chain(&points[hi..]), n - (hi - lo));
+    (train, &points[lo..hi])
 }
 
 /// A held-out fit of `train` from `o`'s start; the start can break a bound of the
