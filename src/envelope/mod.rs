@@ -74,6 +74,10 @@ pub const PAPER_RHO: f64 = 1.0;
 /// the shape is the box itself.
 pub const MAX_RHO: f64 = std::f64::consts::SQRT_2;
 
+/// How far past the box's edge |a_lat| = a_lat,max a point still counts as on it, in
+/// parts of a_lat,max: the rounding of a corner speed (`sim::qss::corner_speed`).
+const EDGE_TOLERANCE: f64 = 1e-9;
+
 fn paper_rho() -> f64 {
     PAPER_RHO
 }
@@ -148,8 +152,8 @@ impl Envelope {
     }
 
     /// Largest propulsive acceleration available at (v, a_lat): r⁺·a_max·√(1 − (a_lat/a_max)²)
-    /// on the paper's shape (r⁺·a_max·min(1, √(ρ² − (a_lat/a_max)²)) with ρ), 0 when
-    /// |a_lat| ≥ a_max.
+    /// on the paper's shape (r⁺·a_max·min(1, √(ρ² − (a_lat/a_max)²)) with ρ, which is
+    /// r⁺·a_max·√(ρ² − 1) on the box's edge |a_lat| = a_max), 0 when |a_lat| > a_max.
     pub fn a_p_max(&self, v: f64, a_lat: f64) -> f64 {
         self.r_pos * self.half_width(v, a_lat)
     }
@@ -164,10 +168,14 @@ impl Envelope {
         if amax <= 0.0 {
             return 0.0;
         }
-        let q = a_lat / amax;
-        if q.abs() >= 1.0 {
+        let q = (a_lat / amax).abs();
+        // On the box's edge |x| = 1 (to rounding: a node at its corner speed sits on it)
+        // the half-width is the corner's, a_max·√(ρ² − 1): nil on the paper's shape, and
+        // what Problem 1's cones allow there on the combined one.
+        if q > 1.0 + EDGE_TOLERANCE {
             return 0.0;
         }
+        let q = q.min(1.0);
         amax * (self.rho * self.rho - q * q).max(0.0).sqrt().min(1.0)
     }
 
@@ -258,6 +266,16 @@ mod tests {
         // At 0.9·A the ellipse binds: √(1.44 − 0.81).
         assert!((e.a_p_min_abs(v, 0.9 * a) - e.r_neg * a * 0.63f64.sqrt()).abs() < 1e-12);
         assert_eq!(e.a_p_max(v, 1.01 * a), 0.0);
+        // On the box's edge, to rounding, the corner still drives and brakes by
+        // √(1.44 − 1) of the pure limits; the paper's shape has nothing left there.
+        for q in [1.0, 1.0 + 1e-12, -1.0] {
+            assert!((e.a_p_max(v, q * a) - e.r_pos * a * 0.44f64.sqrt()).abs() < 1e-12);
+            assert!((e.a_p_min_abs(v, q * a) - e.r_neg * a * 0.44f64.sqrt()).abs() < 1e-12);
+            assert_eq!(
+                REFERENCE_ENVELOPE.a_p_max(v, q * REFERENCE_ENVELOPE.a_lat_max(v)),
+                0.0
+            );
+        }
         // The gauge: the box's sides, and the ellipse on the diagonal.
         assert!((e.gauge(1.0, 0.5) - 1.0).abs() < 1e-12);
         assert!((e.gauge(0.9, 0.9) - 0.9 * 2f64.sqrt() / 1.2).abs() < 1e-12);

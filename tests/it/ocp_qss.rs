@@ -2,9 +2,9 @@
 //! forward–backward quasi-steady-state profile of the same envelope on the same grid
 //! (paper: the QSS profile is the minimum-time solution when only the envelope and the
 //! power limit bind). Acceptance: within 0.1 %. On the repository's GP circuit, and on
-//! Silverstone and Spa when `../shared` is there. On the combined shape (a box ∩ ellipse,
-//! ρ > 1) the profile is only a feasible point: Problem 1 is never slower, and on the GP
-//! 0.26 % faster (not traced).
+//! Silverstone and Spa when `../shared` is there. On the combined shape too (a box ∩
+//! ellipse, ρ > 1), whose corner-speed nodes sit on the box's edge and may still
+//! accelerate or brake there by r±·a_lat,max·√(ρ² − 1).
 
 use std::path::Path;
 
@@ -14,20 +14,20 @@ use lapmcap::sim::qss::{forward_backward, Ends, QssInput};
 use lapmcap::vehicle::{Powertrain, Vehicle};
 
 fn matches_qss(track: &str, prof: &lapmcap::lap::GridProfile) -> f64 {
-    let (t, t_qss, gap) = socp_and_qss(track, prof, &f1_envelope());
+    let (t, t_qss, gap, _) = socp_and_qss(track, prof, &f1_envelope());
     let rel = (t - t_qss) / t_qss;
     assert!(rel.abs() < 1e-3, "{track}: SOCP {t} vs QSS {t_qss}");
     assert!(gap < 1e-6);
     t
 }
 
-/// Problem 1's lap time, the forward–backward profile's and Problem 1's largest
-/// relaxation gap, for `env`.
+/// Problem 1's lap time, the forward–backward profile's, Problem 1's largest relaxation
+/// gap and the largest |Δv| between the two profiles [m/s], for `env`.
 fn socp_and_qss(
     track: &str,
     prof: &lapmcap::lap::GridProfile,
     env: &lapmcap::envelope::Envelope,
-) -> (f64, f64, f64) {
+) -> (f64, f64, f64, f64) {
     let veh = Vehicle::simple_gt();
     let Powertrain::Simple { power_max_w, .. } = veh.powertrain else {
         panic!("simple-gt has the simple power unit")
@@ -55,7 +55,7 @@ fn socp_and_qss(
         "{track}: SOCP {:.4} s, QSS {t_qss:.4} s, rel diff {rel:.2e}, max |Δv| {dv:.3} m/s, gap {:.2e}",
         sol.lap_time_s, sol.solver.max_relaxation_gap
     );
-    (sol.lap_time_s, t_qss, sol.solver.max_relaxation_gap)
+    (sol.lap_time_s, t_qss, sol.solver.max_relaxation_gap, dv)
 }
 
 #[test]
@@ -63,9 +63,9 @@ fn gp_simple_power_unit_matches_forward_backward_profile() {
     matches_qss("lapmcap-gp", &gp(5.0));
 }
 
-/// The box ∩ ellipse of a combined radius: Problem 1 is exact, within 0.5 % of the
-/// forward–backward profile of the same shape and never slower, and the larger combined
-/// grip is faster than the half-ellipses.
+/// The box ∩ ellipse of a combined radius: Problem 1 is exact and is the forward–backward
+/// profile of the same shape, and the larger combined grip is faster than the
+/// half-ellipses.
 #[test]
 fn gp_combined_shape_matches_forward_backward_profile() {
     let prof = gp(5.0);
@@ -74,16 +74,16 @@ fn gp_combined_shape_matches_forward_backward_profile() {
         rho: 1.15,
         ..f1_envelope()
     };
-    let (combined, t_qss, gap) = socp_and_qss("lapmcap-gp, rho 1.15", &prof, &env);
+    let (combined, t_qss, gap, dv) = socp_and_qss("lapmcap-gp, rho 1.15", &prof, &env);
     let gain = (paper - combined) / paper;
     println!("rho 1.15 is {:.2} % faster", 100.0 * gain);
-    // Exact, and never slower than the forward–backward profile, a feasible point of the
-    // same problem; on this shape the profile is not the optimum (reached: Problem 1
-    // 0.26 % faster than the profile, 0.52 % faster than the half-ellipses).
+    // Reached: 3.4e-10 apart in lap time, max |Δv| below 1 mm/s, gap 1.8e-10, 0.52 % faster
+    // than the half-ellipses. (Before the profile let the corner-speed nodes use the box's
+    // edge, it was 0.26 % slower than Problem 1, max |Δv| 1.02 m/s.)
     assert!(gap < 1e-6, "{gap}");
     assert!(
-        combined <= t_qss * (1.0 + 1e-6) && combined > t_qss * 0.995,
-        "{combined} vs {t_qss}"
+        ((combined - t_qss) / t_qss).abs() < 1e-6 && dv < 0.01,
+        "{combined} vs {t_qss}, max |Δv| {dv}"
     );
     assert!(gain > 0.004 && gain < 0.01, "{paper} s vs {combined} s");
 }
