@@ -269,6 +269,20 @@ impl LapTable {
         self.s_m.len()
     }
 
+    /// The grip-limited nodes as g-g points: the lap's limit on its distance grid, which
+    /// [`crate::envelope::check_envelope`] reads band by band (the 95th percentile of
+    /// their normalised radius is issue 21's acceptance on real laps).
+    pub fn grip_limited_nodes(&self) -> Vec<GlPoint> {
+        (0..self.n())
+            .filter(|&k| self.grip_limited[k])
+            .map(|k| GlPoint {
+                v: self.v_mps[k],
+                a_lat: self.a_lat_mps2[k],
+                a_p: self.a_p_mps2[k],
+            })
+            .collect()
+    }
+
     /// The lap's grid profile for the optimal-control problems: its curvature and slope,
     /// speed unbounded.
     pub fn profile(&self) -> GridProfile {

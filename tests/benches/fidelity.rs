@@ -38,11 +38,10 @@
 
 use std::path::{Path, PathBuf};
 
-use lapmcap::envelope::Envelope;
+use lapmcap::envelope::{check_envelope, CheckOptions, Envelope};
 use lapmcap::ingest::{ChannelMap, Signal};
 use lapmcap::lap::curvature::Polyline;
 use lapmcap::lap::LapTable;
-use lapmcap::numeric::stats::quantile_sorted;
 use lapmcap::ocp::{self, Problem, SolveOptions};
 use lapmcap::sim::{self, DriverOptions, SimOptions, SimTrack};
 use lapmcap::study::{Input, NoProgress, Study, StudyOptions};
@@ -123,32 +122,15 @@ fn rms(v: impl Iterator<Item = f64>) -> f64 {
 /// The q95 normalised radius of the grip-limited nodes per band of `width` m/s with at
 /// least `min` nodes.
 fn radius_bands(t: &LapTable, e: &Envelope, width: f64, min: usize) -> Vec<(f64, usize, f64)> {
-    let mut bands: std::collections::BTreeMap<i64, Vec<f64>> = Default::default();
-    for k in 0..t.v_mps.len() {
-        if !t.grip_limited[k] {
-            continue;
-        }
-        let v = t.v_mps[k];
-        let a = e.a_lat_max(v);
-        let r = if t.a_p_mps2[k] >= 0.0 {
-            e.r_pos
-        } else {
-            e.r_neg
-        };
-        // The gauge of the envelope's shape: the normalised radius on the half-ellipses.
-        let rad = e.gauge(t.a_lat_mps2[k] / a, t.a_p_mps2[k] / (r * a));
-        bands
-            .entry((v / width).floor() as i64)
-            .or_default()
-            .push(rad);
-    }
-    bands
-        .into_iter()
-        .filter(|(_, r)| r.len() >= min)
-        .map(|(b, mut r)| {
-            r.sort_by(f64::total_cmp);
-            (b as f64 * width, r.len(), quantile_sorted(&r, 0.95))
-        })
+    let opts = CheckOptions {
+        band_mps: width,
+        min_points: min,
+        ..CheckOptions::default()
+    };
+    check_envelope(e, &t.grip_limited_nodes(), &opts)
+        .bands
+        .iter()
+        .map(|b| (b.stats.v_lo_mps, b.stats.points, b.radius_q95))
         .collect()
 }
 

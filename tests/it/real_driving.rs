@@ -653,23 +653,15 @@ fn a_lap_timer_file_without_throttle_identifies_the_f1_car_driven_as_real_driver
 /// Per 10 m/s band with at least 50 grip-limited nodes of `t`: (band's lower speed, the
 /// 95th percentile of those nodes' normalised radius under `e`), as issue 21 reads it.
 fn node_radius_bands(t: &lapmcap::lap::LapTable, e: &Envelope) -> Vec<(f64, f64)> {
-    let mut bands: std::collections::BTreeMap<i64, Vec<f64>> = Default::default();
-    for k in (0..t.n()).filter(|&k| t.grip_limited[k]) {
-        let a = e.a_lat_max(t.v_mps[k]);
-        let r = if t.a_p_mps2[k] >= 0.0 {
-            e.r_pos
-        } else {
-            e.r_neg
-        };
-        bands
-            .entry((t.v_mps[k] / 10.0).floor() as i64)
-            .or_default()
-            .push(e.gauge(t.a_lat_mps2[k] / a, t.a_p_mps2[k] / (r * a)));
-    }
-    bands
-        .into_iter()
-        .filter(|(_, r)| r.len() >= 50)
-        .map(|(b, r)| (10.0 * b as f64, quantile(r, 0.95).unwrap()))
+    let opts = lapmcap::envelope::CheckOptions {
+        band_mps: 10.0,
+        min_points: 50,
+        ..Default::default()
+    };
+    lapmcap::envelope::check_envelope(e, &t.grip_limited_nodes(), &opts)
+        .bands
+        .iter()
+        .map(|b| (b.stats.v_lo_mps, b.radius_q95))
         .collect()
 }
 
