@@ -459,15 +459,16 @@ pub fn fit(points: &[GlPoint], opts: &FitOptions) -> Result<FitReport> {
 /// the noise of points centred on the boundary lies outside), as [`Loss::Screened`] reads
 /// it; 0 when none is outside.
 fn outside_noise(env: &Envelope, points: &[GlPoint]) -> f64 {
-    let signed: Vec<f64> = points.iter().map(|p| signed_distance(env, p)).collect();
-    rms_outside(&signed).unwrap_or(0.0)
+    rms_outside(points.iter().map(|p| signed_distance(env, p))).unwrap_or(0.0)
 }
 
 /// The RMS of the positive signed distances; `None` when none is positive.
-fn rms_outside(signed: &[f64]) -> Option<f64> {
-    let outside: Vec<f64> = signed.iter().copied().filter(|d| *d > 0.0).collect();
-    (!outside.is_empty())
-        .then(|| (outside.iter().map(|d| d * d).sum::<f64>() / outside.len() as f64).sqrt())
+fn rms_outside(signed: impl IntoIterator<Item = f64>) -> Option<f64> {
+    let (sum, n) = signed
+        .into_iter()
+        .filter(|d| *d > 0.0)
+        .fold((0.0, 0usize), |(s, n), d| (s + d * d, n + 1));
+    (n > 0).then(|| (sum / n as f64).sqrt())
 }
 
 /// The combined fit must move the boundary, (ρ − 1)·a_lat,max at the middle speed, by
@@ -802,7 +803,7 @@ fn fit_trimmed(
     for round in 1..=TRIM_ROUNDS {
         let env = best.envelope;
         let signed: Vec<f64> = points.iter().map(|p| signed_distance(&env, p)).collect();
-        let Some(noise) = rms_outside(&signed) else {
+        let Some(noise) = rms_outside(signed.iter().copied()) else {
             break;
         };
         let keep: Vec<bool> = signed.iter().map(|d| *d >= -sigmas * noise).collect();
